@@ -1,0 +1,91 @@
+//! The `tddob` runner: reads scene files, wires a plant from `tddob-sim` to a controller from
+//! `tddob-control`, runs the experiment loop and writes its outputs.
+//!
+//! Outputs of one run, in its output folder:
+//! - `trajectory.csv` (see [`trajectory::JOINT_COLUMNS`]),
+//! - `metrics.json` ([`metrics::Metrics`]),
+//! - `recording.rrd`, a Rerun recording ([`recording`]).
+
+pub mod error;
+pub mod experiment;
+pub mod metrics;
+pub mod paper;
+pub mod recording;
+pub mod scene;
+pub mod trajectory;
+
+use std::path::{Path, PathBuf};
+
+pub use error::Error;
+use experiment::RowSink;
+use metrics::{Metrics, MetricsSink};
+use recording::{RerunSink, Viewer};
+use trajectory::CsvSink;
+
+/// How to run one scene.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunOptions {
+    /// `key=value` overrides applied to the scene before it is checked.
+    pub overrides: Vec<String>,
+    /// Output folder; created if missing.
+    pub out: PathBuf,
+    /// Write `recording.rrd` (and stream to `viewer`).
+    pub recording: bool,
+    pub viewer: Viewer,
+}
+
+/// What a finished run wrote.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunReport {
+    pub metrics: Metrics,
+    pub out: PathBuf,
+}
+
+/// Runs the scene at `path` and writes its outputs into `options.out`. A diverged run still
+/// writes every output up to the divergence and then returns [`Error::Diverged`].
+pub fn run_scene(path: &Path, options: &RunOptions) -> Result<RunReport, Error> {
+    let scene = scene::load(path, &options.overrides)?;
+    let (experiment, mut plant) = experiment::build(&scene)?;
+    std::fs::create_dir_all(&options.out)
+        .map_err(|e| Error::io(&options.out, format!("cannot create output folder: {e}")))?;
+    let mut csv = CsvSink::create(&options.out.join("trajectory.csv"), &experiment.joints)?;
+    let mut rerun = if options.recording {
+        Some(RerunSink::create(
+            &options.out.join("recording.rrd"),
+            &scene.name(),
+            &experiment.joints,
+            &options.viewer,
+        )?)
+    } else {
+        None
+    };
+    let mut metrics = MetricsSink::default();
+    let outcome = {
+        let mut sinks: Vec<&mut dyn RowSink> = vec![&mut csv, &mut metrics];
+        if let Some(r) = rerun.as_mut() {
+            sinks.push(r);
+        }
+        experiment.run(plant.as_mut(), &mut sinks)
+    };
+    // Flush what was recorded even when the run failed part-way.
+    let csv_done = csv.finish();
+    let rerun_done = rerun.map_or(Ok(()), RerunSink::finish);
+    let outcome = outcome?;
+    csv_done?;
+    rerun_done?;
+    let metrics = metrics.metrics(&experiment, &outcome);
+    let metrics_path = options.out.join("metrics.json");
+    let json = serde_json::to_string_pretty(&metrics).expect("metrics serialise to JSON");
+    std::fs::write(&metrics_path, json + "\n").map_err(|e| Error::io(&metrics_path, e))?;
+    if let Some((time, message)) = outcome.divergence {
+        return Err(Error::Diverged {
+            scene: path.to_path_buf(),
+            time,
+            message,
+        });
+    }
+    Ok(RunReport {
+        metrics,
+        out: options.out.clone(),
+    })
+}

@@ -1,0 +1,141 @@
+//! `metrics.json`: tracking and estimation figures per joint over named time windows.
+
+use std::collections::BTreeMap;
+
+use serde::Serialize;
+
+use crate::error::Error;
+use crate::experiment::{Experiment, JointRow, Outcome, RowSink};
+
+/// Tracking error over one window.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct WindowMetrics {
+    /// Window start and end, s.
+    pub start: f64,
+    pub end: f64,
+    /// Samples in the window.
+    pub samples: usize,
+    /// RMS of e = q_ref − q, rad (m).
+    pub rms_error: f64,
+    /// max |e|, rad (m).
+    pub max_abs_error: f64,
+}
+
+/// The figures of one joint.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct JointMetrics {
+    pub windows: BTreeMap<String, WindowMetrics>,
+    /// Mean e over the last 10 % of the run, rad (m).
+    pub steady_state_error: f64,
+    /// max |τ| applied, N·m (N).
+    pub peak_torque: f64,
+    /// Fraction of samples at the torque limit.
+    pub saturated_fraction: f64,
+    /// RMS of d̂ − d_lumped after switch-on, N·m (N).
+    pub rms_estimation_error: f64,
+}
+
+/// The whole `metrics.json`.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct Metrics {
+    pub scene: String,
+    pub variant: String,
+    pub tool_version: String,
+    pub control_period: f64,
+    /// Simulated time covered by the rows, s.
+    pub simulated_time: f64,
+    pub diverged: bool,
+    /// Why and when the run diverged.
+    pub divergence: Option<String>,
+    pub joints: BTreeMap<String, JointMetrics>,
+}
+
+/// Keeps what the metrics need from every row.
+#[derive(Default)]
+pub struct MetricsSink {
+    times: Vec<f64>,
+    /// Per joint.
+    rows: Vec<Vec<JointRow>>,
+}
+
+impl RowSink for MetricsSink {
+    fn record(&mut self, time: f64, joints: &[JointRow]) -> Result<(), Error> {
+        self.times.push(time);
+        self.rows.resize_with(joints.len(), Vec::new);
+        for (store, row) in self.rows.iter_mut().zip(joints) {
+            store.push(*row);
+        }
+        Ok(())
+    }
+}
+
+fn rms(values: impl Iterator<Item = f64>) -> f64 {
+    let (sum, n) = values.fold((0.0, 0usize), |(s, n), v| (s + v * v, n + 1));
+    if n == 0 {
+        0.0
+    } else {
+        (sum / n as f64).sqrt()
+    }
+}
+
+impl MetricsSink {
+    /// The metrics of the rows recorded so far.
+    pub fn metrics(&self, experiment: &Experiment, outcome: &Outcome) -> Metrics {
+        let run_end = self.times.last().map_or(0.0, |t| t + experiment.period);
+        let tail_start = 0.9 * experiment.steps as f64 * experiment.period;
+        let joints = experiment
+            .joints
+            .iter()
+            .zip(&self.rows)
+            .map(|(name, rows)| {
+                let error = |r: &JointRow| r.q_ref - r.q;
+                let in_window = |start: f64, end: f64| {
+                    self.times
+                        .iter()
+                        .zip(rows)
+                        .filter(move |(t, _)| **t >= start && **t < end)
+                        .map(|(_, r)| r)
+                };
+                let windows = experiment
+                    .windows
+                    .iter()
+                    .map(|(w, start, end)| {
+                        let e: Vec<f64> = in_window(*start, *end).map(error).collect();
+                        let m = WindowMetrics {
+                            start: *start,
+                            end: *end,
+                            samples: e.len(),
+                            rms_error: rms(e.iter().copied()),
+                            max_abs_error: e.iter().fold(0.0, |m, v| m.max(v.abs())),
+                        };
+                        (w.clone(), m)
+                    })
+                    .collect();
+                let tail: Vec<f64> = in_window(tail_start, f64::INFINITY).map(error).collect();
+                let metrics = JointMetrics {
+                    windows,
+                    steady_state_error: tail.iter().sum::<f64>() / tail.len().max(1) as f64,
+                    peak_torque: rows.iter().fold(0.0, |m, r| m.max(r.tau.abs())),
+                    saturated_fraction: rows.iter().filter(|r| r.saturated).count() as f64
+                        / rows.len().max(1) as f64,
+                    rms_estimation_error: rms(in_window(experiment.switch_on_time, f64::INFINITY)
+                        .map(|r| r.d_hat - r.d_lumped)),
+                };
+                (name.clone(), metrics)
+            })
+            .collect();
+        Metrics {
+            scene: experiment.scene.name(),
+            variant: experiment.variant.name().to_string(),
+            tool_version: env!("CARGO_PKG_VERSION").to_string(),
+            control_period: experiment.period,
+            simulated_time: run_end,
+            diverged: outcome.divergence.is_some(),
+            divergence: outcome
+                .divergence
+                .as_ref()
+                .map(|(t, m)| format!("t = {t:.4} s: {m}")),
+            joints,
+        }
+    }
+}

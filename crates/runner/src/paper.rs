@@ -1,0 +1,217 @@
+//! `tddob paper`: the paper's Section 3 study, every plant under every member of the DOB family.
+
+use std::path::{Path, PathBuf};
+
+use crate::error::Error;
+use crate::recording::Viewer;
+use crate::{run_scene, RunOptions};
+
+/// One row of the study: a variant of the unified DOB as the paper draws it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct PaperVariant {
+    /// Label in the table and name of the output folder.
+    pub label: &'static str,
+    /// Where the paper shows it.
+    pub figure: &'static str,
+    /// `controller.variant` in the scene.
+    pub variant: &'static str,
+    /// With the study's low-pass Q filter instead of `Q = 1`.
+    pub low_pass: bool,
+}
+
+pub const VARIANTS: [PaperVariant; 8] = [
+    PaperVariant {
+        label: "pd",
+        figure: "PD alone",
+        variant: "pd",
+        low_pass: false,
+    },
+    PaperVariant {
+        label: "inverse-model",
+        figure: "Fig. 1",
+        variant: "inverse-model",
+        low_pass: false,
+    },
+    PaperVariant {
+        label: "inverse-model+Q",
+        figure: "Fig. 2",
+        variant: "inverse-model",
+        low_pass: true,
+    },
+    PaperVariant {
+        label: "td-ideal",
+        figure: "Fig. 3",
+        variant: "td-ideal",
+        low_pass: false,
+    },
+    PaperVariant {
+        label: "td-delayed",
+        figure: "Fig. 4",
+        variant: "td-delayed",
+        low_pass: false,
+    },
+    PaperVariant {
+        label: "td-delayed+Q",
+        figure: "Fig. 4 + Q",
+        variant: "td-delayed",
+        low_pass: true,
+    },
+    PaperVariant {
+        label: "td-direct",
+        figure: "Fig. 7",
+        variant: "td-direct",
+        low_pass: false,
+    },
+    PaperVariant {
+        label: "td-high-gain",
+        figure: "eq. 15",
+        variant: "td-high-gain",
+        low_pass: false,
+    },
+];
+
+/// Metric windows the paper scenes must declare: DOB off (3–5 s) and DOB on (7–10 s).
+pub const WINDOW_OFF: &str = "dob_off";
+pub const WINDOW_ON: &str = "dob_on";
+
+/// One line of the table.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PaperRow {
+    pub plant: String,
+    pub variant: PaperVariant,
+    /// max |e| with the DOB off and on, over the two windows, m.
+    pub max_error_off: f64,
+    pub max_error_on: f64,
+    pub diverged: bool,
+}
+
+impl PaperRow {
+    /// How many times smaller the error is with the DOB on.
+    pub fn ratio(&self) -> f64 {
+        self.max_error_off / self.max_error_on
+    }
+}
+
+/// Options of the study.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PaperOptions {
+    /// Folder of the plant scenes (`*.toml`, run in file-name order).
+    pub scenes: PathBuf,
+    pub out: PathBuf,
+    /// ω of the second-order binomial Q used by the `+Q` rows, rad/s.
+    pub q_bandwidth: f64,
+    pub recording: bool,
+}
+
+fn scene_files(dir: &Path) -> Result<Vec<PathBuf>, Error> {
+    let entries =
+        std::fs::read_dir(dir).map_err(|e| Error::io(dir, format!("cannot list scenes: {e}")))?;
+    let mut files: Vec<PathBuf> = entries
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    files.sort();
+    if files.is_empty() {
+        return Err(Error::io(dir, "no *.toml scenes in this folder"));
+    }
+    Ok(files)
+}
+
+/// Runs every plant scene under every variant.
+pub fn run(options: &PaperOptions) -> Result<Vec<PaperRow>, Error> {
+    if !(options.q_bandwidth.is_finite() && options.q_bandwidth > 0.0) {
+        return Err(Error::Usage(format!(
+            "--q-bandwidth: must be finite and > 0, got {}",
+            options.q_bandwidth
+        )));
+    }
+    let mut rows = Vec::new();
+    for file in scene_files(&options.scenes)? {
+        let plant = file
+            .file_stem()
+            .map_or_else(String::new, |s| s.to_string_lossy().into_owned());
+        for variant in VARIANTS {
+            let q_filter = if variant.low_pass {
+                format!(
+                    "{{type=\"low-pass\", order=2, bandwidth={:?}}}",
+                    options.q_bandwidth
+                )
+            } else {
+                "{type=\"identity\"}".to_string()
+            };
+            let run = RunOptions {
+                overrides: vec![
+                    format!("controller.variant={}", variant.variant),
+                    format!("controller.q_filter={q_filter}"),
+                ],
+                out: options.out.join(&plant).join(variant.label),
+                recording: options.recording,
+                viewer: Viewer::None,
+            };
+            let metrics = match run_scene(&file, &run) {
+                Ok(report) => report.metrics,
+                Err(Error::Diverged { .. }) => {
+                    rows.push(PaperRow {
+                        plant: plant.clone(),
+                        variant,
+                        max_error_off: f64::NAN,
+                        max_error_on: f64::NAN,
+                        diverged: true,
+                    });
+                    continue;
+                }
+                Err(e) => return Err(e),
+            };
+            let joint = metrics
+                .joints
+                .values()
+                .next()
+                .ok_or_else(|| Error::io(&file, "plant has no joint"))?;
+            let window = |name: &str| {
+                joint
+                    .windows
+                    .get(name)
+                    .map(|w| w.max_abs_error)
+                    .ok_or_else(|| Error::Scene {
+                        file: file.clone(),
+                        field: format!("metrics.windows.{name}"),
+                        message: "the paper study needs this window".into(),
+                    })
+            };
+            rows.push(PaperRow {
+                plant: plant.clone(),
+                variant,
+                max_error_off: window(WINDOW_OFF)?,
+                max_error_on: window(WINDOW_ON)?,
+                diverged: false,
+            });
+        }
+    }
+    Ok(rows)
+}
+
+/// The study as a Markdown table.
+pub fn table(rows: &[PaperRow]) -> String {
+    let mut out = String::from(
+        "| plant | variant | paper | max\\|e\\| DOB off (3–5 s) | max\\|e\\| DOB on (7–10 s) | ratio |\n|---|---|---|---:|---:|---:|\n",
+    );
+    for r in rows {
+        if r.diverged {
+            out.push_str(&format!(
+                "| {} | {} | {} | diverged | diverged | – |\n",
+                r.plant, r.variant.label, r.variant.figure
+            ));
+        } else {
+            out.push_str(&format!(
+                "| {} | {} | {} | {:.3e} | {:.3e} | {:.0} |\n",
+                r.plant,
+                r.variant.label,
+                r.variant.figure,
+                r.max_error_off,
+                r.max_error_on,
+                r.ratio()
+            ));
+        }
+    }
+    out
+}

@@ -1,0 +1,179 @@
+//! `recording.rrd`: the run as Rerun time series on a `sim_time` timeline, with a blueprint.
+//!
+//! Each signal is one entity holding every joint (`/tracking/q`, `/disturbance/d_hat`, ...),
+//! grouped in subtrees so each blueprint view is one `/group/**` filter. Rows are buffered and
+//! sent with `send_columns` in blocks (a `log` call per row costs ~4 µs).
+
+use std::path::{Path, PathBuf};
+
+use rerun::blueprint::{Blueprint, Grid, TextLogView, TimeSeriesView, Vertical};
+use rerun::external::re_uri::ProxyUri;
+use rerun::sink::{FileSink, GrpcSink};
+use rerun::{RecordingStream, RecordingStreamBuilder, Scalars, SeriesLines, TextLog, TimeColumn};
+
+use crate::error::Error;
+use crate::experiment::{JointRow, RowSink};
+
+/// Rows per `send_columns` block (1 s of a 1 kHz loop).
+const BLOCK: usize = 1000;
+
+/// The timeline of every entity, s.
+pub const TIMELINE: &str = "sim_time";
+
+/// Where the recording goes besides the file.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Viewer {
+    /// The `.rrd` file only.
+    None,
+    /// Start a viewer bound to 127.0.0.1 and stream to it too.
+    Spawn,
+    /// Stream to a running viewer at this `rerun+http://…/proxy` URL too.
+    Connect(String),
+}
+
+/// The signals and their entities: (entity path, series name prefix, value of a row).
+type Signal = (&'static str, &'static str, fn(&JointRow) -> f64);
+pub const SIGNALS: [Signal; 7] = [
+    ("tracking/q", "y", |r| r.q),
+    ("tracking/q_ref", "r", |r| r.q_ref),
+    ("error/e", "e", |r| r.q_ref - r.q),
+    ("torque/tau", "u", |r| r.tau),
+    ("disturbance/d_hat", "d_hat", |r| r.d_hat),
+    ("disturbance/d_lumped", "d", |r| r.d_lumped),
+    ("disturbance/tau_ext", "tau_ext", |r| r.tau_ext),
+];
+
+/// Entity of the event log.
+pub const EVENTS: &str = "events";
+
+/// Streams rows into a Rerun recording in blocks.
+pub struct RerunSink {
+    rec: RecordingStream,
+    path: PathBuf,
+    joints: usize,
+    times: Vec<f64>,
+    /// Per signal, row-major `joints` values per row.
+    values: Vec<Vec<f64>>,
+}
+
+fn blueprint() -> Blueprint {
+    let series = |name: &str, group: &str| {
+        TimeSeriesView::new(name)
+            .with_origin(format!("/{group}"))
+            .with_contents([format!("/{group}/**")])
+            .into()
+    };
+    Blueprint::new(Vertical::new([
+        Grid::new([
+            series("tracking: r and y", "tracking"),
+            series("tracking error e", "error"),
+            series("control u (torque)", "torque"),
+            series("disturbance: d̂, d and τ_ext", "disturbance"),
+        ])
+        .with_grid_columns(2)
+        .into(),
+        TextLogView::new("events")
+            .with_origin(format!("/{EVENTS}"))
+            .into(),
+    ]))
+}
+
+fn recording_error(path: &Path, e: impl std::fmt::Display) -> Error {
+    Error::Recording {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    }
+}
+
+impl RerunSink {
+    /// Creates `path` (and streams to `viewer`) for a run of `joints`, named `name`.
+    pub fn create(
+        path: &Path,
+        name: &str,
+        joints: &[String],
+        viewer: &Viewer,
+    ) -> Result<Self, Error> {
+        let builder = RecordingStreamBuilder::new("tddob")
+            .recording_name(name)
+            .with_blueprint(blueprint());
+        let file = FileSink::new(path).map_err(|e| recording_error(path, e))?;
+        let rec = match viewer {
+            Viewer::None => builder.set_sinks((file,)),
+            Viewer::Spawn => {
+                let options = rerun::SpawnOptions {
+                    extra_args: vec!["--bind".into(), "127.0.0.1".into()],
+                    ..Default::default()
+                };
+                let spawned = rerun::spawn(&options).map_err(|e| recording_error(path, e))?;
+                let url = format!("rerun+http://127.0.0.1:{}/proxy", spawned.port);
+                builder.set_sinks((grpc_sink(path, &url)?, file))
+            }
+            Viewer::Connect(url) => builder.set_sinks((grpc_sink(path, url)?, file)),
+        }
+        .map_err(|e| recording_error(path, e))?;
+        for (entity, prefix, _) in SIGNALS {
+            let names: Vec<String> = joints.iter().map(|j| format!("{prefix} {j}")).collect();
+            rec.log_static(entity, &SeriesLines::new().with_names(names))
+                .map_err(|e| recording_error(path, e))?;
+        }
+        Ok(RerunSink {
+            rec,
+            path: path.to_path_buf(),
+            joints: joints.len(),
+            times: Vec::with_capacity(BLOCK),
+            values: vec![Vec::with_capacity(BLOCK * joints.len()); SIGNALS.len()],
+        })
+    }
+
+    fn send_block(&mut self) -> Result<(), Error> {
+        if self.times.is_empty() {
+            return Ok(());
+        }
+        let n = self.times.len();
+        let time = TimeColumn::new_duration_secs(TIMELINE, self.times.drain(..));
+        for ((entity, _, _), values) in SIGNALS.iter().zip(&mut self.values) {
+            let columns = Scalars::new(values.drain(..))
+                .columns(std::iter::repeat_n(self.joints, n))
+                .map_err(|e| recording_error(&self.path, e))?;
+            self.rec
+                .send_columns(*entity, [time.clone()], columns)
+                .map_err(|e| recording_error(&self.path, e))?;
+        }
+        Ok(())
+    }
+
+    /// Sends what is buffered and waits until the file (and viewer) have it all.
+    pub fn finish(mut self) -> Result<(), Error> {
+        self.send_block()?;
+        self.rec
+            .flush_blocking()
+            .map_err(|e| recording_error(&self.path, e))
+    }
+}
+
+fn grpc_sink(path: &Path, url: &str) -> Result<GrpcSink, Error> {
+    let uri: ProxyUri = url
+        .parse()
+        .map_err(|e| recording_error(path, format!("bad viewer URL `{url}`: {e}")))?;
+    Ok(GrpcSink::new(uri))
+}
+
+impl RowSink for RerunSink {
+    fn record(&mut self, time: f64, joints: &[JointRow]) -> Result<(), Error> {
+        self.times.push(time);
+        for ((_, _, value), store) in SIGNALS.iter().zip(&mut self.values) {
+            store.extend(joints.iter().map(value));
+        }
+        if self.times.len() >= BLOCK {
+            self.send_block()?;
+        }
+        Ok(())
+    }
+
+    fn event(&mut self, time: f64, text: &str) -> Result<(), Error> {
+        self.rec.set_duration_secs(TIMELINE, time);
+        self.rec
+            .log(EVENTS, &TextLog::new(text))
+            .map_err(|e| recording_error(&self.path, e))
+    }
+}

@@ -1,0 +1,428 @@
+//! Scene files: the immutable description of one experiment, read from TOML.
+//!
+//! A scene is parsed once (with `--set key=value` overrides applied to the TOML tree first),
+//! checked field by field, and never changes while the experiment runs.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+
+use crate::error::Error;
+
+/// One experiment.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Scene {
+    /// Short name used in tables; defaults to the file stem.
+    #[serde(default)]
+    pub name: Option<String>,
+    #[serde(default)]
+    pub description: Option<String>,
+    /// Length of the run, s.
+    pub duration: f64,
+    /// Control period T, s: the observer's delay.
+    pub control_period: f64,
+    pub plant: PlantSpec,
+    /// Reference per joint name; a joint without one holds its initial position.
+    #[serde(default)]
+    pub reference: BTreeMap<String, ReferenceSpec>,
+    pub controller: ControllerSpec,
+    /// External disturbance torques, summed per joint.
+    #[serde(default)]
+    pub disturbance: Vec<DisturbanceSpec>,
+    #[serde(default)]
+    pub metrics: MetricsSpec,
+}
+
+/// The plant under control.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(tag = "type", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum PlantSpec {
+    /// `1/(m s² + b s + k)`, one joint.
+    Linear {
+        /// Joint name used in outputs.
+        joint: String,
+        /// m, kg.
+        mass: f64,
+        /// b, N·s/m.
+        #[serde(default)]
+        damping: f64,
+        /// k, N/m.
+        #[serde(default)]
+        stiffness: f64,
+        /// Initial position, m.
+        #[serde(default)]
+        initial_position: f64,
+    },
+}
+
+/// A joint's reference trajectory; each gives q_ref, q̇_ref and q̈_ref.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(tag = "type", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum ReferenceSpec {
+    /// Constant `value`.
+    Hold { value: f64 },
+    /// Jumps from `from` to `to` at `time` (s). Its velocity is the backward difference of the
+    /// sampled step, a discrete impulse, so the PD acts on the error as in eq (24).
+    Step {
+        #[serde(default)]
+        time: f64,
+        #[serde(default)]
+        from: f64,
+        to: f64,
+    },
+    /// `offset + amplitude·sin(2π·frequency·t + phase)`, frequency in Hz.
+    Sine {
+        #[serde(default)]
+        offset: f64,
+        amplitude: f64,
+        frequency: f64,
+        #[serde(default)]
+        phase: f64,
+    },
+}
+
+/// The family member of the unified DOB used on every joint.
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq, PartialOrd, Ord)]
+#[serde(rename_all = "kebab-case")]
+pub enum Variant {
+    /// PD alone.
+    Pd,
+    /// Inverse-model DOB on velocity, `d̂ = Q·τ − m̂·s·Q·q̇` (Figs. 1–2).
+    InverseModel,
+    /// Ideal TD-DOB: the disturbance is measured (Fig. 3).
+    TdIdeal,
+    /// TD-DOB with delayed acceleration feedback (Fig. 4).
+    TdDelayed,
+    /// TD-DOB with direct acceleration measurement (Fig. 7).
+    TdDirect,
+    /// The simplified TD-DOB as high-gain feedback (eq 15).
+    TdHighGain,
+}
+
+impl Variant {
+    pub const ALL: [Variant; 6] = [
+        Variant::Pd,
+        Variant::InverseModel,
+        Variant::TdIdeal,
+        Variant::TdDelayed,
+        Variant::TdDirect,
+        Variant::TdHighGain,
+    ];
+
+    /// The name used in scene files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Variant::Pd => "pd",
+            Variant::InverseModel => "inverse-model",
+            Variant::TdIdeal => "td-ideal",
+            Variant::TdDelayed => "td-delayed",
+            Variant::TdDirect => "td-direct",
+            Variant::TdHighGain => "td-high-gain",
+        }
+    }
+}
+
+/// A number for every joint, or a table of numbers by joint name.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(untagged)]
+pub enum PerJoint {
+    All(f64),
+    Each(BTreeMap<String, f64>),
+}
+
+/// The controller: outer PD loop and the DOB variant, the same on every joint.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ControllerSpec {
+    pub variant: Variant,
+    /// K_p, 1/s².
+    pub kp: PerJoint,
+    /// K_d, 1/s.
+    pub kd: PerJoint,
+    /// m̂, kg·m² (kg).
+    pub nominal_inertia: PerJoint,
+    /// |τ| limit, N·m (N); none by default.
+    #[serde(default)]
+    pub torque_limit: Option<PerJoint>,
+    #[serde(default)]
+    pub q_filter: QFilterSpec,
+    /// Time the DOB switches on, s.
+    #[serde(default)]
+    pub switch_on_time: f64,
+    /// Ramp of the DOB from 0 to full after switch-on, s.
+    #[serde(default)]
+    pub switch_on_ramp: f64,
+}
+
+/// The Q filter on the estimate.
+#[derive(Clone, Copy, Debug, Default, Deserialize, PartialEq)]
+#[serde(tag = "type", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum QFilterSpec {
+    #[default]
+    Identity,
+    /// Binomial low-pass `(ω/(s+ω))ⁿ`.
+    LowPass {
+        /// n, 1 or 2.
+        order: u8,
+        /// ω, rad/s.
+        bandwidth: f64,
+        #[serde(default)]
+        discretisation: DiscretisationSpec,
+    },
+}
+
+#[derive(Clone, Copy, Debug, Default, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum DiscretisationSpec {
+    #[default]
+    Exact,
+    Tustin,
+}
+
+/// One external disturbance torque on a joint.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(tag = "type", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum DisturbanceSpec {
+    /// `value` N·m from `start` to `end` (s).
+    Step {
+        joint: String,
+        #[serde(default)]
+        start: f64,
+        #[serde(default = "infinity")]
+        end: f64,
+        value: f64,
+    },
+    /// `amplitude·sin(2π·frequency·(t − start) + phase)` from `start` on; Hz, rad.
+    Sine {
+        joint: String,
+        #[serde(default)]
+        start: f64,
+        amplitude: f64,
+        frequency: f64,
+        #[serde(default)]
+        phase: f64,
+    },
+}
+
+fn infinity() -> f64 {
+    f64::INFINITY
+}
+
+/// Named time windows `[start, end)` (s) over which the metrics are computed, besides the
+/// automatic `all`, `before_switch_on` and `after_switch_on`.
+#[derive(Clone, Debug, Default, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct MetricsSpec {
+    #[serde(default)]
+    pub windows: BTreeMap<String, [f64; 2]>,
+}
+
+/// A scene read from a file, with the file it came from for error messages.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LoadedScene {
+    pub path: PathBuf,
+    pub scene: Scene,
+}
+
+impl LoadedScene {
+    /// The scene's name: its `name` field or the file stem.
+    pub fn name(&self) -> String {
+        self.scene.name.clone().unwrap_or_else(|| {
+            self.path
+                .file_stem()
+                .map_or_else(|| "scene".to_string(), |s| s.to_string_lossy().into_owned())
+        })
+    }
+
+    /// An error about `field` of this scene.
+    pub fn error(&self, field: impl Into<String>, message: impl Into<String>) -> Error {
+        Error::Scene {
+            file: self.path.clone(),
+            field: field.into(),
+            message: message.into(),
+        }
+    }
+}
+
+/// Reads, overrides and checks a scene file.
+pub fn load(path: &Path, overrides: &[String]) -> Result<LoadedScene, Error> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::Io {
+        path: path.to_path_buf(),
+        message: format!("cannot read scene: {e}"),
+    })?;
+    parse(path, &text, overrides)
+}
+
+/// Parses scene text (from `path`, named in errors) with `key=value` overrides.
+pub fn parse(path: &Path, text: &str, overrides: &[String]) -> Result<LoadedScene, Error> {
+    let scene_error = |field: String, message: String| Error::Scene {
+        file: path.to_path_buf(),
+        field,
+        message,
+    };
+    let mut table: toml::Table = text
+        .parse()
+        .map_err(|e: toml::de::Error| scene_error("(syntax)".into(), syntax_message(&e, text)))?;
+    for assignment in overrides {
+        apply_override(&mut table, assignment)
+            .map_err(|m| scene_error(format!("--set {assignment}"), m))?;
+    }
+    let scene: Scene =
+        serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(|e| {
+            let field = e.path().to_string();
+            // The TOML deserialiser appends "in `table`" lines; the path already says where.
+            let message = e.inner().to_string();
+            let first = message
+                .lines()
+                .next()
+                .unwrap_or_default()
+                .trim()
+                .to_string();
+            scene_error(field, with_suggestion(first))
+        })?;
+    Ok(LoadedScene {
+        path: path.to_path_buf(),
+        scene,
+    })
+}
+
+/// A TOML syntax error as `line L, column C: message`.
+fn syntax_message(e: &toml::de::Error, text: &str) -> String {
+    let message = e.message().to_string();
+    match e.span() {
+        Some(span) => {
+            let before = &text[..span.start.min(text.len())];
+            let line = before.matches('\n').count() + 1;
+            let column = before.len() - before.rfind('\n').map_or(0, |i| i + 1) + 1;
+            format!("line {line}, column {column}: {message}")
+        }
+        None => message,
+    }
+}
+
+/// Adds "did you mean `x`?" to serde's "unknown field `y`, expected one of ..." messages.
+fn with_suggestion(message: String) -> String {
+    let Some(rest) = message.strip_prefix("unknown field `") else {
+        return message;
+    };
+    let Some((unknown, expected)) = rest.split_once('`') else {
+        return message;
+    };
+    let best = expected
+        .split('`')
+        .skip(1)
+        .step_by(2)
+        .map(|candidate| (strsim::jaro_winkler(unknown, candidate), candidate))
+        .filter(|(score, _)| *score > 0.8)
+        .max_by(|a, b| a.0.total_cmp(&b.0));
+    match best {
+        Some((_, candidate)) => format!("{message}; did you mean `{candidate}`?"),
+        None => message,
+    }
+}
+
+/// Applies one `dotted.key=value` override; the value is read as TOML (a number, boolean,
+/// array, inline table or quoted string) and otherwise taken as a bare string.
+fn apply_override(table: &mut toml::Table, assignment: &str) -> Result<(), String> {
+    let (key, raw) = assignment
+        .split_once('=')
+        .ok_or_else(|| "expected key=value".to_string())?;
+    let value = format!("v = {raw}")
+        .parse::<toml::Table>()
+        .ok()
+        .and_then(|mut t| t.remove("v"))
+        .unwrap_or_else(|| toml::Value::String(raw.to_string()));
+    let parts: Vec<&str> = key.trim().split('.').collect();
+    if parts.iter().any(|p| p.is_empty()) {
+        return Err(format!("`{key}` is not a dotted key"));
+    }
+    let (last, parents) = parts.split_last().expect("split yields at least one part");
+    let mut node = table;
+    for part in parents {
+        let entry = node
+            .entry(part.to_string())
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        node = entry
+            .as_table_mut()
+            .ok_or_else(|| format!("`{part}` is not a table"))?;
+    }
+    node.insert(last.to_string(), value);
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MINIMAL: &str = r#"
+duration = 1.0
+control_period = 0.01
+[plant]
+type = "linear"
+joint = "x"
+mass = 1.0
+[controller]
+variant = "td-delayed"
+kp = 100.0
+kd = 20.0
+nominal_inertia = 1.0
+"#;
+
+    fn field_of(e: Error) -> String {
+        match e {
+            Error::Scene { field, .. } => field,
+            other => panic!("expected a scene error, got {other}"),
+        }
+    }
+
+    #[test]
+    fn minimal_scene_parses_with_defaults() {
+        let s = parse(Path::new("m.toml"), MINIMAL, &[]).unwrap();
+        assert_eq!(s.name(), "m");
+        assert_eq!(s.scene.controller.q_filter, QFilterSpec::Identity);
+        assert_eq!(s.scene.controller.switch_on_time, 0.0);
+    }
+
+    #[test]
+    fn overrides_replace_and_add_values() {
+        let set = [
+            "controller.kp=49".to_string(),
+            "controller.variant=pd".to_string(),
+            "controller.q_filter={type=\"low-pass\", order=2, bandwidth=30.0}".to_string(),
+        ];
+        let s = parse(Path::new("m.toml"), MINIMAL, &set).unwrap().scene;
+        assert_eq!(s.controller.kp, PerJoint::All(49.0));
+        assert_eq!(s.controller.variant, Variant::Pd);
+        assert!(matches!(
+            s.controller.q_filter,
+            QFilterSpec::LowPass { order: 2, .. }
+        ));
+    }
+
+    #[test]
+    fn unknown_field_is_named_with_a_suggestion() {
+        let e = parse(Path::new("m.toml"), MINIMAL, &["controller.kpp=1".into()]).unwrap_err();
+        let text = e.to_string();
+        assert!(text.contains("m.toml"), "{text}");
+        assert!(text.contains("did you mean `kp`"), "{text}");
+    }
+
+    #[test]
+    fn wrong_type_names_the_field() {
+        let e = parse(Path::new("m.toml"), MINIMAL, &["duration=\"long\"".into()]).unwrap_err();
+        assert_eq!(field_of(e), "duration");
+    }
+
+    #[test]
+    fn syntax_errors_carry_line_and_column() {
+        let e = parse(
+            Path::new("m.toml"),
+            "duration = 1.0\ncontrol_period = = 2\n",
+            &[],
+        )
+        .unwrap_err();
+        assert!(e.to_string().contains("line 2, column"), "{e}");
+    }
+}

@@ -1,0 +1,64 @@
+//! `trajectory.csv`: one row per control sample, `t` then eight columns per joint.
+
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+
+use crate::error::Error;
+use crate::experiment::{JointRow, RowSink};
+
+/// Column names per joint, in order (`q.<joint>`, `qd.<joint>`, ...).
+pub const JOINT_COLUMNS: [&str; 8] = [
+    "q", "qd", "qdd", "q_ref", "tau", "d_hat", "d_lumped", "tau_ext",
+];
+
+/// Streams rows to a CSV file. Numbers are written in Rust's shortest round-trip form, so
+/// equal files mean bit-identical runs.
+pub struct CsvSink {
+    path: PathBuf,
+    writer: csv::Writer<BufWriter<File>>,
+    fields: Vec<String>,
+}
+
+impl CsvSink {
+    pub fn create(path: &Path, joints: &[String]) -> Result<Self, Error> {
+        let file =
+            File::create(path).map_err(|e| Error::io(path, format!("cannot create: {e}")))?;
+        let mut writer = csv::Writer::from_writer(BufWriter::new(file));
+        let header = std::iter::once("t".to_string()).chain(
+            joints
+                .iter()
+                .flat_map(|j| JOINT_COLUMNS.iter().map(move |c| format!("{c}.{j}"))),
+        );
+        writer
+            .write_record(header)
+            .map_err(|e| Error::io(path, e))?;
+        Ok(CsvSink {
+            path: path.to_path_buf(),
+            writer,
+            fields: Vec::new(),
+        })
+    }
+
+    /// Flushes everything written so far.
+    pub fn finish(mut self) -> Result<(), Error> {
+        self.writer.flush().map_err(|e| Error::io(&self.path, e))
+    }
+}
+
+impl RowSink for CsvSink {
+    fn record(&mut self, time: f64, joints: &[JointRow]) -> Result<(), Error> {
+        self.fields.clear();
+        self.fields.push(time.to_string());
+        for r in joints {
+            for v in [
+                r.q, r.qd, r.qdd, r.q_ref, r.tau, r.d_hat, r.d_lumped, r.tau_ext,
+            ] {
+                self.fields.push(v.to_string());
+            }
+        }
+        self.writer
+            .write_record(&self.fields)
+            .map_err(|e| Error::io(&self.path, e))
+    }
+}

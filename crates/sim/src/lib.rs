@@ -1,0 +1,70 @@
+//! Plants for disturbance experiments, in joint space: the paper's linear second-order plants,
+//! and (module `arm`) URDF arms simulated by Rapier in f64.
+//!
+//! Every plant is read as [`JointState`]s and driven by joint torques held over a control
+//! period (zero-order hold). The crate knows nothing of observers or controllers.
+
+pub mod linear;
+pub mod profile;
+
+pub use linear::{LinearPlantModel, LinearPlantState};
+pub use profile::TorqueProfile;
+
+/// What the sensors of one joint read at a sample. SI units: rad or m, N·m or N.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct JointState {
+    /// q.
+    pub position: f64,
+    /// q̇.
+    pub velocity: f64,
+    /// q̈ as an acceleration sensor reads it at the sample.
+    pub acceleration: f64,
+    /// The true external disturbance torque τ_ext acting on the joint.
+    pub external_torque: f64,
+}
+
+/// Errors from building or stepping a plant.
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    #[error("{field}: {message}")]
+    Parameter { field: String, message: String },
+}
+
+/// A joint-space plant: read the sensors, hold torques over a step. Implemented by the linear
+/// plant and by Rapier arms, so one experiment loop drives both.
+pub trait Plant {
+    /// Joint names in joint order.
+    fn joint_names(&self) -> Vec<String>;
+    /// Simulated time, s.
+    fn time(&self) -> f64;
+    /// Writes every joint's sensor reading into `out` (one per joint).
+    fn read(&self, out: &mut [JointState]);
+    /// Holds `torques` (N·m or N, one per joint) for `duration` s.
+    fn step(&mut self, torques: &[f64], duration: f64) -> Result<(), SimError>;
+}
+
+/// The linear plant with its state: a [`Plant`] of one joint.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LinearPlant {
+    pub model: LinearPlantModel,
+    pub state: LinearPlantState,
+}
+
+impl Plant for LinearPlant {
+    fn joint_names(&self) -> Vec<String> {
+        vec![self.model.joint.clone()]
+    }
+
+    fn time(&self) -> f64 {
+        self.state.time
+    }
+
+    fn read(&self, out: &mut [JointState]) {
+        out[0] = self.model.read(&self.state);
+    }
+
+    fn step(&mut self, torques: &[f64], duration: f64) -> Result<(), SimError> {
+        self.model.step(&mut self.state, torques[0], duration);
+        Ok(())
+    }
+}

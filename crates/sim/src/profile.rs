@@ -1,0 +1,48 @@
+//! Time profiles of injected joint disturbance torques (the paper's disturbances).
+
+/// One term of an external joint torque τ_ext(t), N·m (N for a prismatic joint).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum TorqueProfile {
+    /// `value` from `start` (s) on, until `end` (s; infinite for none).
+    Step { start: f64, end: f64, value: f64 },
+    /// `amplitude · sin(2π·frequency·(t − start) + phase)` from `start` (s) on, frequency in Hz,
+    /// phase in rad.
+    Sine {
+        start: f64,
+        amplitude: f64,
+        frequency: f64,
+        phase: f64,
+    },
+}
+
+impl TorqueProfile {
+    /// τ_ext of this term at time `t` (s).
+    pub fn at(&self, t: f64) -> f64 {
+        match *self {
+            TorqueProfile::Step { start, end, value } => {
+                if t >= start && t < end {
+                    value
+                } else {
+                    0.0
+                }
+            }
+            TorqueProfile::Sine {
+                start,
+                amplitude,
+                frequency,
+                phase,
+            } => {
+                if t >= start {
+                    amplitude * (std::f64::consts::TAU * frequency * (t - start) + phase).sin()
+                } else {
+                    0.0
+                }
+            }
+        }
+    }
+}
+
+/// τ_ext(t) as the sum of all terms.
+pub fn total_torque(profile: &[TorqueProfile], t: f64) -> f64 {
+    profile.iter().map(|p| p.at(t)).sum()
+}

@@ -1,0 +1,210 @@
+//! The `tddob` binary end to end: outputs of a run, and clear errors on bad input.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn tddob(args: &[&str], dir: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_tddob"))
+        .args(args)
+        .current_dir(dir)
+        .env("RERUN", "on")
+        .output()
+        .expect("tddob starts")
+}
+
+/// A fresh scratch folder under the target folder.
+fn scratch(name: &str) -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+const PLANT2: &str = "scenes/paper/plant2-damped.toml";
+
+#[test]
+fn run_writes_trajectory_metrics_and_recording() {
+    let out = scratch("run_outputs");
+    let o = tddob(&["run", PLANT2, "--out", out.to_str().unwrap()], &root());
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+
+    let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+    let mut lines = csv.lines();
+    assert_eq!(
+        lines.next().unwrap(),
+        "t,q.y,qd.y,qdd.y,q_ref.y,tau.y,d_hat.y,d_lumped.y,tau_ext.y"
+    );
+    assert_eq!(
+        lines.count(),
+        1000,
+        "one row per control sample over 10 s at T = 0.01"
+    );
+
+    let metrics: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
+    assert_eq!(metrics["diverged"], false);
+    let y = &metrics["joints"]["y"];
+    let off = y["windows"]["dob_off"]["max_abs_error"].as_f64().unwrap();
+    let on = y["windows"]["dob_on"]["max_abs_error"].as_f64().unwrap();
+    assert!(off > 50.0 * on, "{off} vs {on}");
+
+    let rrd = std::fs::read(out.join("recording.rrd")).unwrap();
+    assert!(rrd.len() > 10_000, "recording is {} bytes", rrd.len());
+    assert_eq!(&rrd[..4], b"RRF2", "Rerun file magic");
+}
+
+#[test]
+fn same_scene_gives_bit_identical_trajectories() {
+    let (a, b) = (scratch("det_a"), scratch("det_b"));
+    for out in [&a, &b] {
+        let o = tddob(
+            &[
+                "run",
+                PLANT2,
+                "--out",
+                out.to_str().unwrap(),
+                "--no-recording",
+            ],
+            &root(),
+        );
+        assert!(o.status.success());
+    }
+    assert_eq!(
+        std::fs::read(a.join("trajectory.csv")).unwrap(),
+        std::fs::read(b.join("trajectory.csv")).unwrap()
+    );
+}
+
+/// Runs `tddob run` on a scene written to a scratch file; returns (exit code, stderr).
+fn run_bad_scene(name: &str, text: &str, extra: &[&str]) -> (i32, String) {
+    let dir = scratch(name);
+    let scene = dir.join("scene.toml");
+    std::fs::write(&scene, text).unwrap();
+    let mut args = vec![
+        "run",
+        scene.to_str().unwrap(),
+        "--out",
+        dir.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    let o = tddob(&args, &root());
+    let stderr = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert!(!stderr.contains("panicked"), "{name}: {stderr}");
+    (o.status.code().unwrap_or(-1), stderr)
+}
+
+fn plant2_text() -> String {
+    std::fs::read_to_string(root().join(PLANT2)).unwrap()
+}
+
+#[test]
+fn unknown_field_is_an_error_that_names_file_and_field() {
+    let text = plant2_text().replace("kp = 100.0", "kpp = 100.0");
+    let (code, err) = run_bad_scene("unknown_field", &text, &[]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("scene.toml") && err.contains("controller") && err.contains("kpp"),
+        "{err}"
+    );
+    assert!(err.contains("did you mean `kp`"), "{err}");
+    assert_eq!(err.lines().count(), 1, "one message: {err}");
+}
+
+#[test]
+fn nan_gain_is_an_error_that_names_the_field() {
+    let text = plant2_text().replace("kd = 20.0", "kd = nan");
+    let (code, err) = run_bad_scene("nan_gain", &text, &[]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("scene.toml") && err.contains("controller.kd"),
+        "{err}"
+    );
+    assert!(err.contains("NaN"), "{err}");
+}
+
+#[test]
+fn missing_scene_file_is_an_error_that_names_it() {
+    let o = tddob(&["run", "no/such/scene.toml"], &root());
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("no/such/scene.toml") && !err.contains("panicked"),
+        "{err}"
+    );
+}
+
+#[test]
+fn bad_override_and_unknown_joint_are_named() {
+    let (code, err) = run_bad_scene(
+        "bad_set",
+        &plant2_text(),
+        &["--set", "controller.nominal_inertia=-1"],
+    );
+    assert_eq!(code, 2);
+    assert!(err.contains("controller.nominal_inertia"), "{err}");
+    let text = plant2_text().replace("[reference.y]", "[reference.z]");
+    let (code, err) = run_bad_scene("unknown_joint", &text, &[]);
+    assert_eq!(code, 2);
+    assert!(
+        err.contains("reference.z") && err.contains("unknown joint"),
+        "{err}"
+    );
+}
+
+#[test]
+fn diverging_run_exits_3_and_keeps_what_it_recorded() {
+    let dir = scratch("diverge");
+    let o = tddob(
+        &[
+            "run",
+            PLANT2,
+            "--out",
+            dir.to_str().unwrap(),
+            "--set",
+            "controller.nominal_inertia=2.5",
+            "--set",
+            "controller.switch_on_time=0",
+        ],
+        &root(),
+    );
+    assert_eq!(
+        o.status.code(),
+        Some(3),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("diverged"), "{err}");
+    let metrics: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("metrics.json")).unwrap()).unwrap();
+    assert_eq!(metrics["diverged"], true);
+    let rows = std::fs::read_to_string(dir.join("trajectory.csv"))
+        .unwrap()
+        .lines()
+        .count();
+    assert!(rows > 10 && rows < 1001, "{rows} lines");
+    assert!(std::fs::metadata(dir.join("recording.rrd")).unwrap().len() > 1000);
+}
+
+#[test]
+fn paper_prints_the_table_for_every_plant_and_variant() {
+    let out = scratch("paper");
+    let o = tddob(
+        &["paper", "--out", out.to_str().unwrap(), "--no-recording"],
+        &root(),
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let table = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(
+        table
+            .lines()
+            .filter(|l| l.starts_with("| plant") && !l.starts_with("| plant |"))
+            .count(),
+        4 * 8,
+        "{table}"
+    );
+}

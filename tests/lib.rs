@@ -1,0 +1,66 @@
+//! Helpers for the end-to-end tests: run a scene in memory and collect its rows.
+
+use std::path::Path;
+
+use tddob::experiment::{self, JointRow, Outcome, RowSink};
+use tddob::scene;
+
+/// Every row of a run, in memory.
+#[derive(Default)]
+pub struct Rows {
+    pub t: Vec<f64>,
+    /// Rows of the first joint.
+    pub joint: Vec<JointRow>,
+}
+
+impl RowSink for Rows {
+    fn record(&mut self, time: f64, joints: &[JointRow]) -> Result<(), tddob::Error> {
+        self.t.push(time);
+        self.joint.push(joints[0]);
+        Ok(())
+    }
+}
+
+impl Rows {
+    /// max |e| over `[start, end)`.
+    pub fn max_error(&self, start: f64, end: f64) -> f64 {
+        self.window(start, end)
+            .map(|r| (r.q_ref - r.q).abs())
+            .fold(0.0, f64::max)
+    }
+
+    /// Rows with `start <= t < end`.
+    pub fn window(&self, start: f64, end: f64) -> impl Iterator<Item = &JointRow> {
+        self.t
+            .iter()
+            .zip(&self.joint)
+            .filter(move |(t, _)| **t >= start && **t < end)
+            .map(|(_, r)| r)
+    }
+}
+
+/// A shipped scene file, from the workspace root.
+pub fn scene_path(relative: &str) -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("..")
+        .join(relative)
+}
+
+/// Runs a scene file with overrides and returns its rows and outcome.
+pub fn run_file(relative: &str, overrides: &[&str]) -> (Rows, Outcome) {
+    let path = scene_path(relative);
+    let text = std::fs::read_to_string(&path).expect("shipped scene is readable");
+    run_text(&path, &text, overrides)
+}
+
+/// Runs scene text with overrides and returns its rows and outcome.
+pub fn run_text(path: &Path, text: &str, overrides: &[&str]) -> (Rows, Outcome) {
+    let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    let loaded = scene::parse(path, text, &overrides).expect("scene parses");
+    let (experiment, mut plant) = experiment::build(&loaded).expect("scene builds");
+    let mut rows = Rows::default();
+    let outcome = experiment
+        .run(plant.as_mut(), &mut [&mut rows])
+        .expect("run completes");
+    (rows, outcome)
+}
