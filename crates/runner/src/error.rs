@@ -25,6 +25,9 @@ pub enum Error {
         time: f64,
         message: String,
     },
+    /// A URDF could not be loaded; the message names the file and element.
+    #[error(transparent)]
+    Robot(#[from] tddob_sim::RobotError),
     /// The Rerun recording could not be created or flushed.
     #[error("recording {}: {message}", path.display())]
     Recording { path: PathBuf, message: String },

@@ -194,11 +194,7 @@ fn build_plant(scene: &LoadedScene) -> Result<Box<dyn Plant>, Error> {
                 stiffness: *stiffness,
                 disturbance,
             };
-            model.validate().map_err(|e| match e {
-                tddob_sim::SimError::Parameter { field, message } => {
-                    scene.error(format!("plant.{field}"), message)
-                }
-            })?;
+            model.validate().map_err(|e| sim_error(scene, e))?;
             Ok(Box::new(LinearPlant {
                 model,
                 state: LinearPlantState {
@@ -207,6 +203,16 @@ fn build_plant(scene: &LoadedScene) -> Result<Box<dyn Plant>, Error> {
                 },
             }))
         }
+    }
+}
+
+/// A plant error as a scene error on the `plant` table (or the URDF's own error).
+fn sim_error(scene: &LoadedScene, e: tddob_sim::SimError) -> Error {
+    match e {
+        tddob_sim::SimError::Parameter { field, message } => {
+            scene.error(format!("plant.{field}"), message)
+        }
+        tddob_sim::SimError::Robot(e) => Error::Robot(e),
     }
 }
 

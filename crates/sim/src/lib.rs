@@ -4,11 +4,15 @@
 //! Every plant is read as [`JointState`]s and driven by joint torques held over a control
 //! period (zero-order hold). The crate knows nothing of observers or controllers.
 
+pub mod arm;
 pub mod linear;
 pub mod profile;
+pub mod robot;
 
+pub use arm::{Arm, ArmOptions};
 pub use linear::{LinearPlantModel, LinearPlantState};
 pub use profile::TorqueProfile;
+pub use robot::{LoadOptions, RobotError, RobotModel};
 
 /// What the sensors of one joint read at a sample. SI units: rad or m, N·m or N.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -28,6 +32,8 @@ pub struct JointState {
 pub enum SimError {
     #[error("{field}: {message}")]
     Parameter { field: String, message: String },
+    #[error(transparent)]
+    Robot(#[from] RobotError),
 }
 
 /// A joint-space plant: read the sensors, hold torques over a step. Implemented by the linear

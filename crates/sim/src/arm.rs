@@ -1,0 +1,612 @@
+//! A URDF arm simulated by Rapier (f64) in reduced coordinates (one multibody), with the
+//! joint-space interface a controller needs.
+//!
+//! Rapier has no generalized-force API: a joint torque τ is applied as `+τ·axis` on the child
+//! body and `−τ·axis` on the parent (a prismatic force as an equal and opposite pair at one
+//! point), where the world axis is the DOF's column of `body_jacobian`. The pair cancels on
+//! every ancestor DOF, so it is exactly τ on its own DOF. User forces persist in Rapier, so
+//! they are reset and re-applied every physics step.
+
+use nalgebra::{DMatrix, DVector, Isometry3, Matrix3, SymmetricEigen, Vector3};
+use rapier3d_f64::prelude::*;
+
+use crate::profile::{total_torque, TorqueProfile};
+use crate::robot::{Geometry, Inertial, JointKind, RobotModel};
+use crate::{JointState, Plant, SimError};
+
+/// Physics settings of an arm world.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ArmOptions {
+    /// Physics step, s; it divides the control period.
+    pub dt: f64,
+    /// Rapier solver iterations (substeps) per physics step.
+    pub solver_iterations: usize,
+    /// Gravity in the world frame, m/s².
+    pub gravity: Vector3<f64>,
+    /// Ignore the URDF's `<dynamics damping friction>` ("ideal joints").
+    pub ideal_joints: bool,
+    /// Pose of the root link in the world.
+    pub base_pose: Isometry3<f64>,
+    /// Build colliders from the URDF's collision geometry.
+    pub colliders: bool,
+}
+
+impl Default for ArmOptions {
+    fn default() -> Self {
+        ArmOptions {
+            dt: 1e-3,
+            solver_iterations: 1,
+            gravity: Vector3::new(0.0, 0.0, -9.81),
+            ideal_joints: false,
+            base_pose: Isometry3::identity(),
+            colliders: true,
+        }
+    }
+}
+
+/// One degree of freedom as Rapier indexes it.
+#[derive(Clone, Debug, PartialEq)]
+struct Dof {
+    /// Index into the model's joints.
+    joint: usize,
+    /// Multibody link of the child body.
+    link_id: usize,
+    /// Index into the multibody's generalized vectors.
+    index: usize,
+    prismatic: bool,
+    child: RigidBodyHandle,
+    parent: RigidBodyHandle,
+}
+
+/// A URDF arm in a Rapier world: the model plus everything that changes.
+pub struct Arm {
+    pub model: RobotModel,
+    pub options: ArmOptions,
+    world: PhysicsWorld,
+    /// Rigid body of each link, in model order.
+    bodies: Vec<RigidBodyHandle>,
+    /// Any multibody joint handle, to reach the multibody.
+    handle: MultibodyJointHandle,
+    dofs: Vec<Dof>,
+    /// Torque held by each DOF, N·m (N).
+    torques: Vec<f64>,
+    /// External torque profiles per DOF.
+    profiles: Vec<Vec<TorqueProfile>>,
+    /// Velocity before the last physics step, for the measured acceleration.
+    previous_velocity: Vec<f64>,
+    time: f64,
+}
+
+fn vector(v: &Vector3<f64>) -> Vector {
+    Vector::new(v.x, v.y, v.z)
+}
+
+fn pose(iso: &Isometry3<f64>) -> Pose {
+    let q = iso.rotation.coords;
+    Pose::from_parts(
+        vector(&iso.translation.vector),
+        Rotation::from_xyzw(q.x, q.y, q.z, q.w),
+    )
+}
+
+fn isometry(p: &Pose) -> Isometry3<f64> {
+    let t = p.translation;
+    let r = p.rotation;
+    Isometry3::from_parts(
+        nalgebra::Translation3::new(t.x, t.y, t.z),
+        nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(r.w, r.x, r.y, r.z)),
+    )
+}
+
+/// Mass properties with principal axes computed robustly: the tensor is scaled to O(1) before
+/// the eigen-decomposition (glamx's solver has an absolute threshold that gives tiny tensors,
+/// like the Panda fingers', a wrong frame), then scaled back.
+pub fn mass_properties(inertial: &Inertial) -> MassProperties {
+    let scale = inertial.inertia.amax();
+    let (principal, frame) = if scale > 0.0 {
+        let eig = SymmetricEigen::new(inertial.inertia / scale);
+        let mut basis = eig.eigenvectors;
+        if basis.determinant() < 0.0 {
+            basis.column_mut(2).neg_mut();
+        }
+        let rotation = nalgebra::UnitQuaternion::from_matrix(&basis);
+        (eig.eigenvalues * scale, rotation)
+    } else {
+        (Vector3::zeros(), nalgebra::UnitQuaternion::identity())
+    };
+    let q = frame.coords;
+    MassProperties::with_principal_inertia_frame(
+        vector(&inertial.com),
+        inertial.mass,
+        vector(&principal),
+        Rotation::from_xyzw(q.x, q.y, q.z, q.w),
+    )
+}
+
+fn collider(geometry: &Geometry) -> Result<ColliderBuilder, String> {
+    Ok(match geometry {
+        Geometry::Box { size } => ColliderBuilder::cuboid(size.x / 2.0, size.y / 2.0, size.z / 2.0),
+        Geometry::Sphere { radius } => ColliderBuilder::ball(*radius),
+        Geometry::Cylinder { radius, length } => {
+            // URDF cylinders lie along z, Rapier's along y.
+            ColliderBuilder::cylinder(length / 2.0, *radius)
+                .rotation(Vector::new(std::f64::consts::FRAC_PI_2, 0.0, 0.0))
+        }
+        Geometry::Capsule { radius, length } => ColliderBuilder::capsule_z(length / 2.0, *radius),
+        Geometry::Mesh { path, scale } => {
+            let scene = mesh_loader::Loader::default()
+                .load(path)
+                .map_err(|e| format!("{}: cannot load mesh: {e}", path.display()))?;
+            let points: Vec<Vector> = scene
+                .meshes
+                .iter()
+                .flat_map(|m| m.vertices.iter())
+                .map(|v| {
+                    Vector::new(
+                        f64::from(v[0]) * scale.x,
+                        f64::from(v[1]) * scale.y,
+                        f64::from(v[2]) * scale.z,
+                    )
+                })
+                .collect();
+            ColliderBuilder::convex_hull(&points)
+                .ok_or_else(|| format!("{}: mesh has no convex hull", path.display()))?
+        }
+    })
+}
+
+fn joint_frame_rotation(axis: &Vector3<f64>) -> Rotation {
+    // Rapier's free axis is local X: rotate X onto the URDF axis.
+    Rotation::from_rotation_arc(Vector::X, vector(axis))
+}
+
+impl Arm {
+    /// Builds the arm at q = 0 (locked joints at their lock position).
+    pub fn new(model: RobotModel, options: ArmOptions) -> Result<Self, SimError> {
+        let parameter = |field: &str, message: String| SimError::Parameter {
+            field: field.to_string(),
+            message,
+        };
+        if !(options.dt.is_finite() && options.dt > 0.0) {
+            return Err(parameter("dt", format!("must be finite and > 0, got {}", options.dt)));
+        }
+        if options.solver_iterations == 0 {
+            return Err(parameter("solver_iterations", "must be at least 1".into()));
+        }
+        let mut world = PhysicsWorld::new();
+        world.gravity = vector(&options.gravity);
+        world.integration_parameters.dt = options.dt;
+        world.integration_parameters.num_solver_iterations = options.solver_iterations;
+        let zero = vec![0.0; model.dofs().count()];
+        let poses = model.forward_kinematics(&zero);
+        let mut bodies = Vec::with_capacity(model.links.len());
+        for (i, link) in model.links.iter().enumerate() {
+            let builder = if i == model.root {
+                RigidBodyBuilder::fixed()
+            } else {
+                RigidBodyBuilder::dynamic().can_sleep(false)
+            };
+            let mut body = builder.pose(pose(&(options.base_pose * poses[i]))).build();
+            if let Some(inertial) = &link.inertial {
+                body.set_additional_mass_properties(mass_properties(inertial), false);
+            }
+            let handle = world.bodies.insert(body);
+            if options.colliders {
+                for (k, shape) in link.collisions.iter().enumerate() {
+                    let c = collider(&shape.geometry)
+                        .map_err(|m| parameter(&format!("link {} collision {k}", link.name), m))?
+                        .position(pose(&shape.origin))
+                        .density(0.0)
+                        .build();
+                    world.colliders.insert_with_parent(c, handle, &mut world.bodies);
+                }
+            }
+            bodies.push(handle);
+        }
+        let handles = Self::insert_joints(&model, &mut world, &bodies)?;
+        let handle = *handles
+            .iter()
+            .flatten()
+            .next()
+            .ok_or_else(|| parameter("robot", "has no joints".into()))?;
+        // A new multibody has a 6-DOF free root until the first step collapses it: settle it
+        // with a zero-length step before reading DOF indices.
+        world.integration_parameters.dt = 0.0;
+        world.step();
+        world.integration_parameters.dt = options.dt;
+        let mut dofs = Vec::new();
+        for (j, joint) in model.joints.iter().enumerate() {
+            let Some(h) = handles[j] else { continue };
+            if !joint.is_dof() {
+                continue;
+            }
+            let (mb, link_id) = world
+                .multibody_joints
+                .get(h)
+                .ok_or_else(|| parameter(&format!("joint {}", joint.name), "was not inserted".into()))?;
+            let link = mb.link(link_id).expect("link of a live handle");
+            dofs.push(Dof {
+                joint: j,
+                link_id,
+                index: link.assembly_id(),
+                prismatic: joint.kind == JointKind::Prismatic,
+                child: bodies[joint.child],
+                parent: bodies[joint.parent],
+            });
+        }
+        let n = dofs.len();
+        let mut arm = Arm {
+            model,
+            options,
+            world,
+            bodies,
+            handle,
+            dofs,
+            torques: vec![0.0; n],
+            profiles: vec![Vec::new(); n],
+            previous_velocity: vec![0.0; n],
+            time: 0.0,
+        };
+        arm.set_joint_dynamics();
+        Ok(arm)
+    }
+
+    /// Inserts every joint, parents before children; returns the handle per model joint.
+    fn insert_joints(
+        model: &RobotModel,
+        world: &mut PhysicsWorld,
+        bodies: &[RigidBodyHandle],
+    ) -> Result<Vec<Option<MultibodyJointHandle>>, SimError> {
+        let mut handles = vec![None; model.joints.len()];
+        let mut placed = vec![false; model.links.len()];
+        placed[model.root] = true;
+        let mut progress = true;
+        while progress {
+            progress = false;
+            for (j, joint) in model.joints.iter().enumerate() {
+                if !placed[joint.parent] || placed[joint.child] {
+                    continue;
+                }
+                let rotation = joint_frame_rotation(&joint.axis);
+                let (locked_axes, frame1) = match (joint.kind, joint.locked_at) {
+                    (JointKind::Fixed, _) => (JointAxesMask::LOCKED_FIXED_AXES, joint.origin),
+                    (_, Some(q)) => (JointAxesMask::LOCKED_FIXED_AXES, joint.transform(q)),
+                    (JointKind::Prismatic, None) => (JointAxesMask::LOCKED_PRISMATIC_AXES, joint.origin),
+                    (_, None) => (JointAxesMask::LOCKED_REVOLUTE_AXES, joint.origin),
+                };
+                let mut frame1 = pose(&frame1);
+                frame1.rotation = frame1.rotation * rotation;
+                let mut builder = GenericJointBuilder::new(locked_axes)
+                    .local_frame1(frame1)
+                    .local_frame2(Pose::from_parts(Vector::ZERO, rotation))
+                    .contacts_enabled(false);
+                if let (Some([lo, hi]), true) = (joint.limits, joint.is_dof()) {
+                    let axis = if joint.kind == JointKind::Prismatic {
+                        JointAxis::LinX
+                    } else {
+                        JointAxis::AngX
+                    };
+                    builder = builder.limits(axis, [lo, hi]);
+                }
+                let h = world.multibody_joints.insert(
+                    bodies[joint.parent],
+                    bodies[joint.child],
+                    builder.build(),
+                    true,
+                );
+                if h.is_none() {
+                    return Err(SimError::Parameter {
+                        field: format!("joint {}", joint.name),
+                        message: "Rapier refused the joint (does it close a loop?)".into(),
+                    });
+                }
+                handles[j] = h;
+                placed[joint.child] = true;
+                progress = true;
+            }
+        }
+        Ok(handles)
+    }
+
+    /// Clears Rapier's default 0.1 N·m·s/rad damping and applies the URDF's own dynamics
+    /// unless the joints are ideal.
+    fn set_joint_dynamics(&mut self) {
+        let (mb, _) = self.world.multibody_joints.get_mut(self.handle).expect("live multibody");
+        mb.damping_mut().fill(0.0);
+        mb.frictions_mut().fill(0.0);
+        if self.options.ideal_joints {
+            return;
+        }
+        for d in &self.dofs {
+            let j = &self.model.joints[d.joint];
+            mb.damping_mut()[d.index] = j.damping;
+            mb.frictions_mut()[d.index] = j.friction;
+        }
+    }
+
+    fn multibody(&self) -> &Multibody {
+        self.world.multibody_joints.get(self.handle).expect("live multibody").0
+    }
+
+    /// Number of DOFs.
+    pub fn dof_count(&self) -> usize {
+        self.dofs.len()
+    }
+
+    /// Index of the DOF called `name`.
+    pub fn dof_index(&self, name: &str) -> Option<usize> {
+        self.dofs.iter().position(|d| self.model.joints[d.joint].name == name)
+    }
+
+    /// Joint positions, rad (m), in DOF order.
+    pub fn positions(&self) -> Vec<f64> {
+        let mb = self.multibody();
+        self.dofs
+            .iter()
+            .map(|d| {
+                let coords = mb.link(d.link_id).expect("live link").joint().coords();
+                coords[if d.prismatic { 0 } else { 3 }]
+            })
+            .collect()
+    }
+
+    /// Joint velocities, rad/s (m/s), in DOF order.
+    pub fn velocities(&self) -> Vec<f64> {
+        let v = self.multibody().generalized_velocity();
+        self.dofs.iter().map(|d| v[d.index]).collect()
+    }
+
+    /// Sets q and q̇ (DOF order) and updates link poses.
+    pub fn set_state(&mut self, q: &[f64], qd: &[f64]) {
+        let current = self.positions();
+        let (mb, _) = self.world.multibody_joints.get_mut(self.handle).expect("live multibody");
+        let mut displacement = vec![0.0; mb.ndofs()];
+        for (i, d) in self.dofs.iter().enumerate() {
+            displacement[d.index] = q[i] - current[i];
+        }
+        mb.apply_displacements(&displacement);
+        let mut v = mb.generalized_velocity_mut();
+        v.fill(0.0);
+        for (i, d) in self.dofs.iter().enumerate() {
+            v[d.index] = qd[i];
+        }
+        mb.forward_kinematics(&self.world.bodies, false);
+        mb.update_rigid_bodies(&mut self.world.bodies, true);
+        self.previous_velocity = qd.to_vec();
+    }
+
+    /// Makes a prismatic DOF the paper's plant `m q̈ + b q̇ + k q = τ`: the child link's mass
+    /// becomes `mass` (kg, inertia kept), the DOF gets damping `damping` (N·s/m) and a spring
+    /// `stiffness` (N/m) to q = 0, both implicit in Rapier.
+    pub fn set_linear_plant(
+        &mut self,
+        dof: usize,
+        mass: f64,
+        damping: f64,
+        stiffness: f64,
+    ) -> Result<(), SimError> {
+        let d = self.dofs.get(dof).cloned().ok_or_else(|| SimError::Parameter {
+            field: "plant".into(),
+            message: format!("no DOF {dof}"),
+        })?;
+        if !d.prismatic {
+            return Err(SimError::Parameter {
+                field: format!("joint {}", self.model.joints[d.joint].name),
+                message: "the paper plant needs a prismatic joint".into(),
+            });
+        }
+        let link = &self.model.links[self.model.joints[d.joint].child];
+        let mut inertial = link.inertial.unwrap_or(Inertial {
+            mass,
+            com: Vector3::zeros(),
+            inertia: Matrix3::identity() * 1e-3,
+        });
+        inertial.mass = mass;
+        let body = &mut self.world.bodies[d.child];
+        body.set_additional_mass_properties(mass_properties(&inertial), true);
+        body.recompute_mass_properties_from_colliders(&self.world.colliders);
+        let (mb, _) = self.world.multibody_joints.get_mut(self.handle).expect("live multibody");
+        mb.damping_mut()[d.index] = damping;
+        mb.link_mut(d.link_id)
+            .expect("live link")
+            .joint
+            .set_spring(0, stiffness, 0.0);
+        Ok(())
+    }
+
+    /// Adds an external torque profile on a DOF (see [`Arm::dof_index`]).
+    pub fn add_torque_profile(&mut self, dof: usize, profile: TorqueProfile) {
+        self.profiles[dof].push(profile);
+    }
+
+    /// World axis of a DOF: its column of the child's body Jacobian (angular rows for a
+    /// revolute DOF, linear rows for a prismatic one).
+    fn world_axis(&self, mb: &Multibody, d: &Dof) -> Vector {
+        let j = mb.body_jacobian(d.link_id);
+        let r = if d.prismatic { 0 } else { 3 };
+        Vector::new(j[(r, d.index)], j[(r + 1, d.index)], j[(r + 2, d.index)])
+    }
+
+    /// Resets user forces and applies every DOF's torque (held plus external profiles).
+    fn apply_torques(&mut self) {
+        for h in &self.bodies {
+            let b = &mut self.world.bodies[*h];
+            b.reset_forces(false);
+            b.reset_torques(false);
+        }
+        let mb = self.world.multibody_joints.get(self.handle).expect("live multibody").0;
+        let pairs: Vec<(Dof, Vector, f64)> = self
+            .dofs
+            .iter()
+            .enumerate()
+            .map(|(i, d)| {
+                let tau = self.torques[i] + total_torque(&self.profiles[i], self.time);
+                (d.clone(), self.world_axis(mb, d), tau)
+            })
+            .collect();
+        for (d, axis, tau) in pairs {
+            if d.prismatic {
+                let point = self.world.bodies[d.child].center_of_mass();
+                self.world.bodies[d.child].add_force_at_point(axis * tau, point, true);
+                self.world.bodies[d.parent].add_force_at_point(-axis * tau, point, true);
+            } else {
+                self.world.bodies[d.child].add_torque(axis * tau, true);
+                self.world.bodies[d.parent].add_torque(-axis * tau, true);
+            }
+        }
+    }
+
+    /// One physics step of `options.dt` with the held torques.
+    pub fn physics_step(&mut self) {
+        self.previous_velocity = self.velocities();
+        self.apply_torques();
+        self.world.step();
+        self.time += self.options.dt;
+    }
+
+    /// Holds `torques` (DOF order) and advances by `duration` s in physics steps.
+    pub fn advance(&mut self, torques: &[f64], duration: f64) -> Result<(), SimError> {
+        let steps = (duration / self.options.dt).round();
+        if steps < 1.0 || (steps * self.options.dt - duration).abs() > 1e-9 * duration {
+            return Err(SimError::Parameter {
+                field: "control_period".into(),
+                message: format!(
+                    "{duration} s is not a whole multiple of the physics step {} s",
+                    self.options.dt
+                ),
+            });
+        }
+        self.torques.copy_from_slice(torques);
+        for _ in 0..steps as usize {
+            self.physics_step();
+        }
+        Ok(())
+    }
+
+    /// The joint-space mass matrix `M(q)` at the current state, from the body Jacobians and
+    /// the links' mass properties as Rapier holds them: `Σ m·J_vᵀJ_v + J_ωᵀ·I·J_ω`.
+    /// (Rapier's own LU is of its augmented mass, which adds dt·damping and armature.)
+    pub fn mass_matrix(&self) -> DMatrix<f64> {
+        let mb = self.multibody();
+        let n = self.dofs.len();
+        let mut m = DMatrix::zeros(n, n);
+        for link in mb.links() {
+            let body = &self.world.bodies[link.rigid_body_handle()];
+            let props = &body.mass_properties().local_mprops;
+            if props.inv_mass == 0.0 {
+                continue;
+            }
+            let mass = 1.0 / props.inv_mass;
+            let inertia = world_inertia(body.position(), props);
+            let jac = mb.body_jacobian(link.link_id());
+            let (jv, jw) = self.dof_columns(jac);
+            m += mass * jv.transpose() * &jv + jw.transpose() * inertia * &jw;
+        }
+        m
+    }
+
+    /// Linear and angular Jacobian rows restricted to the DOF columns (3×n each).
+    fn dof_columns(&self, jac: &nalgebra::OMatrix<f64, nalgebra::U6, nalgebra::Dyn>) -> (DMatrix<f64>, DMatrix<f64>) {
+        let n = self.dofs.len();
+        let mut jv = DMatrix::zeros(3, n);
+        let mut jw = DMatrix::zeros(3, n);
+        for (c, d) in self.dofs.iter().enumerate() {
+            for r in 0..3 {
+                jv[(r, c)] = jac[(r, d.index)];
+                jw[(r, c)] = jac[(r + 3, d.index)];
+            }
+        }
+        (jv, jw)
+    }
+
+    /// The joint torques `g(q)` that hold the arm still against gravity, N·m (N).
+    pub fn gravity_torque(&self) -> DVector<f64> {
+        let mb = self.multibody();
+        let g = &self.options.gravity;
+        let mut tau = DVector::zeros(self.dofs.len());
+        for link in mb.links() {
+            let body = &self.world.bodies[link.rigid_body_handle()];
+            let props = &body.mass_properties().local_mprops;
+            if props.inv_mass == 0.0 {
+                continue;
+            }
+            let (jv, _) = self.dof_columns(mb.body_jacobian(link.link_id()));
+            tau -= jv.transpose() * (g * (1.0 / props.inv_mass));
+        }
+        tau
+    }
+
+    /// Rapier's free acceleration of the last substep (before constraints), DOF order.
+    pub fn free_acceleration(&self) -> Vec<f64> {
+        let a = self.multibody().generalized_acceleration();
+        self.dofs.iter().map(|d| a[d.index]).collect()
+    }
+
+    /// World pose of every link, model order.
+    pub fn link_poses(&self) -> Vec<Isometry3<f64>> {
+        self.bodies
+            .iter()
+            .map(|h| isometry(self.world.bodies[*h].position()))
+            .collect()
+    }
+
+    /// Kinetic plus gravitational potential energy, J.
+    pub fn energy(&self) -> f64 {
+        let qd = DVector::from_vec(self.velocities());
+        let kinetic = 0.5 * (qd.transpose() * self.mass_matrix() * &qd)[(0, 0)];
+        let g = &self.options.gravity;
+        let potential: f64 = self
+            .bodies
+            .iter()
+            .map(|h| {
+                let b = &self.world.bodies[*h];
+                let props = &b.mass_properties().local_mprops;
+                if props.inv_mass == 0.0 {
+                    return 0.0;
+                }
+                let c = b.center_of_mass();
+                -(c.x * g.x + c.y * g.y + c.z * g.z) / props.inv_mass
+            })
+            .sum();
+        kinetic + potential
+    }
+}
+
+/// Inertia tensor about the centre of mass in world axes.
+fn world_inertia(body_pose: &Pose, props: &MassProperties) -> Matrix3<f64> {
+    let frame = props.principal_inertia_local_frame;
+    let inv = props.inv_principal_inertia;
+    let principal = |v: f64| if v == 0.0 { 0.0 } else { 1.0 / v };
+    let diag = Matrix3::from_diagonal(&Vector3::new(principal(inv.x), principal(inv.y), principal(inv.z)));
+    let r_local = isometry(&Pose::from_parts(Vector::ZERO, frame)).rotation.to_rotation_matrix();
+    let r_body = isometry(body_pose).rotation.to_rotation_matrix();
+    let r = r_body.matrix() * r_local.matrix();
+    r * diag * r.transpose()
+}
+
+impl Plant for Arm {
+    fn joint_names(&self) -> Vec<String> {
+        self.dofs.iter().map(|d| self.model.joints[d.joint].name.clone()).collect()
+    }
+
+    fn time(&self) -> f64 {
+        self.time
+    }
+
+    fn read(&self, out: &mut [JointState]) {
+        let q = self.positions();
+        let v = self.velocities();
+        for (i, s) in out.iter_mut().enumerate() {
+            *s = JointState {
+                position: q[i],
+                velocity: v[i],
+                acceleration: (v[i] - self.previous_velocity[i]) / self.options.dt,
+                external_torque: total_torque(&self.profiles[i], self.time),
+            };
+        }
+    }
+
+    fn step(&mut self, torques: &[f64], duration: f64) -> Result<(), SimError> {
+        self.advance(torques, duration)
+    }
+}
