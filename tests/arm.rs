@@ -378,3 +378,78 @@ fn reading_and_stepping_through_the_plant_interface_holds_the_torque() {
     let err = arm.step(&[0.0, 0.0], 0.0105).unwrap_err();
     assert!(err.to_string().contains("control_period"), "{err}");
 }
+
+#[test]
+fn payload_adds_its_gravity_torque_and_reports_it_as_external() {
+    // A 1.5 kg point mass at the planar arm's tip (0.4 m along link 2):
+    // Δg = −g·m_p·[L1·c1 + L2·c12, L2·c12].
+    let mut arm = Arm::new(load("planar_2link/planar_2link.urdf"), exact_options()).unwrap();
+    let link2 = arm.model.link_index("link2").unwrap();
+    let q = [0.4, -0.9];
+    arm.set_state(&q, &[0.0, 0.0]);
+    let before = arm.gravity_torque();
+    let payload = tddob_sim::robot::Inertial {
+        mass: 1.5,
+        com: Vector3::new(0.4, 0.0, 0.0),
+        inertia: Matrix3::zeros(),
+    };
+    arm.set_payload(link2, Some(payload));
+    arm.set_state(&q, &[0.0, 0.0]);
+    let (c1, c12) = (q[0].cos(), (q[0] + q[1]).cos());
+    let expected = Vector2::new(-G * 1.5 * (L1 * c1 + 0.4 * c12), -G * 1.5 * 0.4 * c12);
+    let added = arm.gravity_torque() - &before;
+    assert!(relative(added.as_slice(), expected.as_slice()) < 1e-9, "{added} vs {expected}");
+    // The payload's gravity is the external torque the arm reports (with the opposite sign:
+    // it acts on the joints, g is what holds them).
+    let external = arm.external_torque();
+    assert!(relative(&external, (-expected).as_slice()) < 1e-9, "{external:?}");
+    // Holding with the new g(q) keeps the loaded arm still.
+    let hold = arm.gravity_torque();
+    let a = free_acceleration(&mut arm, &q, hold.as_slice());
+    assert!(a.iter().all(|x| x.abs() < 1e-9), "{a:?}");
+    // Detached, the arm is as before.
+    arm.set_payload(link2, None);
+    arm.set_state(&q, &[0.0, 0.0]);
+    assert!(relative(arm.gravity_torque().as_slice(), before.as_slice()) < 1e-12);
+}
+
+#[test]
+fn arm_resting_on_an_obstacle_is_held_by_the_contact_torque() {
+    // The planar arm with its elbow locked straight, lying on a frictionless box: at rest the
+    // contact torque Jᵀ·F equals the gravity torque g(q).
+    let model = robot::load(
+        &robots().join("planar_2link/planar_2link.urdf"),
+        &LoadOptions { locked: BTreeMap::from([("elbow".to_string(), 0.0)]), ..LoadOptions::default() },
+    )
+    .unwrap();
+    let options = ArmOptions { solver_iterations: 4, colliders: true, ..exact_options() };
+    let mut arm = Arm::new(model, options).unwrap();
+    arm.add_obstacle(&tddob_sim::Obstacle {
+        shape: tddob_sim::ObstacleShape::Box { half_extents: Vector3::new(0.15, 0.2, 0.05) },
+        pose: nalgebra::Isometry3::translation(0.75, 0.0, -0.2),
+        friction: 0.0,
+    });
+    // Let it fall on the box, with a damping torque to settle.
+    for _ in 0..3000 {
+        let v = arm.velocities()[0];
+        arm.advance(&[-2.0 * v], 1e-3).unwrap();
+    }
+    let v = arm.velocities()[0];
+    assert!(v.abs() < 1e-4, "still moving at {v} rad/s");
+    let g = arm.gravity_torque()[0];
+    let contact = arm.external_torque()[0];
+    assert!(arm.contact_force() > 1.0, "no contact");
+    assert!((contact - g).abs() < 0.01 * g.abs(), "contact torque {contact} vs g(q) {g}");
+}
+
+#[test]
+fn mass_scale_scales_the_mass_matrix_and_gravity() {
+    let q = [0.2, 1.1];
+    let at = |scale: f64| {
+        let mut arm = Arm::new(load("planar_2link/planar_2link.urdf"), ArmOptions { mass_scale: scale, ..exact_options() }).unwrap();
+        arm.set_state(&q, &[0.0, 0.0]);
+        (arm.mass_matrix(), arm.gravity_torque())
+    };
+    let ((m1, g1), (m2, g2)) = (at(1.0), at(1.3));
+    assert!((m2 - m1 * 1.3).norm() < 1e-12 && (g2 - g1 * 1.3).norm() < 1e-12);
+}

@@ -29,6 +29,9 @@ pub struct ArmOptions {
     pub base_pose: Isometry3<f64>,
     /// Build colliders from the URDF's collision geometry.
     pub colliders: bool,
+    /// Every link's mass and inertia are multiplied by this (model mismatch: the simulated
+    /// arm differs from the URDF a controller's nominal model is taken from).
+    pub mass_scale: f64,
 }
 
 impl Default for ArmOptions {
@@ -40,6 +43,7 @@ impl Default for ArmOptions {
             ideal_joints: false,
             base_pose: Isometry3::identity(),
             colliders: true,
+            mass_scale: 1.0,
         }
     }
 }
@@ -75,6 +79,90 @@ pub struct Arm {
     /// Velocity before the last physics step, for the measured acceleration.
     previous_velocity: Vec<f64>,
     time: f64,
+    /// Multibody link id of each model link (`None` for a link outside the multibody).
+    link_ids: Vec<Option<usize>>,
+    /// A payload carried by each link.
+    payloads: Vec<Option<Inertial>>,
+    /// Wrench pulses on links.
+    wrenches: Vec<WrenchPulse>,
+    /// Bodies of the static obstacles.
+    obstacles: Vec<RigidBodyHandle>,
+    /// Joint-space torque of the contacts of the last physics step, N·m (N), DOF order.
+    contact_torque: Vec<f64>,
+    /// Sum of contact normal force magnitudes of the last physics step, N.
+    contact_force: f64,
+}
+
+/// A force and torque on a link over a time window (world frame, at the link's COM).
+#[derive(Clone, Debug, PartialEq)]
+pub struct WrenchPulse {
+    /// Model link index.
+    pub link: usize,
+    /// N.
+    pub force: Vector3<f64>,
+    /// N·m.
+    pub torque: Vector3<f64>,
+    /// Window [start, end), s.
+    pub start: f64,
+    pub end: f64,
+}
+
+/// One contact point on the arm.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Contact {
+    /// Model link index.
+    pub link: usize,
+    /// World point where the solver applied the force, m.
+    pub point: Vector3<f64>,
+    /// Normal force on the arm, N.
+    pub force: Vector3<f64>,
+}
+
+/// A static obstacle's shape.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ObstacleShape {
+    /// Half extents, m.
+    Box { half_extents: Vector3<f64> },
+    Sphere { radius: f64 },
+    /// Along the obstacle's z, full length.
+    Cylinder { radius: f64, length: f64 },
+}
+
+/// A static obstacle in the world.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Obstacle {
+    pub shape: ObstacleShape,
+    pub pose: Isometry3<f64>,
+    /// Coulomb friction coefficient; 0 makes the contact force purely normal.
+    pub friction: f64,
+}
+
+/// Inertial of two bodies rigidly joined, about their common centre of mass.
+pub fn combine(a: &Inertial, b: &Inertial) -> Inertial {
+    let mass = a.mass + b.mass;
+    let com = (a.com * a.mass + b.com * b.mass) / mass;
+    let shifted = |i: &Inertial| {
+        let d = i.com - com;
+        i.inertia + i.mass * (Matrix3::identity() * d.norm_squared() - d * d.transpose())
+    };
+    Inertial {
+        mass,
+        com,
+        inertia: shifted(a) + shifted(b),
+    }
+}
+
+/// A link inertial with mass and inertia multiplied by `scale`.
+fn scaled(inertial: Option<Inertial>, scale: f64) -> Option<Inertial> {
+    inertial.map(|i| Inertial {
+        mass: i.mass * scale,
+        inertia: i.inertia * scale,
+        ..i
+    })
+}
+
+fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
+    Matrix3::new(0.0, -v.z, v.y, v.z, 0.0, -v.x, -v.y, v.x, 0.0)
 }
 
 fn vector(v: &Vector3<f64>) -> Vector {
@@ -170,6 +258,9 @@ impl Arm {
         if !(options.dt.is_finite() && options.dt > 0.0) {
             return Err(parameter("dt", format!("must be finite and > 0, got {}", options.dt)));
         }
+        if !(options.mass_scale.is_finite() && options.mass_scale > 0.0) {
+            return Err(parameter("mass_scale", format!("must be finite and > 0, got {}", options.mass_scale)));
+        }
         if options.solver_iterations == 0 {
             return Err(parameter("solver_iterations", "must be at least 1".into()));
         }
@@ -187,8 +278,8 @@ impl Arm {
                 RigidBodyBuilder::dynamic().can_sleep(false)
             };
             let mut body = builder.pose(pose(&(options.base_pose * poses[i]))).build();
-            if let Some(inertial) = &link.inertial {
-                body.set_additional_mass_properties(mass_properties(inertial), false);
+            if let Some(inertial) = scaled(link.inertial, options.mass_scale) {
+                body.set_additional_mass_properties(mass_properties(&inertial), false);
             }
             let handle = world.bodies.insert(body);
             if options.colliders {
@@ -235,6 +326,14 @@ impl Arm {
             });
         }
         let n = dofs.len();
+        let link_ids = bodies
+            .iter()
+            .map(|h| world.multibody_joints.rigid_body_link(*h).map(|l| l.id))
+            .collect();
+        if let Some((mb, _)) = world.multibody_joints.get_mut(handle) {
+            mb.set_self_contacts_enabled(false);
+        }
+        let links = model.links.len();
         let mut arm = Arm {
             model,
             options,
@@ -246,6 +345,12 @@ impl Arm {
             profiles: vec![Vec::new(); n],
             previous_velocity: vec![0.0; n],
             time: 0.0,
+            link_ids,
+            payloads: vec![None; links],
+            wrenches: Vec::new(),
+            obstacles: Vec::new(),
+            contact_torque: vec![0.0; n],
+            contact_force: 0.0,
         };
         arm.set_joint_dynamics();
         Ok(arm)
@@ -414,6 +519,143 @@ impl Arm {
         Ok(())
     }
 
+    /// Attaches `payload` (an inertial in the link frame) to model link `link`, or detaches
+    /// the link's payload with `None`. The link's mass properties become the URDF inertial
+    /// plus the payload.
+    pub fn set_payload(&mut self, link: usize, payload: Option<Inertial>) {
+        self.payloads[link] = payload;
+        let own = scaled(self.model.links[link].inertial, self.options.mass_scale);
+        let total = match (own, payload) {
+            (Some(a), Some(b)) => Some(combine(&a, &b)),
+            (a, b) => a.or(b),
+        };
+        let body = &mut self.world.bodies[self.bodies[link]];
+        let props = total.map_or_else(MassProperties::default, |i| mass_properties(&i));
+        body.set_additional_mass_properties(props, true);
+        body.recompute_mass_properties_from_colliders(&self.world.colliders);
+    }
+
+    /// Adds a wrench pulse.
+    pub fn add_wrench(&mut self, wrench: WrenchPulse) {
+        self.wrenches.push(wrench);
+    }
+
+    /// Adds a static obstacle.
+    pub fn add_obstacle(&mut self, obstacle: &Obstacle) {
+        let builder = match &obstacle.shape {
+            ObstacleShape::Box { half_extents: h } => ColliderBuilder::cuboid(h.x, h.y, h.z),
+            ObstacleShape::Sphere { radius } => ColliderBuilder::ball(*radius),
+            ObstacleShape::Cylinder { radius, length } => ColliderBuilder::cylinder(length / 2.0, *radius)
+                .rotation(Vector::new(std::f64::consts::FRAC_PI_2, 0.0, 0.0)),
+        };
+        let body = self
+            .world
+            .bodies
+            .insert(RigidBodyBuilder::fixed().pose(pose(&obstacle.pose)));
+        let collider = builder
+            .friction(obstacle.friction)
+            .friction_combine_rule(CoefficientCombineRule::Min)
+            .build();
+        self.world
+            .colliders
+            .insert_with_parent(collider, body, &mut self.world.bodies);
+        self.obstacles.push(body);
+    }
+
+    /// Linear Jacobian (3×n, DOF columns) of a world point fixed to model link `link`.
+    pub fn point_jacobian(&self, link: usize, point: &Vector3<f64>) -> Option<DMatrix<f64>> {
+        let id = self.link_ids[link]?;
+        let mb = self.multibody();
+        let (jv, jw) = self.dof_columns(mb.body_jacobian(id));
+        let c = self.world.bodies[self.bodies[link]].center_of_mass();
+        let r = point - Vector3::new(c.x, c.y, c.z);
+        let rotate = DMatrix::from_column_slice(3, 3, skew(&r).as_slice());
+        Some(jv - rotate * jw)
+    }
+
+    /// World centre of mass of a model link's payload, if it carries one.
+    pub fn payload_position(&self, link: usize) -> Option<Vector3<f64>> {
+        let p = self.payloads[link]?;
+        Some(self.link_poses()[link] * nalgebra::Point3::from(p.com)).map(|p| p.coords)
+    }
+
+    /// The true external joint torque at the current state, DOF order: injected profiles,
+    /// the gravity of payloads, wrench pulses and the contacts of the last physics step.
+    pub fn external_torque(&self) -> Vec<f64> {
+        let mut tau = DVector::from_vec(self.contact_torque.clone());
+        for (i, profile) in self.profiles.iter().enumerate() {
+            tau[i] += total_torque(profile, self.time);
+        }
+        for (link, p) in self.payloads.iter().enumerate() {
+            let (Some(p), Some(at)) = (p, self.payload_position(link)) else { continue };
+            if let Some(j) = self.point_jacobian(link, &at) {
+                tau += j.transpose() * (self.options.gravity * p.mass);
+            }
+        }
+        for w in self.active_wrenches() {
+            let Some(id) = self.link_ids[w.link] else { continue };
+            let (jv, jw) = self.dof_columns(self.multibody().body_jacobian(id));
+            tau += jv.transpose() * w.force + jw.transpose() * w.torque;
+        }
+        tau.as_slice().to_vec()
+    }
+
+    fn active_wrenches(&self) -> impl Iterator<Item = &WrenchPulse> {
+        let t = self.time;
+        self.wrenches.iter().filter(move |w| t >= w.start && t < w.end)
+    }
+
+    /// Sum of contact normal force magnitudes of the last physics step, N.
+    pub fn contact_force(&self) -> f64 {
+        self.contact_force
+    }
+
+    /// Contacts of the last physics step on the arm.
+    pub fn contacts(&self) -> Vec<Contact> {
+        let mut out = Vec::new();
+        let dt = self.options.dt;
+        for pair in self.world.contact_pairs() {
+            for m in pair.manifolds() {
+                let n = m.data.normal;
+                for pt in &m.points {
+                    let impulse = pt.data.impulse;
+                    if impulse == 0.0 {
+                        continue;
+                    }
+                    // The manifold normal points from collider 1 to collider 2.
+                    let sides = [(m.data.rigid_body1, pt.data.solver_dp1, -1.0), (m.data.rigid_body2, pt.data.solver_dp2, 1.0)];
+                    for (body, dp, sign) in sides {
+                        let Some(body) = body else { continue };
+                        if let Some(link) = self.bodies.iter().position(|b| *b == body) {
+                            let c = self.world.bodies[body].center_of_mass() + dp;
+                            let f = n * (impulse / dt * sign);
+                            out.push(Contact {
+                                link,
+                                point: Vector3::new(c.x, c.y, c.z),
+                                force: Vector3::new(f.x, f.y, f.z),
+                            });
+                        }
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    /// Maps the last step's contacts to joint space, `Σ J(p)ᵀ F`.
+    fn update_contact_torque(&mut self) {
+        let mut tau = DVector::zeros(self.dofs.len());
+        let mut total = 0.0;
+        for c in self.contacts() {
+            total += c.force.norm();
+            if let Some(j) = self.point_jacobian(c.link, &c.point) {
+                tau += j.transpose() * c.force;
+            }
+        }
+        self.contact_torque = tau.as_slice().to_vec();
+        self.contact_force = total;
+    }
+
     /// Adds an external torque profile on a DOF (see [`Arm::dof_index`]).
     pub fn add_torque_profile(&mut self, dof: usize, profile: TorqueProfile) {
         self.profiles[dof].push(profile);
@@ -444,6 +686,12 @@ impl Arm {
                 (d.clone(), self.world_axis(mb, d), tau)
             })
             .collect();
+        let wrenches: Vec<WrenchPulse> = self.active_wrenches().cloned().collect();
+        for w in wrenches {
+            let body = &mut self.world.bodies[self.bodies[w.link]];
+            body.add_force(vector(&w.force), true);
+            body.add_torque(vector(&w.torque), true);
+        }
         for (d, axis, tau) in pairs {
             if d.prismatic {
                 let point = self.world.bodies[d.child].center_of_mass();
@@ -462,6 +710,7 @@ impl Arm {
         self.apply_torques();
         self.world.step();
         self.time += self.options.dt;
+        self.update_contact_torque();
     }
 
     /// Holds `torques` (DOF order) and advances by `duration` s in physics steps.
@@ -596,12 +845,13 @@ impl Plant for Arm {
     fn read(&self, out: &mut [JointState]) {
         let q = self.positions();
         let v = self.velocities();
+        let external = self.external_torque();
         for (i, s) in out.iter_mut().enumerate() {
             *s = JointState {
                 position: q[i],
                 velocity: v[i],
                 acceleration: (v[i] - self.previous_velocity[i]) / self.options.dt,
-                external_torque: total_torque(&self.profiles[i], self.time),
+                external_torque: external[i],
             };
         }
     }

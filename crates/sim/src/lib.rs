@@ -5,11 +5,13 @@
 //! period (zero-order hold). The crate knows nothing of observers or controllers.
 
 pub mod arm;
+pub mod instruments;
 pub mod linear;
 pub mod profile;
 pub mod robot;
 
-pub use arm::{Arm, ArmOptions};
+pub use arm::{Arm, ArmOptions, Contact, Obstacle, ObstacleShape, WrenchPulse};
+pub use instruments::{Instrumented, SensorNoise};
 pub use linear::{LinearPlantModel, LinearPlantState};
 pub use profile::TorqueProfile;
 pub use robot::{LoadOptions, RobotError, RobotModel};
