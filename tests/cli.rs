@@ -208,3 +208,29 @@ fn paper_prints_the_table_for_every_plant_and_variant() {
         "{table}"
     );
 }
+
+#[test]
+fn inspect_json_reports_the_model_as_the_simulator_sees_it() {
+    let o = tddob(&["inspect", "robots/planar_2link/planar_2link.urdf", "--q", "0.3,-0.2", "--json"], &root());
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    for key in ["joints", "links", "mass_matrix", "gravity_torque", "free_acceleration"] {
+        assert!(r.get(key).is_some(), "missing {key}");
+    }
+    // M22 of the planar arm: m2·lc2² + I2 = 1·0.04 + 0.16/12.
+    let m22 = r["mass_matrix"][1][1].as_f64().unwrap();
+    assert!((m22 - (0.04 + 0.16 / 12.0)).abs() < 1e-12, "{m22}");
+    assert_eq!(r["joints"][0]["name"], "shoulder");
+    assert!((r["total_mass"].as_f64().unwrap() - 3.0).abs() < 1e-12);
+}
+
+#[test]
+fn inspect_of_a_broken_urdf_names_the_file_and_exits_2() {
+    let dir = scratch("inspect_broken");
+    let urdf = dir.join("broken.urdf");
+    std::fs::write(&urdf, "<robot name=\"x\"><link name=\"a\"><collision><geometry><mesh filename=\"package://gone/x.stl\"/></geometry></collision></link></robot>").unwrap();
+    let o = tddob(&["inspect", urdf.to_str().unwrap()], &root());
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("broken.urdf") && err.contains("package://gone/x.stl") && !err.contains("panicked"), "{err}");
+}

@@ -8,6 +8,7 @@
 
 pub mod error;
 pub mod experiment;
+pub mod inspect;
 pub mod metrics;
 pub mod paper;
 pub mod recording;

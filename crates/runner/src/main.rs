@@ -6,7 +6,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 use tddob::paper::{self, PaperOptions};
 use tddob::recording::Viewer;
-use tddob::{run_scene, scene, Error, RunOptions};
+use tddob::{inspect, run_scene, scene, Error, RunOptions};
 
 #[derive(Parser)]
 #[command(
@@ -40,6 +40,23 @@ enum Command {
         /// Do not write recording.rrd.
         #[arg(long, conflicts_with_all = ["spawn", "connect"])]
         no_recording: bool,
+    },
+    /// Print the robot model as the simulator sees it: joints, links, M(q), g(q), free q̈.
+    Inspect {
+        /// URDF file.
+        urdf: PathBuf,
+        /// Folder searched for package:// URIs (repeatable).
+        #[arg(long = "package-path", value_name = "DIR")]
+        package_paths: Vec<PathBuf>,
+        /// Hold a joint fixed, e.g. --lock panda_finger_joint1=0.02 (repeatable).
+        #[arg(long = "lock", value_name = "JOINT=VALUE")]
+        locked: Vec<String>,
+        /// Configuration, comma-separated, in DOF order [default: zeros].
+        #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+        q: Vec<f64>,
+        /// Print JSON (keys: joints, links, mass_matrix, gravity_torque, free_acceleration, ...).
+        #[arg(long)]
+        json: bool,
     },
     /// The paper's Section 3: every plant scene under every DOB variant, as a table.
     Paper {
@@ -93,6 +110,21 @@ fn run(cli: Cli) -> Result<(), Error> {
                 );
             }
             println!("wrote {}", report.out.display());
+            Ok(())
+        }
+        Command::Inspect {
+            urdf,
+            package_paths,
+            locked,
+            q,
+            json,
+        } => {
+            let report = inspect::inspect(&urdf, &package_paths, &locked, &q)?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&report).expect("report serialises"));
+            } else {
+                print!("{}", inspect::text(&report));
+            }
             Ok(())
         }
         Command::Paper {

@@ -704,6 +704,11 @@ impl Arm {
         }
     }
 
+    /// One bare `PhysicsWorld::step`, without the joint-space layer (for benchmarks).
+    pub fn bare_step(&mut self) {
+        self.world.step();
+    }
+
     /// One physics step of `options.dt` with the held torques.
     pub fn physics_step(&mut self) {
         self.previous_velocity = self.velocities();

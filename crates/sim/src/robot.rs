@@ -449,7 +449,7 @@ impl Loader<'_> {
                 return Err(self.invalid(
                     element,
                     format!(
-                        "<mimic joint=\"{}\"> is not supported; lock this joint in the scene (robot.locked_joints)",
+                        "<mimic joint=\"{}\"> is not supported; lock the joint (scene: robot.locked_joints, inspect: --lock)",
                         mimic.joint
                     ),
                 ));

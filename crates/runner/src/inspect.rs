@@ -1,0 +1,187 @@
+//! `tddob inspect`: the model as the simulator sees it, for diffing against MuJoCo, Pinocchio
+//! or Drake.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use serde::Serialize;
+use tddob_sim::robot::{self, JointKind, LoadOptions};
+use tddob_sim::{Arm, ArmOptions};
+
+use crate::error::Error;
+
+/// One joint as loaded.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct JointReport {
+    pub name: String,
+    /// `revolute`, `continuous`, `prismatic`, `fixed`, or `locked` (held by the options).
+    #[serde(rename = "type")]
+    pub kind: String,
+    /// Unit axis in the joint frame.
+    pub axis: [f64; 3],
+    /// [lower, upper], rad or m; null for none.
+    pub limits: Option<[f64; 2]>,
+    pub effort_limit: Option<f64>,
+    pub velocity_limit: Option<f64>,
+    pub damping: f64,
+    pub friction: f64,
+}
+
+/// One link's mass properties (principal inertia, kg·m², and COM, m, in the link frame).
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct LinkReport {
+    pub name: String,
+    pub mass: f64,
+    pub com: [f64; 3],
+    pub principal_inertia: [f64; 3],
+    pub collision_shapes: usize,
+    pub visual_shapes: usize,
+}
+
+/// Everything `inspect` reports; `--json` prints this.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct Report {
+    pub robot: String,
+    pub urdf: PathBuf,
+    /// DOF names, the order of every vector and matrix below.
+    pub dofs: Vec<String>,
+    pub joints: Vec<JointReport>,
+    pub links: Vec<LinkReport>,
+    pub total_mass: f64,
+    /// The configuration q of the dynamic quantities, rad (m).
+    pub q: Vec<f64>,
+    /// M(q), row-major.
+    pub mass_matrix: Vec<Vec<f64>>,
+    /// g(q): the torques that hold the arm still, N·m (N).
+    pub gravity_torque: Vec<f64>,
+    /// q̈ at q with q̇ = 0 and τ = 0, from Rapier (one substep of 1 ms), rad/s² (m/s²).
+    pub free_acceleration: Vec<f64>,
+    /// Every URDF field ignored or changed while loading.
+    pub warnings: Vec<String>,
+}
+
+fn kind_name(kind: JointKind, locked: bool) -> &'static str {
+    match (kind, locked) {
+        (JointKind::Fixed, _) => "fixed",
+        (_, true) => "locked",
+        (JointKind::Revolute, _) => "revolute",
+        (JointKind::Continuous, _) => "continuous",
+        (JointKind::Prismatic, _) => "prismatic",
+    }
+}
+
+/// Loads `urdf` and evaluates the model at `q` (DOF order; zero if empty).
+pub fn inspect(urdf: &Path, package_paths: &[PathBuf], locked: &[String], q: &[f64]) -> Result<Report, Error> {
+    let mut lock = BTreeMap::new();
+    for entry in locked {
+        let (name, value) = entry
+            .split_once('=')
+            .ok_or_else(|| Error::Usage(format!("--lock {entry}: expected JOINT=VALUE")))?;
+        let value: f64 = value
+            .parse()
+            .map_err(|_| Error::Usage(format!("--lock {entry}: `{value}` is not a number")))?;
+        lock.insert(name.to_string(), value);
+    }
+    let model = robot::load(
+        urdf,
+        &LoadOptions {
+            package_paths: package_paths.to_vec(),
+            locked: lock,
+        },
+    )?;
+    let n = model.dofs().count();
+    let q = if q.is_empty() { vec![0.0; n] } else { q.to_vec() };
+    if q.len() != n || q.iter().any(|v| !v.is_finite()) {
+        return Err(Error::Usage(format!(
+            "--q: expected {n} finite values ({}), got {}",
+            model.dof_names().join(", "),
+            q.len()
+        )));
+    }
+    let joints = model
+        .joints
+        .iter()
+        .map(|j| JointReport {
+            name: j.name.clone(),
+            kind: kind_name(j.kind, j.locked_at.is_some()).into(),
+            axis: j.axis.into_inner().into(),
+            limits: j.limits,
+            effort_limit: j.effort_limit,
+            velocity_limit: j.velocity_limit,
+            damping: j.damping,
+            friction: j.friction,
+        })
+        .collect();
+    let links = model
+        .links
+        .iter()
+        .map(|l| {
+            let (mass, com, principal) = l.inertial.map_or((0.0, [0.0; 3], [0.0; 3]), |i| {
+                let mut e = nalgebra::SymmetricEigen::new(i.inertia).eigenvalues;
+                e.as_mut_slice().sort_by(f64::total_cmp);
+                (i.mass, i.com.into(), e.into())
+            });
+            LinkReport {
+                name: l.name.clone(),
+                mass,
+                com,
+                principal_inertia: principal,
+                collision_shapes: l.collisions.len(),
+                visual_shapes: l.visuals.len(),
+            }
+        })
+        .collect();
+    let options = ArmOptions {
+        solver_iterations: 1,
+        colliders: false,
+        ..ArmOptions::default()
+    };
+    let (total_mass, name, dofs, warnings) = (model.total_mass(), model.name.clone(), model.dof_names(), model.warnings.clone());
+    let mut arm = Arm::new(model, options).map_err(|e| Error::Usage(format!("{}: {e}", urdf.display())))?;
+    arm.set_state(&q, &vec![0.0; n]);
+    let m = arm.mass_matrix();
+    let g = arm.gravity_torque();
+    arm.advance(&vec![0.0; n], arm.options.dt)
+        .map_err(|e| Error::Usage(e.to_string()))?;
+    Ok(Report {
+        robot: name,
+        urdf: urdf.to_path_buf(),
+        dofs,
+        joints,
+        links,
+        total_mass,
+        q,
+        mass_matrix: m.row_iter().map(|r| r.iter().copied().collect()).collect(),
+        gravity_torque: g.as_slice().to_vec(),
+        free_acceleration: arm.free_acceleration(),
+        warnings,
+    })
+}
+
+/// The report as text for a terminal.
+pub fn text(r: &Report) -> String {
+    let mut out = format!("robot {} ({})\n\njoints:\n", r.robot, r.urdf.display());
+    for j in &r.joints {
+        let limits = j.limits.map_or("none".to_string(), |[lo, hi]| format!("[{lo}, {hi}]"));
+        out.push_str(&format!(
+            "  {:<24} {:<10} axis {:?} limits {limits} effort {:?} velocity {:?} damping {} friction {}\n",
+            j.name, j.kind, j.axis, j.effort_limit, j.velocity_limit, j.damping, j.friction
+        ));
+    }
+    out.push_str("\nlinks:\n");
+    for l in &r.links {
+        out.push_str(&format!(
+            "  {:<24} mass {:.6} kg  com {:?}  principal inertia {:?}  collision {} visual {}\n",
+            l.name, l.mass, l.com, l.principal_inertia, l.collision_shapes, l.visual_shapes
+        ));
+    }
+    out.push_str(&format!("\ntotal mass {:.6} kg\nq = {:?}\n\nM(q):\n", r.total_mass, r.q));
+    for row in &r.mass_matrix {
+        out.push_str(&format!("  {}\n", row.iter().map(|v| format!("{v:>12.6}")).collect::<Vec<_>>().join(" ")));
+    }
+    out.push_str(&format!("\ng(q) = {:?}\nfree acceleration = {:?}\n", r.gravity_torque, r.free_acceleration));
+    for w in &r.warnings {
+        out.push_str(&format!("warning: {w}\n"));
+    }
+    out
+}
