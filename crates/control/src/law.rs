@@ -163,6 +163,14 @@ impl JointModel {
         }
     }
 
+    /// The outer loop `ū = q̈_ref + K_d·(q̇_ref − q̇) + K_p·(q_ref − q)`, rad/s² (m/s²).
+    pub fn outer_loop(&self, reference: &Reference, sample: &JointSample) -> f64 {
+        let gains = &self.law.gains;
+        reference.acceleration
+            + gains.kd * (reference.velocity - sample.velocity)
+            + gains.kp * (reference.position - sample.position)
+    }
+
     /// One control sample at time `t` (s): measures against the reference, updates the observer
     /// with the torque applied over the last period, and returns the torque to hold until the
     /// next sample. `feedforward` (N·m) is added to the torque, e.g. a model-based gravity term.
@@ -176,9 +184,7 @@ impl JointModel {
     ) -> JointCommand {
         let law = &self.law;
         let m_hat = law.nominal_inertia;
-        let outer_loop = reference.acceleration
-            + law.gains.kd * (reference.velocity - sample.velocity)
-            + law.gains.kp * (reference.position - sample.position);
+        let outer_loop = self.outer_loop(reference, sample);
         let nominal = m_hat * outer_loop + feedforward;
         let weight = law.compensation_weight(t);
         let (disturbance_estimate, commanded_torque) = match (&self.observer, law.compensation) {

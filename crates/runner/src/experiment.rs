@@ -5,14 +5,18 @@ use tddob_control::{
     AccelerationSource, Compensation, Controller, ControllerState, Discretisation, JointCommand,
     JointLaw, JointSample, PdGains, QFilter, Reference,
 };
+use nalgebra::{DMatrix, DVector, Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3};
+use tddob_sim::robot::{Inertial, LoadOptions};
 use tddob_sim::{
-    JointState, LinearPlant, LinearPlantModel, LinearPlantState, Plant, TorqueProfile,
+    Arm, ArmOptions, Instrumented, JointState, LinearPlant, LinearPlantModel, LinearPlantState,
+    Obstacle, ObstacleShape, Plant, ScheduledPayload, SensorNoise, TorqueProfile, WrenchPulse,
 };
 
 use crate::error::Error;
 use crate::scene::{
-    ControllerSpec, DiscretisationSpec, DisturbanceSpec, LoadedScene, PerJoint, PlantSpec,
-    QFilterSpec, ReferenceSpec, Variant,
+    ControllerSpec, DerivedInertia, DiscretisationSpec, DisturbanceSpec, LoadedScene,
+    NominalInertia, ObstacleSpec, PerJoint, PlantSpec, QFilterSpec, ReferenceSpec, UrdfSpec,
+    Variant,
 };
 
 /// Velocity magnitude past which a run counts as diverged, rad/s (m/s).
@@ -35,6 +39,12 @@ pub struct Experiment {
     pub switch_on_time: f64,
     /// Named metric windows `(name, start, end)`, s.
     pub windows: Vec<(String, f64, f64)>,
+    /// |q̇| limits per joint from the URDF, rad/s (m/s).
+    pub velocity_limits: Vec<Option<f64>>,
+    /// Things worth knowing that do not stop the run (e.g. an m̂ outside the stability bound).
+    pub warnings: Vec<String>,
+    /// Discrete events known in advance: (time, text).
+    pub events: Vec<(f64, String)>,
 }
 
 /// One joint at one control sample, as every output sees it.
@@ -70,7 +80,8 @@ pub struct Outcome {
 
 /// Receives every row of a run, in order, and the events between them.
 pub trait RowSink {
-    fn record(&mut self, time: f64, joints: &[JointRow]) -> Result<(), Error>;
+    /// Row at `time`; `plant` is the plant at the start of the period, for sinks that draw it.
+    fn record(&mut self, time: f64, joints: &[JointRow], plant: &dyn Plant) -> Result<(), Error>;
     /// A discrete event at `time` (s), e.g. the DOB switching on.
     fn event(&mut self, _time: f64, _text: &str) -> Result<(), Error> {
         Ok(())
@@ -99,21 +110,33 @@ pub fn build(scene: &LoadedScene) -> Result<(Experiment, Box<dyn Plant>), Error>
                 .unwrap_or(ReferenceSpec::Hold { value: st.position })
         })
         .collect();
-    let (controller, nominal_inertia) = build_controller(scene, &joints, &s.controller)?;
+    let mut warnings = Vec::new();
+    let nominal_inertia = nominal_inertia(scene, &joints, plant.as_ref(), &mut warnings)?;
+    if s.controller.variant.is_model_based() && plant.arm().is_none() {
+        return Err(scene.error(
+            "controller.variant",
+            format!("`{}` uses the simulator's model and needs a URDF plant", s.controller.variant.name()),
+        ));
+    }
+    let limits = torque_limits(scene, &joints, plant.as_ref())?;
+    let controller = build_controller(scene, &joints, &s.controller, &nominal_inertia, &limits)?;
     let steps = (s.duration / s.control_period).round() as usize;
     let mut windows = vec![
         ("all".to_string(), 0.0, s.duration),
-        (
-            "before_switch_on".to_string(),
-            0.0,
-            s.controller.switch_on_time,
-        ),
-        (
-            "after_switch_on".to_string(),
-            s.controller.switch_on_time,
-            s.duration,
-        ),
+        ("before_switch_on".to_string(), 0.0, s.controller.switch_on_time),
+        ("after_switch_on".to_string(), s.controller.switch_on_time, s.duration),
     ];
+    let mut events = Vec::new();
+    for (i, p) in s.payload.iter().enumerate() {
+        let end = p.detach.min(s.duration);
+        windows.push((format!("payload{i}_before"), 0.0, p.attach));
+        windows.push((format!("payload{i}_during"), p.attach, end));
+        if p.detach < s.duration {
+            windows.push((format!("payload{i}_after"), p.detach, s.duration));
+            events.push((p.detach, format!("payload {i} ({} kg) detached from {}", p.mass, p.link)));
+        }
+        events.push((p.attach, format!("payload {i} ({} kg) attached to {}", p.mass, p.link)));
+    }
     for (name, [start, end]) in &s.metrics.windows {
         if !(start.is_finite() && end.is_finite() && start < end) {
             return Err(scene.error(
@@ -123,6 +146,10 @@ pub fn build(scene: &LoadedScene) -> Result<(Experiment, Box<dyn Plant>), Error>
         }
         windows.push((name.clone(), *start, *end));
     }
+    let velocity_limits = match plant.arm() {
+        Some(arm) => arm.model.dofs().map(|j| j.velocity_limit).collect(),
+        None => vec![None; joints.len()],
+    };
     let experiment = Experiment {
         scene: scene.clone(),
         joints,
@@ -134,8 +161,59 @@ pub fn build(scene: &LoadedScene) -> Result<(Experiment, Box<dyn Plant>), Error>
         nominal_inertia,
         switch_on_time: s.controller.switch_on_time,
         windows,
+        velocity_limits,
+        warnings,
+        events,
     };
     Ok((experiment, plant))
+}
+
+/// m̂ per joint: given, or the diagonal of M(q0); warns when `‖I − M⁻¹M̂‖ ≥ 1` at q0, the
+/// multi-joint form of the paper's `0 < m̂ < 2m`.
+fn nominal_inertia(
+    scene: &LoadedScene,
+    joints: &[String],
+    plant: &dyn Plant,
+    warnings: &mut Vec<String>,
+) -> Result<Vec<f64>, Error> {
+    let field = "controller.nominal_inertia";
+    let arm = plant.arm();
+    let m_hat = match (&scene.scene.controller.nominal_inertia, arm) {
+        (NominalInertia::Given(v), _) => per_joint(scene, joints, field, v)?,
+        (NominalInertia::Derived(DerivedInertia::MassMatrix), Some(arm)) => {
+            arm.mass_matrix().diagonal().as_slice().to_vec()
+        }
+        (NominalInertia::Derived(_), None) => {
+            return Err(scene.error(field, "\"mass-matrix\" needs a URDF plant; give numbers"))
+        }
+    };
+    if let Some(arm) = arm {
+        let m = arm.mass_matrix();
+        if let Some(m_inv) = m.clone().try_inverse() {
+            let n = m.nrows();
+            let gap = DMatrix::identity(n, n) - m_inv * DMatrix::from_diagonal(&DVector::from_vec(m_hat.clone()));
+            let norm = gap.singular_values().max();
+            if norm >= 1.0 {
+                warnings.push(format!(
+                    "{field}: ‖I − M⁻¹M̂‖ = {norm:.3} ≥ 1 at the initial configuration: the TD-DOB may be unstable"
+                ));
+            }
+        }
+    }
+    Ok(m_hat)
+}
+
+/// |τ| limits: the scene's, else the URDF effort limits, else none.
+fn torque_limits(scene: &LoadedScene, joints: &[String], plant: &dyn Plant) -> Result<Vec<f64>, Error> {
+    match (&scene.scene.controller.torque_limit, plant.arm()) {
+        (Some(l), _) => per_joint(scene, joints, "controller.torque_limit", l),
+        (None, Some(arm)) => Ok(arm
+            .model
+            .dofs()
+            .map(|j| j.effort_limit.unwrap_or(f64::INFINITY))
+            .collect()),
+        (None, None) => Ok(vec![f64::INFINITY; joints.len()]),
+    }
 }
 
 fn positive(scene: &LoadedScene, field: &str, value: f64) -> Result<(), Error> {
@@ -167,7 +245,7 @@ fn known_joint(
 
 fn build_plant(scene: &LoadedScene) -> Result<Box<dyn Plant>, Error> {
     let s = &scene.scene;
-    match &s.plant {
+    let plant: Box<dyn Plant> = match &s.plant {
         PlantSpec::Linear {
             joint,
             mass,
@@ -177,15 +255,14 @@ fn build_plant(scene: &LoadedScene) -> Result<Box<dyn Plant>, Error> {
         } => {
             let mut disturbance = Vec::new();
             for (i, d) in s.disturbance.iter().enumerate() {
-                let field = format!("disturbance[{i}]");
                 let (target, profile) = torque_profile(d);
-                known_joint(
-                    scene,
-                    std::slice::from_ref(joint),
-                    &format!("{field}.joint"),
-                    target,
-                )?;
+                known_joint(scene, std::slice::from_ref(joint), &format!("disturbance[{i}].joint"), target)?;
                 disturbance.push(profile);
+            }
+            for (section, empty) in [("payload", s.payload.is_empty()), ("obstacle", s.obstacle.is_empty()), ("wrench", s.wrench.is_empty())] {
+                if !empty {
+                    return Err(scene.error(section, "needs a URDF plant"));
+                }
             }
             let model = LinearPlantModel {
                 joint: joint.clone(),
@@ -195,14 +272,144 @@ fn build_plant(scene: &LoadedScene) -> Result<Box<dyn Plant>, Error> {
                 disturbance,
             };
             model.validate().map_err(|e| sim_error(scene, e))?;
-            Ok(Box::new(LinearPlant {
+            Box::new(LinearPlant {
                 model,
                 state: LinearPlantState {
                     position: *initial_position,
                     ..LinearPlantState::default()
                 },
-            }))
+            })
         }
+        PlantSpec::Urdf(spec) => Box::new(build_arm(scene, spec)?),
+    };
+    let sensors = &s.sensors;
+    let noise = SensorNoise {
+        position: sensors.position_noise,
+        velocity: sensors.velocity_noise,
+        acceleration: sensors.acceleration_noise,
+    };
+    let instrumented = Instrumented::new(plant, noise, sensors.actuation_delay, sensors.seed)
+        .map_err(|e| match e {
+            tddob_sim::SimError::Parameter { field, message } => {
+                let field = field.replace("noise.", "").to_string() + "_noise";
+                scene.error(format!("sensors.{field}"), message)
+            }
+            other => sim_error(scene, other),
+        })?;
+    Ok(Box::new(instrumented))
+}
+
+fn isometry(position: &[f64; 3], rpy: &[f64; 3]) -> Isometry3<f64> {
+    Isometry3::from_parts(
+        Translation3::new(position[0], position[1], position[2]),
+        UnitQuaternion::from_euler_angles(rpy[0], rpy[1], rpy[2]),
+    )
+}
+
+/// Builds the Rapier arm of a scene with its disturbances.
+fn build_arm(scene: &LoadedScene, spec: &UrdfSpec) -> Result<Arm, Error> {
+    let s = &scene.scene;
+    let base = scene.path.parent().unwrap_or(std::path::Path::new("."));
+    let model = tddob_sim::robot::load(
+        &base.join(&spec.urdf),
+        &LoadOptions {
+            package_paths: spec.package_paths.iter().map(|p| base.join(p)).collect(),
+            locked: spec.locked_joints.clone(),
+        },
+    )?;
+    positive(scene, "plant.physics_dt", spec.physics_dt)?;
+    let ratio = s.control_period / spec.physics_dt;
+    if (ratio - ratio.round()).abs() > 1e-9 * ratio {
+        return Err(scene.error(
+            "control_period",
+            format!("{} s is not a whole multiple of plant.physics_dt = {} s", s.control_period, spec.physics_dt),
+        ));
+    }
+    let options = ArmOptions {
+        dt: spec.physics_dt,
+        solver_iterations: spec.solver_iterations,
+        gravity: Vector3::from(spec.gravity),
+        ideal_joints: spec.ideal_joints,
+        base_pose: isometry(&spec.base_position, &spec.base_rpy),
+        colliders: spec.colliders,
+        mass_scale: spec.mass_scale,
+    };
+    let mut arm = Arm::new(model, options).map_err(|e| sim_error(scene, e))?;
+    let joints = arm.joint_names();
+    let mut q0 = vec![0.0; joints.len()];
+    for (name, value) in &spec.initial_position {
+        known_joint(scene, &joints, &format!("plant.initial_position.{name}"), name)?;
+        q0[arm.dof_index(name).expect("known joint")] = *value;
+    }
+    arm.set_state(&q0, &vec![0.0; joints.len()]);
+    if let Some(linear) = &spec.linear {
+        known_joint(scene, &joints, "plant.linear.joint", &linear.joint)?;
+        let dof = arm.dof_index(&linear.joint).expect("known joint");
+        arm.set_linear_plant(dof, linear.mass, linear.damping, linear.stiffness)
+            .map_err(|e| sim_error(scene, e))?;
+    }
+    for (i, d) in s.disturbance.iter().enumerate() {
+        let (target, profile) = torque_profile(d);
+        known_joint(scene, &joints, &format!("disturbance[{i}].joint"), target)?;
+        arm.add_torque_profile(arm.dof_index(target).expect("known joint"), profile);
+    }
+    let link = |field: String, name: &str, arm: &Arm| {
+        arm.model.link_index(name).ok_or_else(|| {
+            let names: Vec<&str> = arm.model.links.iter().map(|l| l.name.as_str()).collect();
+            scene.error(field, format!("unknown link `{name}`; the links are {}", names.join(", ")))
+        })
+    };
+    for (i, p) in s.payload.iter().enumerate() {
+        let field = format!("payload[{i}]");
+        let l = link(format!("{field}.link"), &p.link, &arm)?;
+        positive(scene, &format!("{field}.mass"), p.mass)?;
+        if !(p.attach.is_finite() && p.attach >= 0.0 && p.detach > p.attach) {
+            return Err(scene.error(format!("{field}.attach"), "needs 0 <= attach < detach"));
+        }
+        arm.schedule_payload(ScheduledPayload {
+            link: l,
+            inertial: Inertial {
+                mass: p.mass,
+                com: Vector3::from(p.com),
+                inertia: Matrix3::from_diagonal(&Vector3::from(p.inertia)),
+            },
+            attach: p.attach,
+            detach: p.detach,
+        });
+    }
+    for o in &s.obstacle {
+        arm.add_obstacle(&obstacle(o));
+    }
+    for (i, w) in s.wrench.iter().enumerate() {
+        let l = link(format!("wrench[{i}].link"), &w.link, &arm)?;
+        arm.add_wrench(WrenchPulse {
+            link: l,
+            force: Vector3::from(w.force),
+            torque: Vector3::from(w.torque),
+            start: w.start,
+            end: w.end,
+        });
+    }
+    Ok(arm)
+}
+
+fn obstacle(spec: &ObstacleSpec) -> Obstacle {
+    match spec {
+        ObstacleSpec::Box { half_extents, position, rpy, friction } => Obstacle {
+            shape: ObstacleShape::Box { half_extents: Vector3::from(*half_extents) },
+            pose: isometry(position, rpy),
+            friction: *friction,
+        },
+        ObstacleSpec::Sphere { radius, position, friction } => Obstacle {
+            shape: ObstacleShape::Sphere { radius: *radius },
+            pose: isometry(position, &[0.0; 3]),
+            friction: *friction,
+        },
+        ObstacleSpec::Cylinder { radius, length, position, rpy, friction } => Obstacle {
+            shape: ObstacleShape::Cylinder { radius: *radius, length: *length },
+            pose: isometry(position, rpy),
+            friction: *friction,
+        },
     }
 }
 
@@ -288,6 +495,7 @@ fn compensation(variant: Variant, q_filter: QFilter) -> Compensation {
         Variant::TdDelayed => observer(AccelerationSource::DelayedAcceleration),
         Variant::TdDirect => observer(AccelerationSource::MeasuredAcceleration),
         Variant::TdHighGain => Compensation::HighGain,
+        Variant::PdGravity | Variant::ComputedTorque => Compensation::None,
     }
 }
 
@@ -313,19 +521,11 @@ fn build_controller(
     scene: &LoadedScene,
     joints: &[String],
     spec: &ControllerSpec,
-) -> Result<(Controller, Vec<f64>), Error> {
+    m_hat: &[f64],
+    limit: &[f64],
+) -> Result<Controller, Error> {
     let kp = per_joint(scene, joints, "controller.kp", &spec.kp)?;
     let kd = per_joint(scene, joints, "controller.kd", &spec.kd)?;
-    let m_hat = per_joint(
-        scene,
-        joints,
-        "controller.nominal_inertia",
-        &spec.nominal_inertia,
-    )?;
-    let limit = match &spec.torque_limit {
-        Some(l) => per_joint(scene, joints, "controller.torque_limit", l)?,
-        None => vec![f64::INFINITY; joints.len()],
-    };
     if spec.variant == Variant::TdHighGain && spec.q_filter != QFilterSpec::Identity {
         return Err(scene.error(
             "controller.q_filter",
@@ -356,7 +556,7 @@ fn build_controller(
         })?;
         models.push(model);
     }
-    Ok((Controller { joints: models }, m_hat))
+    Ok(Controller { joints: models })
 }
 
 /// The reference of one joint at time `t` (s), sampled at period `period`.
@@ -421,6 +621,26 @@ fn divergence(states: &[JointState], joints: &[String]) -> Option<String> {
 }
 
 impl Experiment {
+    /// The model-based torque of the reference controllers (zero for every other variant):
+    /// `g(q)` for PD + gravity, `M(q)·ū + g(q) − m̂·ū` for computed torque (the law adds m̂·ū).
+    fn model_feedforward(&self, plant: &dyn Plant, refs: &[Reference], samples: &[JointSample], out: &mut [f64]) {
+        let Some(arm) = plant.arm().filter(|_| self.variant.is_model_based()) else {
+            return;
+        };
+        let g = arm.gravity_torque();
+        out.copy_from_slice(g.as_slice());
+        if self.variant == Variant::ComputedTorque {
+            let ubar = DVector::from_iterator(
+                out.len(),
+                self.controller.joints.iter().zip(refs.iter().zip(samples)).map(|(j, (r, s))| j.outer_loop(r, s)),
+            );
+            let torque = arm.mass_matrix() * &ubar;
+            for (i, o) in out.iter_mut().enumerate() {
+                *o += torque[i] - self.nominal_inertia[i] * ubar[i];
+            }
+        }
+    }
+
     /// Runs the experiment on `plant`, streaming every row to `sinks`. A divergence ends the
     /// run early and is reported in the outcome, after the rows before it were streamed.
     pub fn run(
@@ -439,21 +659,28 @@ impl Experiment {
         let mut samples = samples;
         let mut torques = vec![0.0; n];
         let mut rows = vec![JointRow::default(); n];
-        let mut switched_on = self.variant == Variant::Pd;
+        let mut feedforward = vec![0.0; n];
+        let mut events = self.events.clone();
+        if !matches!(self.variant, Variant::Pd | Variant::PdGravity | Variant::ComputedTorque) {
+            events.push((self.switch_on_time, format!("DOB on ({})", self.variant.name())));
+        }
+        events.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let mut events = events.into_iter().peekable();
+        let mut touching = false;
         for k in 0..self.steps {
             let t = k as f64 * self.period;
-            if !switched_on && t >= self.switch_on_time {
-                switched_on = true;
+            while let Some((_, text)) = events.next_if(|(at, _)| *at <= t) {
                 for sink in sinks.iter_mut() {
-                    sink.event(t, &format!("DOB on ({})", self.variant.name()))?;
+                    sink.event(t, &text)?;
                 }
             }
             for i in 0..n {
                 refs[i] = reference_at(&self.references[i], t, self.period);
                 samples[i] = sample(&states[i]);
             }
+            self.model_feedforward(plant, &refs, &samples, &mut feedforward);
             self.controller
-                .step(&mut control, t, &refs, &samples, &[], &mut commands);
+                .step(&mut control, t, &refs, &samples, &feedforward, &mut commands);
             for (tau, c) in torques.iter_mut().zip(&commands) {
                 *tau = c.torque;
             }
@@ -475,8 +702,15 @@ impl Experiment {
                 };
             }
             for sink in sinks.iter_mut() {
-                sink.record(t, &rows)?;
+                sink.record(t, &rows, plant)?;
             }
+            let contact = plant.arm().is_some_and(|a| a.contact_force() > 0.0);
+            if contact && !touching {
+                for sink in sinks.iter_mut() {
+                    sink.event(t + self.period, "first contact")?;
+                }
+            }
+            touching |= contact;
             let failure = match stepped {
                 Err(e) => Some(e.to_string()),
                 Ok(()) => divergence(&next, &self.joints),

@@ -6,6 +6,7 @@
 //! - `metrics.json` ([`metrics::Metrics`]),
 //! - `recording.rrd`, a Rerun recording ([`recording`]).
 
+pub mod drawing;
 pub mod error;
 pub mod experiment;
 pub mod inspect;
@@ -54,7 +55,7 @@ pub fn run_scene(path: &Path, options: &RunOptions) -> Result<RunReport, Error> 
         Some(RerunSink::create(
             &options.out.join("recording.rrd"),
             &scene.name(),
-            &experiment.joints,
+            plant.as_ref(),
             &options.viewer,
         )?)
     } else {

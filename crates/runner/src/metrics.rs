@@ -5,6 +5,8 @@ use std::collections::BTreeMap;
 use serde::Serialize;
 
 use crate::error::Error;
+use tddob_sim::Plant;
+
 use crate::experiment::{Experiment, JointRow, Outcome, RowSink};
 
 /// Tracking error over one window.
@@ -33,6 +35,11 @@ pub struct JointMetrics {
     pub saturated_fraction: f64,
     /// RMS of d̂ − d_lumped after switch-on, N·m (N).
     pub rms_estimation_error: f64,
+    /// max |q̇|, rad/s (m/s).
+    pub peak_velocity: f64,
+    /// The URDF velocity limit, if any, and the fraction of samples above it.
+    pub velocity_limit: Option<f64>,
+    pub velocity_limit_exceeded_fraction: f64,
 }
 
 /// The whole `metrics.json`.
@@ -47,6 +54,10 @@ pub struct Metrics {
     pub diverged: bool,
     /// Why and when the run diverged.
     pub divergence: Option<String>,
+    /// Largest sum of contact normal forces on the arm, N (0 without contact).
+    pub peak_contact_force: f64,
+    /// Warnings raised while building the experiment.
+    pub warnings: Vec<String>,
     pub joints: BTreeMap<String, JointMetrics>,
 }
 
@@ -54,13 +65,17 @@ pub struct Metrics {
 #[derive(Default)]
 pub struct MetricsSink {
     times: Vec<f64>,
+    peak_contact_force: f64,
     /// Per joint.
     rows: Vec<Vec<JointRow>>,
 }
 
 impl RowSink for MetricsSink {
-    fn record(&mut self, time: f64, joints: &[JointRow]) -> Result<(), Error> {
+    fn record(&mut self, time: f64, joints: &[JointRow], plant: &dyn Plant) -> Result<(), Error> {
         self.times.push(time);
+        if let Some(arm) = plant.arm() {
+            self.peak_contact_force = self.peak_contact_force.max(arm.contact_force());
+        }
         self.rows.resize_with(joints.len(), Vec::new);
         for (store, row) in self.rows.iter_mut().zip(joints) {
             store.push(*row);
@@ -87,7 +102,8 @@ impl MetricsSink {
             .joints
             .iter()
             .zip(&self.rows)
-            .map(|(name, rows)| {
+            .zip(&experiment.velocity_limits)
+            .map(|((name, rows), velocity_limit)| {
                 let error = |r: &JointRow| r.q_ref - r.q;
                 let in_window = |start: f64, end: f64| {
                     self.times
@@ -120,6 +136,12 @@ impl MetricsSink {
                         / rows.len().max(1) as f64,
                     rms_estimation_error: rms(in_window(experiment.switch_on_time, f64::INFINITY)
                         .map(|r| r.d_hat - r.d_lumped)),
+                    peak_velocity: rows.iter().fold(0.0, |m, r| m.max(r.qd.abs())),
+                    velocity_limit: *velocity_limit,
+                    velocity_limit_exceeded_fraction: velocity_limit.map_or(0.0, |l| {
+                        rows.iter().filter(|r| r.qd.abs() > l).count() as f64
+                            / rows.len().max(1) as f64
+                    }),
                 };
                 (name.clone(), metrics)
             })
@@ -135,6 +157,8 @@ impl MetricsSink {
                 .divergence
                 .as_ref()
                 .map(|(t, m)| format!("t = {t:.4} s: {m}")),
+            peak_contact_force: self.peak_contact_force,
+            warnings: experiment.warnings.clone(),
             joints,
         }
     }

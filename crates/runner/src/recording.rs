@@ -6,7 +6,10 @@
 
 use std::path::{Path, PathBuf};
 
-use rerun::blueprint::{Blueprint, Grid, TextLogView, TimeSeriesView, Vertical};
+use rerun::blueprint::{Blueprint, Grid, Horizontal, Spatial3DView, TextLogView, TimeSeriesView, Vertical};
+use tddob_sim::Plant;
+
+use crate::drawing;
 use rerun::external::re_uri::ProxyUri;
 use rerun::sink::{FileSink, GrpcSink};
 use rerun::{RecordingStream, RecordingStreamBuilder, Scalars, SeriesLines, TextLog, TimeColumn};
@@ -46,24 +49,29 @@ pub const SIGNALS: [Signal; 7] = [
 /// Entity of the event log.
 pub const EVENTS: &str = "events";
 
+/// Display rate of the 3D arm, frames per simulated second.
+const DISPLAY_RATE: f64 = 60.0;
+
 /// Streams rows into a Rerun recording in blocks.
 pub struct RerunSink {
     rec: RecordingStream,
     path: PathBuf,
     joints: usize,
+    /// Simulated time of the next 3D frame, s (infinite without an arm).
+    next_frame: f64,
     times: Vec<f64>,
     /// Per signal, row-major `joints` values per row.
     values: Vec<Vec<f64>>,
 }
 
-fn blueprint() -> Blueprint {
+fn blueprint(with_arm: bool) -> Blueprint {
     let series = |name: &str, group: &str| {
         TimeSeriesView::new(name)
             .with_origin(format!("/{group}"))
             .with_contents([format!("/{group}/**")])
             .into()
     };
-    Blueprint::new(Vertical::new([
+    let plots = Vertical::new([
         Grid::new([
             series("tracking: r and y", "tracking"),
             series("tracking error e", "error"),
@@ -75,7 +83,22 @@ fn blueprint() -> Blueprint {
         TextLogView::new("events")
             .with_origin(format!("/{EVENTS}"))
             .into(),
-    ]))
+    ])
+    .with_row_shares([4.0, 1.0]);
+    if with_arm {
+        Blueprint::new(
+            Horizontal::new([
+                Spatial3DView::new("arm")
+                    .with_origin(format!("/{}", drawing::WORLD))
+                    .with_contents([format!("/{}/**", drawing::WORLD)])
+                    .into(),
+                plots.into(),
+            ])
+            .with_column_shares([1.0, 1.4]),
+        )
+    } else {
+        Blueprint::new(plots)
+    }
 }
 
 fn recording_error(path: &Path, e: impl std::fmt::Display) -> Error {
@@ -86,16 +109,12 @@ fn recording_error(path: &Path, e: impl std::fmt::Display) -> Error {
 }
 
 impl RerunSink {
-    /// Creates `path` (and streams to `viewer`) for a run of `joints`, named `name`.
-    pub fn create(
-        path: &Path,
-        name: &str,
-        joints: &[String],
-        viewer: &Viewer,
-    ) -> Result<Self, Error> {
+    /// Creates `path` (and streams to `viewer`) for a run of `plant`, named `name`.
+    pub fn create(path: &Path, name: &str, plant: &dyn Plant, viewer: &Viewer) -> Result<Self, Error> {
+        let joints = plant.joint_names();
         let builder = RecordingStreamBuilder::new("tddob")
             .recording_name(name)
-            .with_blueprint(blueprint());
+            .with_blueprint(blueprint(plant.arm().is_some()));
         let file = FileSink::new(path).map_err(|e| recording_error(path, e))?;
         let rec = match viewer {
             Viewer::None => builder.set_sinks((file,)),
@@ -116,10 +135,14 @@ impl RerunSink {
             rec.log_static(entity, &SeriesLines::new().with_names(names))
                 .map_err(|e| recording_error(path, e))?;
         }
+        if let Some(arm) = plant.arm() {
+            drawing::log_static(&rec, arm).map_err(|e| recording_error(path, e))?;
+        }
         Ok(RerunSink {
             rec,
             path: path.to_path_buf(),
             joints: joints.len(),
+            next_frame: if plant.arm().is_some() { 0.0 } else { f64::INFINITY },
             times: Vec::with_capacity(BLOCK),
             values: vec![Vec::with_capacity(BLOCK * joints.len()); SIGNALS.len()],
         })
@@ -159,7 +182,12 @@ fn grpc_sink(path: &Path, url: &str) -> Result<GrpcSink, Error> {
 }
 
 impl RowSink for RerunSink {
-    fn record(&mut self, time: f64, joints: &[JointRow]) -> Result<(), Error> {
+    fn record(&mut self, time: f64, joints: &[JointRow], plant: &dyn Plant) -> Result<(), Error> {
+        if let (Some(arm), true) = (plant.arm(), time >= self.next_frame) {
+            self.rec.set_duration_secs(TIMELINE, time);
+            drawing::log_frame(&self.rec, arm).map_err(|e| recording_error(&self.path, e))?;
+            self.next_frame += (1.0 / DISPLAY_RATE) * ((time - self.next_frame) * DISPLAY_RATE).floor().max(0.0) + 1.0 / DISPLAY_RATE;
+        }
         self.times.push(time);
         for ((_, _, value), store) in SIGNALS.iter().zip(&mut self.values) {
             store.extend(joints.iter().map(value));

@@ -31,6 +31,17 @@ pub struct Scene {
     /// External disturbance torques, summed per joint.
     #[serde(default)]
     pub disturbance: Vec<DisturbanceSpec>,
+    /// Payloads attached to (and detached from) arm links.
+    #[serde(default)]
+    pub payload: Vec<PayloadSpec>,
+    /// Static obstacles the arm may touch.
+    #[serde(default)]
+    pub obstacle: Vec<ObstacleSpec>,
+    /// Force/torque pulses on arm links.
+    #[serde(default)]
+    pub wrench: Vec<WrenchSpec>,
+    #[serde(default)]
+    pub sensors: SensorSpec,
     #[serde(default)]
     pub metrics: MetricsSpec,
 }
@@ -55,6 +66,163 @@ pub enum PlantSpec {
         #[serde(default)]
         initial_position: f64,
     },
+    /// A URDF arm simulated by Rapier.
+    Urdf(Box<UrdfSpec>),
+}
+
+/// A URDF arm and its physics settings.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct UrdfSpec {
+    /// URDF file, relative to the scene file.
+    pub urdf: PathBuf,
+    /// Folders searched for `package://` (relative to the scene file).
+    #[serde(default)]
+    pub package_paths: Vec<PathBuf>,
+    /// Movable joints held fixed at a position, rad (m).
+    #[serde(default)]
+    pub locked_joints: BTreeMap<String, f64>,
+    /// Initial q per joint; joints not named start at 0 (or mid-range if 0 is outside the limits).
+    #[serde(default)]
+    pub initial_position: BTreeMap<String, f64>,
+    /// Root link position, m, and roll-pitch-yaw, rad.
+    #[serde(default)]
+    pub base_position: [f64; 3],
+    #[serde(default)]
+    pub base_rpy: [f64; 3],
+    /// Physics step, s; must divide the control period.
+    #[serde(default = "default_physics_dt")]
+    pub physics_dt: f64,
+    #[serde(default = "default_solver_iterations")]
+    pub solver_iterations: usize,
+    #[serde(default = "default_gravity")]
+    pub gravity: [f64; 3],
+    /// Ignore the URDF's joint damping and friction.
+    #[serde(default)]
+    pub ideal_joints: bool,
+    #[serde(default = "default_true")]
+    pub colliders: bool,
+    /// Multiplies every simulated link mass (the controller keeps the nominal model).
+    #[serde(default = "default_one")]
+    pub mass_scale: f64,
+    /// Turn a prismatic joint into the paper plant `m q̈ + b q̇ + k q = τ`.
+    #[serde(default)]
+    pub linear: Option<LinearJointSpec>,
+}
+
+/// The paper plant on a prismatic joint of a URDF arm.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct LinearJointSpec {
+    pub joint: String,
+    /// kg.
+    pub mass: f64,
+    /// N·s/m.
+    #[serde(default)]
+    pub damping: f64,
+    /// N/m.
+    #[serde(default)]
+    pub stiffness: f64,
+}
+
+fn default_physics_dt() -> f64 {
+    1e-3
+}
+fn default_solver_iterations() -> usize {
+    1
+}
+fn default_gravity() -> [f64; 3] {
+    [0.0, 0.0, -9.81]
+}
+fn default_true() -> bool {
+    true
+}
+fn default_one() -> f64 {
+    1.0
+}
+
+/// A payload on an arm link: a rigid mass attached at `attach` (s), detached at `detach`.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct PayloadSpec {
+    pub link: String,
+    /// kg.
+    pub mass: f64,
+    /// Centre of mass in the link frame, m.
+    #[serde(default)]
+    pub com: [f64; 3],
+    /// Principal inertia about the COM in link axes, kg·m²; a point mass by default.
+    #[serde(default)]
+    pub inertia: [f64; 3],
+    #[serde(default)]
+    pub attach: f64,
+    #[serde(default = "infinity")]
+    pub detach: f64,
+}
+
+/// A static obstacle.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(tag = "shape", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum ObstacleSpec {
+    Box {
+        /// Half extents, m.
+        half_extents: [f64; 3],
+        position: [f64; 3],
+        #[serde(default)]
+        rpy: [f64; 3],
+        #[serde(default)]
+        friction: f64,
+    },
+    Sphere {
+        radius: f64,
+        position: [f64; 3],
+        #[serde(default)]
+        friction: f64,
+    },
+    Cylinder {
+        radius: f64,
+        /// Full length along the obstacle's z, m.
+        length: f64,
+        position: [f64; 3],
+        #[serde(default)]
+        rpy: [f64; 3],
+        #[serde(default)]
+        friction: f64,
+    },
+}
+
+/// A force (N) and torque (N·m) in world axes on a link's COM over `[start, end)` s.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct WrenchSpec {
+    pub link: String,
+    #[serde(default)]
+    pub force: [f64; 3],
+    #[serde(default)]
+    pub torque: [f64; 3],
+    pub start: f64,
+    pub end: f64,
+}
+
+/// Sensor noise (standard deviations) and actuation delay.
+#[derive(Clone, Debug, Default, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SensorSpec {
+    /// rad (m).
+    #[serde(default)]
+    pub position_noise: f64,
+    /// rad/s (m/s).
+    #[serde(default)]
+    pub velocity_noise: f64,
+    /// rad/s² (m/s²).
+    #[serde(default)]
+    pub acceleration_noise: f64,
+    /// Control samples between a command and its application.
+    #[serde(default)]
+    pub actuation_delay: usize,
+    /// Seed of the noise.
+    #[serde(default)]
+    pub seed: u64,
 }
 
 /// A joint's reference trajectory; each gives q_ref, q̇_ref and q̈_ref.
@@ -99,16 +267,23 @@ pub enum Variant {
     TdDirect,
     /// The simplified TD-DOB as high-gain feedback (eq 15).
     TdHighGain,
+    /// Model-based reference: PD plus the simulator's own gravity torque g(q).
+    PdGravity,
+    /// Model-based reference: computed torque `M(q)·ū + g(q)` from the simulator's model
+    /// (Coriolis terms omitted).
+    ComputedTorque,
 }
 
 impl Variant {
-    pub const ALL: [Variant; 6] = [
+    pub const ALL: [Variant; 8] = [
         Variant::Pd,
         Variant::InverseModel,
         Variant::TdIdeal,
         Variant::TdDelayed,
         Variant::TdDirect,
         Variant::TdHighGain,
+        Variant::PdGravity,
+        Variant::ComputedTorque,
     ];
 
     /// The name used in scene files.
@@ -120,7 +295,14 @@ impl Variant {
             Variant::TdDelayed => "td-delayed",
             Variant::TdDirect => "td-direct",
             Variant::TdHighGain => "td-high-gain",
+            Variant::PdGravity => "pd-gravity",
+            Variant::ComputedTorque => "computed-torque",
         }
+    }
+
+    /// True for the references that use the simulator's model.
+    pub fn is_model_based(self) -> bool {
+        matches!(self, Variant::PdGravity | Variant::ComputedTorque)
     }
 }
 
@@ -132,6 +314,21 @@ pub enum PerJoint {
     Each(BTreeMap<String, f64>),
 }
 
+/// The nominal inertia m̂: numbers as [`PerJoint`], or `"mass-matrix"` for the diagonal of the
+/// arm's joint-space mass matrix at the initial configuration.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(untagged)]
+pub enum NominalInertia {
+    Given(PerJoint),
+    Derived(DerivedInertia),
+}
+
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum DerivedInertia {
+    MassMatrix,
+}
+
 /// The controller: outer PD loop and the DOB variant, the same on every joint.
 #[derive(Clone, Debug, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -141,8 +338,8 @@ pub struct ControllerSpec {
     pub kp: PerJoint,
     /// K_d, 1/s.
     pub kd: PerJoint,
-    /// m̂, kg·m² (kg).
-    pub nominal_inertia: PerJoint,
+    /// m̂, kg·m² (kg), or `"mass-matrix"`.
+    pub nominal_inertia: NominalInertia,
     /// |τ| limit, N·m (N); none by default.
     #[serde(default)]
     pub torque_limit: Option<PerJoint>,

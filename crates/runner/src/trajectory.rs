@@ -5,6 +5,8 @@ use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
 use crate::error::Error;
+use tddob_sim::Plant;
+
 use crate::experiment::{JointRow, RowSink};
 
 /// Column names per joint, in order (`q.<joint>`, `qd.<joint>`, ...).
@@ -47,7 +49,7 @@ impl CsvSink {
 }
 
 impl RowSink for CsvSink {
-    fn record(&mut self, time: f64, joints: &[JointRow]) -> Result<(), Error> {
+    fn record(&mut self, time: f64, joints: &[JointRow], _plant: &dyn Plant) -> Result<(), Error> {
         self.fields.clear();
         self.fields.push(time.to_string());
         for r in joints {

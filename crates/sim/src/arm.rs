@@ -83,14 +83,28 @@ pub struct Arm {
     link_ids: Vec<Option<usize>>,
     /// A payload carried by each link.
     payloads: Vec<Option<Inertial>>,
+    /// Payloads to attach and detach at given times.
+    payload_schedule: Vec<ScheduledPayload>,
     /// Wrench pulses on links.
     wrenches: Vec<WrenchPulse>,
-    /// Bodies of the static obstacles.
-    obstacles: Vec<RigidBodyHandle>,
+    /// The static obstacles as added.
+    obstacles: Vec<Obstacle>,
     /// Joint-space torque of the contacts of the last physics step, N·m (N), DOF order.
     contact_torque: Vec<f64>,
     /// Sum of contact normal force magnitudes of the last physics step, N.
     contact_force: f64,
+}
+
+/// A payload carried by a link over a time window.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ScheduledPayload {
+    /// Model link index.
+    pub link: usize,
+    /// Mass properties in the link frame.
+    pub inertial: Inertial,
+    /// Attach and detach times, s (`f64::INFINITY` to keep it).
+    pub attach: f64,
+    pub detach: f64,
 }
 
 /// A force and torque on a link over a time window (world frame, at the link's COM).
@@ -347,6 +361,7 @@ impl Arm {
             time: 0.0,
             link_ids,
             payloads: vec![None; links],
+            payload_schedule: Vec::new(),
             wrenches: Vec::new(),
             obstacles: Vec::new(),
             contact_torque: vec![0.0; n],
@@ -535,6 +550,28 @@ impl Arm {
         body.recompute_mass_properties_from_colliders(&self.world.colliders);
     }
 
+    /// Schedules a payload; it is attached and detached at the start of the physics step that
+    /// begins at or after the given times.
+    pub fn schedule_payload(&mut self, payload: ScheduledPayload) {
+        self.payload_schedule.push(payload);
+    }
+
+    /// Attaches and detaches scheduled payloads whose time has come.
+    fn update_payloads(&mut self) {
+        let t = self.time;
+        let changes: Vec<(usize, Option<Inertial>)> = self
+            .payload_schedule
+            .iter()
+            .filter_map(|p| {
+                let wanted = (t >= p.attach && t < p.detach).then_some(p.inertial);
+                (self.payloads[p.link].is_some() != wanted.is_some()).then_some((p.link, wanted))
+            })
+            .collect();
+        for (link, payload) in changes {
+            self.set_payload(link, payload);
+        }
+    }
+
     /// Adds a wrench pulse.
     pub fn add_wrench(&mut self, wrench: WrenchPulse) {
         self.wrenches.push(wrench);
@@ -559,7 +596,22 @@ impl Arm {
         self.world
             .colliders
             .insert_with_parent(collider, body, &mut self.world.bodies);
-        self.obstacles.push(body);
+        self.obstacles.push(obstacle.clone());
+    }
+
+    /// The obstacles as world poses and URDF-style geometry, for drawing.
+    pub fn obstacle_shapes(&self) -> Vec<(Isometry3<f64>, Geometry)> {
+        self.obstacles
+            .iter()
+            .map(|o| {
+                let g = match &o.shape {
+                    ObstacleShape::Box { half_extents } => Geometry::Box { size: half_extents * 2.0 },
+                    ObstacleShape::Sphere { radius } => Geometry::Sphere { radius: *radius },
+                    ObstacleShape::Cylinder { radius, length } => Geometry::Cylinder { radius: *radius, length: *length },
+                };
+                (o.pose, g)
+            })
+            .collect()
     }
 
     /// Linear Jacobian (3×n, DOF columns) of a world point fixed to model link `link`.
@@ -712,6 +764,7 @@ impl Arm {
     /// One physics step of `options.dt` with the held torques.
     pub fn physics_step(&mut self) {
         self.previous_velocity = self.velocities();
+        self.update_payloads();
         self.apply_torques();
         self.world.step();
         self.time += self.options.dt;
@@ -863,5 +916,9 @@ impl Plant for Arm {
 
     fn step(&mut self, torques: &[f64], duration: f64) -> Result<(), SimError> {
         self.advance(torques, duration)
+    }
+
+    fn arm(&self) -> Option<&Arm> {
+        Some(self)
     }
 }

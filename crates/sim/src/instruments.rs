@@ -103,6 +103,10 @@ impl<P: Plant> Plant for Instrumented<P> {
         self.sample();
         Ok(())
     }
+
+    fn arm(&self) -> Option<&crate::Arm> {
+        self.plant.arm()
+    }
 }
 
 #[cfg(test)]

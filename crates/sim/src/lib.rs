@@ -10,7 +10,7 @@ pub mod linear;
 pub mod profile;
 pub mod robot;
 
-pub use arm::{Arm, ArmOptions, Contact, Obstacle, ObstacleShape, WrenchPulse};
+pub use arm::{Arm, ArmOptions, Contact, Obstacle, ObstacleShape, ScheduledPayload, WrenchPulse};
 pub use instruments::{Instrumented, SensorNoise};
 pub use linear::{LinearPlantModel, LinearPlantState};
 pub use profile::TorqueProfile;
@@ -49,6 +49,10 @@ pub trait Plant {
     fn read(&self, out: &mut [JointState]);
     /// Holds `torques` (N·m or N, one per joint) for `duration` s.
     fn step(&mut self, torques: &[f64], duration: f64) -> Result<(), SimError>;
+    /// The Rapier arm behind this plant, for model terms, link poses and contacts.
+    fn arm(&self) -> Option<&Arm> {
+        None
+    }
 }
 
 /// The linear plant with its state: a [`Plant`] of one joint.
@@ -74,5 +78,27 @@ impl Plant for LinearPlant {
     fn step(&mut self, torques: &[f64], duration: f64) -> Result<(), SimError> {
         self.model.step(&mut self.state, torques[0], duration);
         Ok(())
+    }
+}
+
+impl<P: Plant + ?Sized> Plant for Box<P> {
+    fn joint_names(&self) -> Vec<String> {
+        (**self).joint_names()
+    }
+
+    fn time(&self) -> f64 {
+        (**self).time()
+    }
+
+    fn read(&self, out: &mut [JointState]) {
+        (**self).read(out)
+    }
+
+    fn step(&mut self, torques: &[f64], duration: f64) -> Result<(), SimError> {
+        (**self).step(torques, duration)
+    }
+
+    fn arm(&self) -> Option<&Arm> {
+        (**self).arm()
     }
 }
