@@ -95,8 +95,17 @@ pub fn build(scene: &LoadedScene) -> Result<(Experiment, Box<dyn Plant>), Error>
     positive(scene, "control_period", s.control_period)?;
     let plant = build_plant(scene)?;
     let joints = plant.joint_names();
-    for name in s.reference.keys() {
+    for (name, reference) in &s.reference {
         known_joint(scene, &joints, &format!("reference.{name}"), name)?;
+        if let ReferenceSpec::MinJerk { waypoints } = reference {
+            let increasing = waypoints.windows(2).all(|w| w[0][0] < w[1][0]);
+            if waypoints.is_empty() || !increasing || waypoints.iter().flatten().any(|v| !v.is_finite()) {
+                return Err(scene.error(
+                    format!("reference.{name}.waypoints"),
+                    "needs finite [time, position] pairs with strictly increasing times",
+                ));
+            }
+        }
     }
     let mut initial = vec![JointState::default(); joints.len()];
     plant.read(&mut initial);
@@ -121,11 +130,12 @@ pub fn build(scene: &LoadedScene) -> Result<(Experiment, Box<dyn Plant>), Error>
     let limits = torque_limits(scene, &joints, plant.as_ref())?;
     let controller = build_controller(scene, &joints, &s.controller, &nominal_inertia, &limits)?;
     let steps = (s.duration / s.control_period).round() as usize;
-    let mut windows = vec![
-        ("all".to_string(), 0.0, s.duration),
-        ("before_switch_on".to_string(), 0.0, s.controller.switch_on_time),
-        ("after_switch_on".to_string(), s.controller.switch_on_time, s.duration),
-    ];
+    let mut windows = vec![("all".to_string(), 0.0, s.duration)];
+    let on = s.controller.switch_on_time;
+    if on > 0.0 && on < s.duration {
+        windows.push(("before_switch_on".to_string(), 0.0, on));
+        windows.push(("after_switch_on".to_string(), on, s.duration));
+    }
     let mut events = Vec::new();
     for (i, p) in s.payload.iter().enumerate() {
         let end = p.detach.min(s.duration);
@@ -168,8 +178,20 @@ pub fn build(scene: &LoadedScene) -> Result<(Experiment, Box<dyn Plant>), Error>
     Ok((experiment, plant))
 }
 
-/// m̂ per joint: given, or the diagonal of M(q0); warns when `‖I − M⁻¹M̂‖ ≥ 1` at q0, the
-/// multi-joint form of the paper's `0 < m̂ < 2m`.
+/// Eigenvalues of `M⁻¹M̂` for a diagonal M̂ > 0, ascending: real and positive, as those of the
+/// SPD matrix `M̂^½·M⁻¹·M̂^½`.
+fn inertia_ratio_eigenvalues(m_inv: &DMatrix<f64>, m_hat: &[f64]) -> Vec<f64> {
+    let root = DMatrix::from_diagonal(&DVector::from_iterator(m_hat.len(), m_hat.iter().map(|v| v.max(0.0).sqrt())));
+    let mut e: Vec<f64> = nalgebra::SymmetricEigen::new(&root * m_inv * &root).eigenvalues.iter().copied().collect();
+    e.sort_by(f64::total_cmp);
+    e
+}
+
+/// m̂ per joint: given, or `α·diag(M(q0))` with `α = 2/(λ_min + λ_max)` of `M⁻¹·diag(M)`, the
+/// scale that minimises the spectral radius of `I − M⁻¹M̂`, the per-period contraction of the
+/// multi-joint TD-DOB (the paper's `0 < m̂ < 2m` in matrix form). Warns when that radius is
+/// ≥ 1 at q0; the norm `‖I − M⁻¹M̂‖ < 1` is sufficient but, for a strongly coupled M, too strict
+/// to be met by any diagonal M̂.
 fn nominal_inertia(
     scene: &LoadedScene,
     joints: &[String],
@@ -178,24 +200,26 @@ fn nominal_inertia(
 ) -> Result<Vec<f64>, Error> {
     let field = "controller.nominal_inertia";
     let arm = plant.arm();
-    let m_hat = match (&scene.scene.controller.nominal_inertia, arm) {
-        (NominalInertia::Given(v), _) => per_joint(scene, joints, field, v)?,
-        (NominalInertia::Derived(DerivedInertia::MassMatrix), Some(arm)) => {
-            arm.mass_matrix().diagonal().as_slice().to_vec()
+    let m_inv = arm.and_then(|a| a.nominal_dynamics().0.try_inverse());
+    let m_hat = match (&scene.scene.controller.nominal_inertia, arm, &m_inv) {
+        (NominalInertia::Given(v), _, _) => per_joint(scene, joints, field, v)?,
+        (NominalInertia::Derived(DerivedInertia::MassMatrix), Some(arm), Some(m_inv)) => {
+            let diagonal: Vec<f64> = arm.nominal_dynamics().0.diagonal().iter().copied().collect();
+            let e = inertia_ratio_eigenvalues(m_inv, &diagonal);
+            let alpha = 2.0 / (e[0] + e[e.len() - 1]);
+            diagonal.iter().map(|d| alpha * d).collect()
         }
-        (NominalInertia::Derived(_), None) => {
-            return Err(scene.error(field, "\"mass-matrix\" needs a URDF plant; give numbers"))
+        (NominalInertia::Derived(_), _, _) => {
+            return Err(scene.error(field, "\"mass-matrix\" needs a URDF plant with an invertible M(q0); give numbers"))
         }
     };
-    if let Some(arm) = arm {
-        let m = arm.mass_matrix();
-        if let Some(m_inv) = m.clone().try_inverse() {
-            let n = m.nrows();
-            let gap = DMatrix::identity(n, n) - m_inv * DMatrix::from_diagonal(&DVector::from_vec(m_hat.clone()));
-            let norm = gap.singular_values().max();
-            if norm >= 1.0 {
+    if let Some(m_inv) = &m_inv {
+        if m_hat.iter().all(|v| *v > 0.0) {
+            let e = inertia_ratio_eigenvalues(m_inv, &m_hat);
+            let radius = e.iter().map(|l| (1.0 - l).abs()).fold(0.0, f64::max);
+            if radius >= 1.0 {
                 warnings.push(format!(
-                    "{field}: ‖I − M⁻¹M̂‖ = {norm:.3} ≥ 1 at the initial configuration: the TD-DOB may be unstable"
+                    "{field}: the spectral radius of I − M⁻¹M̂ is {radius:.3} ≥ 1 at the initial configuration: the TD-DOB is unstable there"
                 ));
             }
         }
@@ -575,6 +599,7 @@ pub fn reference_at(spec: &ReferenceSpec, t: f64, period: f64) -> Reference {
                 acceleration: 0.0,
             }
         }
+        ReferenceSpec::MinJerk { ref waypoints } => min_jerk(waypoints, t),
         ReferenceSpec::Sine {
             offset,
             amplitude,
@@ -589,6 +614,29 @@ pub fn reference_at(spec: &ReferenceSpec, t: f64, period: f64) -> Reference {
                 acceleration: -amplitude * w * w * angle.sin(),
             }
         }
+    }
+}
+
+/// The minimum-jerk reference through rest-to-rest waypoints `[time, position]`:
+/// `q = q0 + Δ·(10s³ − 15s⁴ + 6s⁵)` with `s = (t − t0)/(t1 − t0)`.
+fn min_jerk(waypoints: &[[f64; 2]], t: f64) -> Reference {
+    let hold = |q: f64| Reference { position: q, ..Reference::default() };
+    let (Some(first), Some(last)) = (waypoints.first(), waypoints.last()) else {
+        return Reference::default();
+    };
+    if t <= first[0] {
+        return hold(first[1]);
+    }
+    let Some(pair) = waypoints.windows(2).find(|w| t < w[1][0]) else {
+        return hold(last[1]);
+    };
+    let ([t0, q0], [t1, q1]) = (pair[0], pair[1]);
+    let (h, delta) = (t1 - t0, q1 - q0);
+    let s = (t - t0) / h;
+    Reference {
+        position: q0 + delta * s.powi(3) * (10.0 - 15.0 * s + 6.0 * s * s),
+        velocity: delta / h * 30.0 * s * s * (1.0 - s).powi(2),
+        acceleration: delta / (h * h) * 60.0 * s * (1.0 - s) * (1.0 - 2.0 * s),
     }
 }
 
@@ -627,14 +675,14 @@ impl Experiment {
         let Some(arm) = plant.arm().filter(|_| self.variant.is_model_based()) else {
             return;
         };
-        let g = arm.gravity_torque();
+        let (m, g) = arm.nominal_dynamics();
         out.copy_from_slice(g.as_slice());
         if self.variant == Variant::ComputedTorque {
             let ubar = DVector::from_iterator(
                 out.len(),
                 self.controller.joints.iter().zip(refs.iter().zip(samples)).map(|(j, (r, s))| j.outer_loop(r, s)),
             );
-            let torque = arm.mass_matrix() * &ubar;
+            let torque = m * &ubar;
             for (i, o) in out.iter_mut().enumerate() {
                 *o += torque[i] - self.nominal_inertia[i] * ubar[i];
             }

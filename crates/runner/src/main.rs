@@ -6,7 +6,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 use tddob::paper::{self, PaperOptions};
 use tddob::recording::Viewer;
-use tddob::{inspect, run_scene, scene, Error, RunOptions};
+use tddob::{compare, inspect, run_scene, scene, Error, RunOptions};
 
 #[derive(Parser)]
 #[command(
@@ -39,6 +39,24 @@ enum Command {
         connect: Option<String>,
         /// Do not write recording.rrd.
         #[arg(long, conflicts_with_all = ["spawn", "connect"])]
+        no_recording: bool,
+    },
+    /// Run one scene under several controllers and print their metrics side by side.
+    Compare {
+        /// Scene file (TOML).
+        scene: PathBuf,
+        /// Controller variants, comma-separated (pd, pd-gravity, computed-torque,
+        /// inverse-model, td-ideal, td-delayed, td-direct, td-high-gain).
+        #[arg(long, value_delimiter = ',', required = true)]
+        controllers: Vec<String>,
+        /// Output folder; one subfolder per controller [default: out/<scene>-compare].
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Override a scene value (repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        overrides: Vec<String>,
+        /// Do not write recording.rrd files.
+        #[arg(long)]
         no_recording: bool,
     },
     /// Print the robot model as the simulator sees it: joints, links, M(q), g(q), free q̈.
@@ -110,6 +128,21 @@ fn run(cli: Cli) -> Result<(), Error> {
                 );
             }
             println!("wrote {}", report.out.display());
+            Ok(())
+        }
+        Command::Compare {
+            scene: path,
+            controllers,
+            out,
+            overrides,
+            no_recording,
+        } => {
+            let out = match out {
+                Some(out) => out,
+                None => compare::default_out(&scene::load(&path, &overrides)?.name()),
+            };
+            let entries = compare::run(&path, &controllers, &overrides, &out, !no_recording)?;
+            print!("{}", compare::table(&entries));
             Ok(())
         }
         Command::Inspect {

@@ -205,3 +205,23 @@ impl RowSink for RerunSink {
             .map_err(|e| recording_error(&self.path, e))
     }
 }
+
+/// The entity paths of the recording store in an `.rrd` file (blueprint stores left out),
+/// e.g. to check a recording's layout without a viewer.
+pub fn entity_paths(path: &Path) -> Result<std::collections::BTreeSet<String>, Error> {
+    use rerun::external::re_log_encoding::DecoderApp;
+    use rerun::external::re_log_types::{LogMsg, StoreKind};
+    let file = std::fs::File::open(path).map_err(|e| recording_error(path, e))?;
+    let mut paths = std::collections::BTreeSet::new();
+    for msg in DecoderApp::decode_lazy(std::io::BufReader::new(file)) {
+        let msg = msg.map_err(|e| recording_error(path, e))?;
+        if let LogMsg::ArrowMsg(store, arrow) = msg {
+            if store.kind() != StoreKind::Recording {
+                continue;
+            }
+            let chunk = rerun::log::Chunk::from_arrow_msg(&arrow).map_err(|e| recording_error(path, e))?;
+            paths.insert(chunk.entity_path().to_string());
+        }
+    }
+    Ok(paths)
+}

@@ -240,6 +240,9 @@ pub enum ReferenceSpec {
         from: f64,
         to: f64,
     },
+    /// Minimum-jerk (quintic) segments through `[time, position]` waypoints, at rest at each;
+    /// holds the first before and the last after.
+    MinJerk { waypoints: Vec<[f64; 2]> },
     /// `offset + amplitude·sin(2π·frequency·t + phase)`, frequency in Hz.
     Sine {
         #[serde(default)]

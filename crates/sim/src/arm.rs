@@ -48,6 +48,13 @@ impl Default for ArmOptions {
     }
 }
 
+/// Arm colliders touch obstacles only: self-collision is off (links fixed to each other
+/// through empty links, like the Panda's link7 and hand, would otherwise collide).
+const ARM_GROUPS: InteractionGroups =
+    InteractionGroups::new(Group::GROUP_1, Group::GROUP_2, InteractionTestMode::And);
+const OBSTACLE_GROUPS: InteractionGroups =
+    InteractionGroups::new(Group::GROUP_2, Group::GROUP_1, InteractionTestMode::And);
+
 /// One degree of freedom as Rapier indexes it.
 #[derive(Clone, Debug, PartialEq)]
 struct Dof {
@@ -302,6 +309,7 @@ impl Arm {
                         .map_err(|m| parameter(&format!("link {} collision {k}", link.name), m))?
                         .position(pose(&shape.origin))
                         .density(0.0)
+                        .collision_groups(ARM_GROUPS)
                         .build();
                     world.colliders.insert_with_parent(c, handle, &mut world.bodies);
                 }
@@ -590,6 +598,7 @@ impl Arm {
             .bodies
             .insert(RigidBodyBuilder::fixed().pose(pose(&obstacle.pose)));
         let collider = builder
+            .collision_groups(OBSTACLE_GROUPS)
             .friction(obstacle.friction)
             .friction_combine_rule(CoefficientCombineRule::Min)
             .build();
@@ -790,26 +799,51 @@ impl Arm {
         Ok(())
     }
 
-    /// The joint-space mass matrix `M(q)` at the current state, from the body Jacobians and
-    /// the links' mass properties as Rapier holds them: `Σ m·J_vᵀJ_v + J_ωᵀ·I·J_ω`.
-    /// (Rapier's own LU is of its augmented mass, which adds dt·damping and armature.)
-    pub fn mass_matrix(&self) -> DMatrix<f64> {
-        let mb = self.multibody();
-        let n = self.dofs.len();
-        let mut m = DMatrix::zeros(n, n);
-        for link in mb.links() {
-            let body = &self.world.bodies[link.rigid_body_handle()];
-            let props = &body.mass_properties().local_mprops;
-            if props.inv_mass == 0.0 {
-                continue;
-            }
-            let mass = 1.0 / props.inv_mass;
-            let inertia = world_inertia(body.position(), props);
-            let jac = mb.body_jacobian(link.link_id());
-            let (jv, jw) = self.dof_columns(jac);
-            m += mass * jv.transpose() * &jv + jw.transpose() * inertia * &jw;
+    /// A link's mass properties as simulated: the URDF inertial times `mass_scale`, plus the
+    /// payload it carries.
+    fn simulated_inertial(&self, link: usize) -> Option<Inertial> {
+        let own = scaled(self.model.links[link].inertial, self.options.mass_scale);
+        match (own, self.payloads[link]) {
+            (Some(a), Some(b)) => Some(combine(&a, &b)),
+            (a, b) => a.or(b),
         }
-        m
+    }
+
+    /// `M(q) = Σ m·J_vᵀJ_v + J_ωᵀ·I·J_ω` and `g(q) = −Σ m·J_vᵀ·g` at the current state, from
+    /// Rapier's body Jacobians and the given link inertials.
+    fn dynamics_with(&self, inertial: impl Fn(usize) -> Option<Inertial>) -> (DMatrix<f64>, DVector<f64>) {
+        let n = self.dofs.len();
+        let (mut m, mut g) = (DMatrix::zeros(n, n), DVector::zeros(n));
+        let poses = self.link_poses();
+        let mb = self.multibody();
+        for (link, pose) in poses.iter().enumerate() {
+            let (Some(i), Some(id)) = (inertial(link), self.link_ids[link]) else { continue };
+            let com = pose * nalgebra::Point3::from(i.com);
+            let Some(jv) = self.point_jacobian(link, &com.coords) else { continue };
+            let (_, jw) = self.dof_columns(mb.body_jacobian(id));
+            let r = pose.rotation.to_rotation_matrix();
+            let inertia = r.matrix() * i.inertia * r.matrix().transpose();
+            m += i.mass * jv.transpose() * &jv + jw.transpose() * inertia * &jw;
+            g -= jv.transpose() * (self.options.gravity * i.mass);
+        }
+        (m, g)
+    }
+
+    /// The joint-space mass matrix `M(q)` of the arm as simulated (mass scale and payloads
+    /// included). Rapier's own LU is of its augmented mass (M + dt·damping + armature).
+    pub fn mass_matrix(&self) -> DMatrix<f64> {
+        self.dynamics_with(|l| self.simulated_inertial(l)).0
+    }
+
+    /// The joint torques `g(q)` that hold the simulated arm still against gravity, N·m (N).
+    pub fn gravity_torque(&self) -> DVector<f64> {
+        self.dynamics_with(|l| self.simulated_inertial(l)).1
+    }
+
+    /// `M(q)` and `g(q)` of the URDF model alone, what a model-based controller knows: no
+    /// mass scale, no payload.
+    pub fn nominal_dynamics(&self) -> (DMatrix<f64>, DVector<f64>) {
+        self.dynamics_with(|l| self.model.links[l].inertial)
     }
 
     /// Linear and angular Jacobian rows restricted to the DOF columns (3×n each).
@@ -824,23 +858,6 @@ impl Arm {
             }
         }
         (jv, jw)
-    }
-
-    /// The joint torques `g(q)` that hold the arm still against gravity, N·m (N).
-    pub fn gravity_torque(&self) -> DVector<f64> {
-        let mb = self.multibody();
-        let g = &self.options.gravity;
-        let mut tau = DVector::zeros(self.dofs.len());
-        for link in mb.links() {
-            let body = &self.world.bodies[link.rigid_body_handle()];
-            let props = &body.mass_properties().local_mprops;
-            if props.inv_mass == 0.0 {
-                continue;
-            }
-            let (jv, _) = self.dof_columns(mb.body_jacobian(link.link_id()));
-            tau -= jv.transpose() * (g * (1.0 / props.inv_mass));
-        }
-        tau
     }
 
     /// Rapier's free acceleration of the last substep (before constraints), DOF order.
@@ -877,18 +894,6 @@ impl Arm {
             .sum();
         kinetic + potential
     }
-}
-
-/// Inertia tensor about the centre of mass in world axes.
-fn world_inertia(body_pose: &Pose, props: &MassProperties) -> Matrix3<f64> {
-    let frame = props.principal_inertia_local_frame;
-    let inv = props.inv_principal_inertia;
-    let principal = |v: f64| if v == 0.0 { 0.0 } else { 1.0 / v };
-    let diag = Matrix3::from_diagonal(&Vector3::new(principal(inv.x), principal(inv.y), principal(inv.z)));
-    let r_local = isometry(&Pose::from_parts(Vector::ZERO, frame)).rotation.to_rotation_matrix();
-    let r_body = isometry(body_pose).rotation.to_rotation_matrix();
-    let r = r_body.matrix() * r_local.matrix();
-    r * diag * r.transpose()
 }
 
 impl Plant for Arm {

@@ -1,0 +1,84 @@
+//! `tddob compare`: one scene under several controllers, metrics side by side.
+
+use std::path::{Path, PathBuf};
+
+use crate::error::Error;
+use crate::metrics::Metrics;
+use crate::recording::Viewer;
+use crate::{run_scene, RunOptions};
+
+/// One controller's run of the scene (`None` metrics when it diverged).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Entry {
+    pub controller: String,
+    pub metrics: Option<Metrics>,
+}
+
+/// Runs `scene` once per controller variant, outputs under `out/<variant>`.
+pub fn run(
+    scene: &Path,
+    controllers: &[String],
+    overrides: &[String],
+    out: &Path,
+    recording: bool,
+) -> Result<Vec<Entry>, Error> {
+    if controllers.is_empty() {
+        return Err(Error::Usage("--controllers: name at least one variant".into()));
+    }
+    let mut entries = Vec::new();
+    for controller in controllers {
+        let mut set = overrides.to_vec();
+        set.push(format!("controller.variant={controller}"));
+        let options = RunOptions {
+            overrides: set,
+            out: out.join(controller),
+            recording,
+            viewer: Viewer::None,
+        };
+        let metrics = match run_scene(scene, &options) {
+            Ok(report) => Some(report.metrics),
+            Err(Error::Diverged { .. }) => None,
+            Err(e) => return Err(e),
+        };
+        entries.push(Entry {
+            controller: controller.clone(),
+            metrics,
+        });
+    }
+    Ok(entries)
+}
+
+/// A Markdown table: per controller and window, the largest max|e| and RMS e over the joints,
+/// the peak torque and the peak contact force.
+pub fn table(entries: &[Entry]) -> String {
+    let mut out = String::from(
+        "| controller | window | max\\|e\\| (worst joint) | RMS e (worst joint) | peak \\|τ\\| | peak contact force (N) |\n|---|---|---:|---:|---:|---:|\n",
+    );
+    for entry in entries {
+        let Some(m) = &entry.metrics else {
+            out.push_str(&format!("| {} | – | diverged | diverged | – | – |\n", entry.controller));
+            continue;
+        };
+        let windows: Vec<&String> = m.joints.values().next().map_or(Vec::new(), |j| j.windows.keys().collect());
+        let peak_torque = m.joints.values().map(|j| j.peak_torque).fold(0.0, f64::max);
+        for w in windows {
+            let worst = |f: fn(&crate::metrics::WindowMetrics) -> f64| {
+                m.joints.values().map(|j| f(&j.windows[w])).fold(0.0, f64::max)
+            };
+            out.push_str(&format!(
+                "| {} | {w} | {:.3e} | {:.3e} | {:.3e} | {:.1} |\n",
+                entry.controller,
+                worst(|x| x.max_abs_error),
+                worst(|x| x.rms_error),
+                peak_torque,
+                m.peak_contact_force
+            ));
+        }
+    }
+    out
+}
+
+/// The default output folder of a comparison.
+pub fn default_out(scene_name: &str) -> PathBuf {
+    PathBuf::from("out").join(format!("{scene_name}-compare"))
+}
