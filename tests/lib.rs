@@ -11,12 +11,15 @@ pub struct Rows {
     pub t: Vec<f64>,
     /// Rows of the first joint.
     pub joint: Vec<JointRow>,
+    /// Rows of every joint.
+    pub all: Vec<Vec<JointRow>>,
 }
 
 impl RowSink for Rows {
     fn record(&mut self, time: f64, joints: &[JointRow], _plant: &dyn tddob_sim::Plant) -> Result<(), tddob::Error> {
         self.t.push(time);
         self.joint.push(joints[0]);
+        self.all.push(joints.to_vec());
         Ok(())
     }
 }
@@ -48,13 +51,28 @@ pub fn scene_path(relative: &str) -> std::path::PathBuf {
 
 /// Runs a scene file with overrides and returns its rows and outcome.
 pub fn run_file(relative: &str, overrides: &[&str]) -> (Rows, Outcome) {
+    let (rows, outcome, _) = run_file_with_plant(relative, overrides);
+    (rows, outcome)
+}
+
+/// Runs a scene file with overrides; returns its rows, outcome, and the experiment and plant
+/// as they are at the end.
+pub fn run_file_with_plant(relative: &str, overrides: &[&str]) -> (Rows, Outcome, Finished) {
     let path = scene_path(relative);
     let text = std::fs::read_to_string(&path).expect("shipped scene is readable");
-    run_text(&path, &text, overrides)
+    run_scene_text(&path, &text, overrides)
 }
+
+/// The experiment and its plant after a run.
+pub type Finished = (experiment::Experiment, Box<dyn tddob_sim::Plant>);
 
 /// Runs scene text with overrides and returns its rows and outcome.
 pub fn run_text(path: &Path, text: &str, overrides: &[&str]) -> (Rows, Outcome) {
+    let (rows, outcome, _) = run_scene_text(path, text, overrides);
+    (rows, outcome)
+}
+
+fn run_scene_text(path: &Path, text: &str, overrides: &[&str]) -> (Rows, Outcome, Finished) {
     let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
     let loaded = scene::parse(path, text, &overrides).expect("scene parses");
     let (experiment, mut plant) = experiment::build(&loaded).expect("scene builds");
@@ -62,5 +80,5 @@ pub fn run_text(path: &Path, text: &str, overrides: &[&str]) -> (Rows, Outcome) 
     let outcome = experiment
         .run(plant.as_mut(), &mut [&mut rows])
         .expect("run completes");
-    (rows, outcome)
+    (rows, outcome, (experiment, plant))
 }

@@ -1,0 +1,135 @@
+//! Arm disturbance experiments end to end: payload, contact, the paper's plants on Rapier, and
+//! the recording's layout.
+
+use tddob_tests::{run_file, run_file_with_plant, Rows};
+
+const PANDA_PAYLOAD: &str = "scenes/arms/panda-payload.toml";
+const PANDA_PRESS: &str = "scenes/arms/panda-press.toml";
+
+/// Last row of every joint.
+fn last(rows: &Rows) -> &[tddob::experiment::JointRow] {
+    rows.all.last().expect("rows")
+}
+
+#[test]
+fn gravity_compensated_pd_sags_by_the_payload_torque_over_its_stiffness() {
+    // PD + the URDF's g(q) holds the unloaded arm exactly; the payload's gravity τ_p is then
+    // the only unbalanced torque, and at rest m̂·K_p·e = −τ_p on every joint.
+    let (rows, outcome, (experiment, _)) =
+        run_file_with_plant(PANDA_PAYLOAD, &["controller.variant=pd-gravity", "reference={}"]);
+    assert!(outcome.divergence.is_none());
+    let kp = 400.0;
+    let mut sag = 0.0_f64;
+    let scale = last(&rows).iter().map(|r| r.tau_ext.abs()).fold(0.0, f64::max);
+    for (i, r) in last(&rows).iter().enumerate() {
+        let stiffness = experiment.nominal_inertia[i] * kp;
+        let e = r.q_ref - r.q;
+        assert!(
+            (stiffness * e + r.tau_ext).abs() <= 0.01 * scale,
+            "joint {i}: m̂K_p·e = {} vs τ_p = {}",
+            stiffness * e,
+            r.tau_ext
+        );
+        sag = sag.max(e.abs());
+    }
+    assert!(sag > 1e-3, "the payload should make the arm sag visibly ({sag} rad)");
+}
+
+#[test]
+fn td_dob_returns_the_loaded_panda_to_its_pose() {
+    // A constant disturbance is cancelled exactly once the estimate has caught up (one period
+    // T of delay): 3 s after the pick-up the error is at the level of the estimate's
+    // round-off, far below what PD + g(q) leaves (the previous test: > 1e-3 rad).
+    let (rows, outcome) = run_file(PANDA_PAYLOAD, &["reference={}"]);
+    assert!(outcome.divergence.is_none());
+    let late: Vec<_> = rows.t.iter().zip(&rows.all).filter(|(t, _)| **t >= 4.0).collect();
+    let worst = late
+        .iter()
+        .flat_map(|(_, joints)| joints.iter().map(|r| (r.q_ref - r.q).abs()))
+        .fold(0.0, f64::max);
+    assert!(worst < 1e-6, "steady-state error {worst} rad after the payload");
+    // The payload was felt: the estimate moved by the payload torque.
+    let before = &rows.all[1999];
+    let after = last(&rows);
+    let moved = before.iter().zip(after).map(|(a, b)| (a.d_hat - b.d_hat).abs()).fold(0.0, f64::max);
+    assert!(moved > 1.0, "d̂ moved by {moved} N·m");
+}
+
+#[test]
+fn td_dob_estimate_takes_up_the_contact_torque_and_does_not_wind_up() {
+    // Pressing into the table at rest: q̈ = 0, so d̂ = τ(t−T) = g(q) − τ_contact. The effort
+    // limits saturate joint 2's push; the observer is fed the applied torque.
+    let (rows, outcome, (_, plant)) = run_file_with_plant(PANDA_PRESS, &["duration=3.4"]);
+    assert!(outcome.divergence.is_none());
+    let arm = plant.arm().expect("a URDF plant");
+    assert!(arm.contact_force() > 10.0, "not pressing: {} N", arm.contact_force());
+    let g = arm.gravity_torque();
+    for (i, r) in last(&rows).iter().enumerate() {
+        let expected = g[i] - r.tau_ext;
+        assert!(
+            (r.d_hat - expected).abs() < 0.02 * r.tau_ext.abs() + 0.05,
+            "joint {i}: d̂ = {} vs g − τ_c = {expected} (τ_c = {})",
+            r.d_hat,
+            r.tau_ext
+        );
+    }
+    assert!(rows.all.iter().any(|joints| joints.iter().any(|r| r.saturated)));
+    // The fingers leave the table at about 4.8 s. From 5.5 s on the arm tracks as if it had
+    // never touched: no wound-up integrator.
+    let late_error = |rows: &Rows| {
+        rows.t
+            .iter()
+            .zip(&rows.all)
+            .filter(|(t, _)| **t >= 5.5)
+            .flat_map(|(_, joints)| joints.iter().map(|r| (r.q_ref - r.q).abs()))
+            .fold(0.0, f64::max)
+    };
+    let (pressed, _) = run_file(PANDA_PRESS, &[]);
+    let (free, _) = run_file(PANDA_PRESS, &["obstacle=[]"]);
+    let (released, untouched) = (late_error(&pressed), late_error(&free));
+    assert!(released <= 2.0 * untouched + 1e-4, "error {released} rad after release vs {untouched} without contact");
+}
+
+#[test]
+fn paper_plants_on_the_rapier_arm_give_the_linear_plants_table() {
+    for plant in ["plant1-double-integrator", "plant2-damped", "plant3-undamped", "plant4-heavy"] {
+        for variant in ["pd", "td-delayed", "td-direct"] {
+            let set = format!("controller.variant={variant}");
+            let (linear, _) = run_file(&format!("scenes/paper/{plant}.toml"), &[&set]);
+            let (rapier, _) = run_file(&format!("scenes/paper-rapier/{plant}.toml"), &[&set]);
+            // Rapier integrates at 0.1 ms to first order (~1e-3 relative on the 10 rad/s loop);
+            // its direct acceleration is the mean over the last 0.1 ms, not the instantaneous
+            // one, which moves the tiny DOB-on residual by a few per cent.
+            let close = |a: f64, b: f64, rel: f64| (a - b).abs() <= rel * b.abs();
+            let (off, on) = ((3.0, 5.0), (7.0, 10.0));
+            assert!(close(rapier.max_error(off.0, off.1), linear.max_error(off.0, off.1), 2e-3), "{plant} {variant} off");
+            assert!(close(rapier.max_error(on.0, on.1), linear.max_error(on.0, on.1), 0.03), "{plant} {variant} on: {} vs {}", rapier.max_error(on.0, on.1), linear.max_error(on.0, on.1));
+        }
+    }
+}
+
+#[test]
+fn arm_recording_has_the_documented_entities() {
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("arm_recording");
+    let options = tddob::RunOptions {
+        overrides: vec!["duration=0.5".into()],
+        out: dir.clone(),
+        recording: true,
+        viewer: tddob::recording::Viewer::None,
+    };
+    let scene = tddob_tests::scene_path("scenes/arms/planar-paper.toml");
+    tddob::run_scene(&scene, &options).expect("run");
+    let paths = tddob::recording::entity_paths(&dir.join("recording.rrd")).expect("readable recording");
+    let mut expected: Vec<String> = [
+        "tracking/q", "tracking/q_ref", "error/e", "torque/tau", "disturbance/d_hat",
+        "disturbance/d_lumped", "disturbance/tau_ext", "world/payload", "world/contacts",
+        "world/arm/base", "world/arm/link1", "world/arm/link2", "world/arm/link1/visual_0",
+        "world/arm/link2/visual_0",
+    ]
+    .iter()
+    .map(|p| format!("/{p}"))
+    .collect();
+    expected.sort();
+    let found: Vec<String> = paths.into_iter().filter(|p| !p.starts_with("/__")).collect();
+    assert_eq!(found, expected);
+}
