@@ -453,3 +453,27 @@ fn mass_scale_scales_the_mass_matrix_and_gravity() {
     let ((m1, g1), (m2, g2)) = (at(1.0), at(1.3));
     assert!((m2 - m1 * 1.3).norm() < 1e-12 && (g2 - g1 * 1.3).norm() < 1e-12);
 }
+
+#[test]
+fn panda_held_by_its_gravity_torque_stays_still_with_colliders_on() {
+    // Links fixed to each other through empty links (link7 – link8 – hand) must not collide:
+    // a self-contact there once kicked the arm with 760 N on the first step.
+    let locked = BTreeMap::from([
+        ("panda_finger_joint1".to_string(), 0.02),
+        ("panda_finger_joint2".to_string(), 0.02),
+    ]);
+    let panda = robot::load(
+        &robots().join("example-robot-data/robots/panda_description/urdf/panda.urdf"),
+        &LoadOptions { locked, ..LoadOptions::default() },
+    )
+    .unwrap();
+    let mut arm = Arm::new(panda, ArmOptions { ideal_joints: true, ..ArmOptions::default() }).unwrap();
+    arm.set_state(&[0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785], &[0.0; 7]);
+    for _ in 0..100 {
+        let g = arm.gravity_torque();
+        arm.advance(g.as_slice(), 1e-3).unwrap();
+    }
+    assert_eq!(arm.contact_force(), 0.0);
+    let v = arm.velocities().iter().map(|v| v.abs()).fold(0.0, f64::max);
+    assert!(v < 1e-9, "held arm moves at {v} rad/s");
+}

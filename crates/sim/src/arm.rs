@@ -926,4 +926,8 @@ impl Plant for Arm {
     fn arm(&self) -> Option<&Arm> {
         Some(self)
     }
+
+    fn arm_mut(&mut self) -> Option<&mut Arm> {
+        Some(self)
+    }
 }

@@ -107,6 +107,10 @@ impl<P: Plant> Plant for Instrumented<P> {
     fn arm(&self) -> Option<&crate::Arm> {
         self.plant.arm()
     }
+
+    fn arm_mut(&mut self) -> Option<&mut crate::Arm> {
+        self.plant.arm_mut()
+    }
 }
 
 #[cfg(test)]

@@ -53,6 +53,10 @@ pub trait Plant {
     fn arm(&self) -> Option<&Arm> {
         None
     }
+    /// The same, mutable: for harnesses that drive Rapier directly.
+    fn arm_mut(&mut self) -> Option<&mut Arm> {
+        None
+    }
 }
 
 /// The linear plant with its state: a [`Plant`] of one joint.
@@ -100,5 +104,9 @@ impl<P: Plant + ?Sized> Plant for Box<P> {
 
     fn arm(&self) -> Option<&Arm> {
         (**self).arm()
+    }
+
+    fn arm_mut(&mut self) -> Option<&mut Arm> {
+        (**self).arm_mut()
     }
 }

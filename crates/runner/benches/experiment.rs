@@ -1,0 +1,69 @@
+//! The whole experiment loop on the Panda free-space TD-DOB scene (dt = T = 1 ms), against
+//! bare Rapier stepping, and with full-rate Rerun logging.
+//! Run: `cargo bench -p tddob --bench experiment`.
+
+use std::path::Path;
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use tddob::experiment::{self, RowSink};
+use tddob::metrics::MetricsSink;
+use tddob::recording::{RerunSink, Viewer};
+use tddob::scene;
+
+const STEPS: usize = 1000;
+
+fn scene_file() -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes/arms/panda-payload.toml")
+}
+
+fn loaded() -> scene::LoadedScene {
+    // Free space: no payload; 1 s of simulated time.
+    scene::load(&scene_file(), &["payload=[]".into(), "duration=1".into()]).expect("scene")
+}
+
+fn loops(c: &mut Criterion) {
+    let mut group = c.benchmark_group("panda_1000_steps");
+    group.sample_size(10);
+    let scene = loaded();
+    group.bench_function("bare_rapier", |b| {
+        b.iter_with_setup(
+            || experiment::build(&scene).expect("build").1,
+            |mut plant| {
+                // The same arm, stepped by Rapier alone.
+                let arm = plant.arm_mut().expect("arm");
+                for _ in 0..STEPS {
+                    arm.bare_step();
+                }
+                plant
+            },
+        )
+    });
+    group.bench_function("experiment_loop", |b| {
+        b.iter_with_setup(
+            || experiment::build(&scene).expect("build"),
+            |(experiment, mut plant)| {
+                let mut metrics = MetricsSink::default();
+                experiment.run(plant.as_mut(), &mut [&mut metrics as &mut dyn RowSink]).expect("run");
+            },
+        )
+    });
+    let dir = std::env::temp_dir().join("tddob-bench");
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    group.bench_function("experiment_loop_with_rerun", |b| {
+        b.iter_with_setup(
+            || experiment::build(&scene).expect("build"),
+            |(experiment, mut plant)| {
+                let mut metrics = MetricsSink::default();
+                let mut rerun = RerunSink::create(&dir.join("bench.rrd"), "bench", plant.as_ref(), &Viewer::None).expect("recording");
+                experiment
+                    .run(plant.as_mut(), &mut [&mut metrics as &mut dyn RowSink, &mut rerun])
+                    .expect("run");
+                rerun.finish().expect("flush");
+            },
+        )
+    });
+    group.finish();
+}
+
+criterion_group!(benches, loops);
+criterion_main!(benches);
