@@ -60,13 +60,21 @@ fn configurations(n: usize) -> Vec<[f64; 2]> {
     (0..n)
         .map(|i| {
             let x = i as f64 * 0.618_033_988_75;
-            [3.0 * (2.0 * x.fract() - 1.0), 3.0 * (2.0 * (1.7 * x).fract() - 1.0)]
+            [
+                3.0 * (2.0 * x.fract() - 1.0),
+                3.0 * (2.0 * (1.7 * x).fract() - 1.0),
+            ]
         })
         .collect()
 }
 
 fn relative(a: &[f64], b: &[f64]) -> f64 {
-    let diff: f64 = a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f64>().sqrt();
+    let diff: f64 = a
+        .iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).powi(2))
+        .sum::<f64>()
+        .sqrt();
     let norm: f64 = b.iter().map(|y| y * y).sum::<f64>().sqrt();
     diff / norm.max(1e-300)
 }
@@ -86,10 +94,16 @@ fn planar_arm_mass_matrix_and_gravity_match_the_closed_form() {
         let m = arm.mass_matrix();
         let expected = planar_mass(&q);
         for (a, b) in m.iter().zip(expected.iter()) {
-            assert!((a - b).abs() < 1e-12 * expected.norm(), "M at {q:?}: {m} vs {expected}");
+            assert!(
+                (a - b).abs() < 1e-12 * expected.norm(),
+                "M at {q:?}: {m} vs {expected}"
+            );
         }
         let g = arm.gravity_torque();
-        assert!(relative(g.as_slice(), planar_gravity(&q).as_slice()) < 1e-12, "g at {q:?}");
+        assert!(
+            relative(g.as_slice(), planar_gravity(&q).as_slice()) < 1e-12,
+            "g at {q:?}"
+        );
     }
 }
 
@@ -102,16 +116,25 @@ fn planar_arm_accelerations_match_the_closed_form() {
         // Zero torque: M q̈ = −g.
         let expected = -(m_inv * g);
         let a = free_acceleration(&mut arm, &q, &[0.0, 0.0]);
-        assert!(relative(&a, expected.as_slice()) < 1e-6, "free at {q:?}: {a:?} vs {expected}");
+        assert!(
+            relative(&a, expected.as_slice()) < 1e-6,
+            "free at {q:?}: {a:?} vs {expected}"
+        );
         // Gravity compensated: q̈ = 0 to round-off against the free acceleration.
         let a = free_acceleration(&mut arm, &q, g.as_slice());
         let scale = expected.norm();
-        assert!(a.iter().all(|x| x.abs() < 1e-9 * scale), "compensated at {q:?}: {a:?}");
+        assert!(
+            a.iter().all(|x| x.abs() < 1e-9 * scale),
+            "compensated at {q:?}: {a:?}"
+        );
         // One joint torque alone, gravity off in effect: q̈ = M⁻¹(τ − g).
         let tau = Vector2::new(0.0, 3.0);
         let expected = m_inv * (tau - g);
         let a = free_acceleration(&mut arm, &q, tau.as_slice());
-        assert!(relative(&a, expected.as_slice()) < 1e-6, "torque pair at {q:?}");
+        assert!(
+            relative(&a, expected.as_slice()) < 1e-6,
+            "torque pair at {q:?}"
+        );
     }
 }
 
@@ -137,13 +160,23 @@ fn passive_planar_arm_conserves_energy_to_first_order_in_dt() {
     // energy at O(dt): the drift must be small at 1 ms and shrink about tenfold at 0.1 ms.
     let q0 = [std::f64::consts::FRAC_PI_2 - 0.3, 0.2];
     let drift = |dt: f64| {
-        let (e, _) = passive_run(ArmOptions { dt, ..exact_options() }, q0, 2.0);
+        let (e, _) = passive_run(
+            ArmOptions {
+                dt,
+                ..exact_options()
+            },
+            q0,
+            2.0,
+        );
         let swing = 2.0 * G * 0.3; // ~ the exchanged energy scale, J
         e.iter().map(|v| (v - e[0]).abs()).fold(0.0, f64::max) / swing
     };
     let (coarse, fine) = (drift(1e-3), drift(1e-4));
     assert!(coarse < 1e-2, "relative energy drift {coarse} at dt = 1 ms");
-    assert!(fine < coarse / 5.0, "drift {fine} at 0.1 ms vs {coarse} at 1 ms");
+    assert!(
+        fine < coarse / 5.0,
+        "drift {fine} at 0.1 ms vs {coarse} at 1 ms"
+    );
 }
 
 /// The planar arm with the given URDF `<dynamics>` on both joints.
@@ -160,7 +193,11 @@ fn planar_with_dynamics(damping: f64, friction: f64) -> tddob_sim::RobotModel {
 fn urdf_damping_dissipates_the_energy_b_qdot_squared() {
     // dE/dt = −b·Σq̇²: integrate the right side along the run and compare.
     let b = 0.05;
-    let options = ArmOptions { dt: 1e-4, ideal_joints: false, ..exact_options() };
+    let options = ArmOptions {
+        dt: 1e-4,
+        ideal_joints: false,
+        ..exact_options()
+    };
     let mut arm = Arm::new(planar_with_dynamics(b, 0.0), options).unwrap();
     arm.set_state(&[0.5, 0.3], &[0.0, 0.0]);
     let e0 = arm.energy();
@@ -172,7 +209,10 @@ fn urdf_damping_dissipates_the_energy_b_qdot_squared() {
     }
     let lost = e0 - arm.energy();
     assert!(lost > 0.0);
-    assert!((lost - dissipated).abs() < 0.02 * dissipated, "lost {lost} J vs ∫bq̇² = {dissipated} J");
+    assert!(
+        (lost - dissipated).abs() < 0.02 * dissipated,
+        "lost {lost} J vs ∫bq̇² = {dissipated} J"
+    );
 }
 
 #[test]
@@ -182,7 +222,11 @@ fn coulomb_friction_above_the_gravity_torque_holds_the_arm() {
     let friction = 1.2 * g.amax();
     // The dry-friction constraints of the two coupled joints are solved iteratively: give
     // the solver the iterations it needs to converge.
-    let options = ArmOptions { ideal_joints: false, solver_iterations: 8, ..exact_options() };
+    let options = ArmOptions {
+        ideal_joints: false,
+        solver_iterations: 8,
+        ..exact_options()
+    };
     let mut arm = Arm::new(planar_with_dynamics(0.0, friction), options).unwrap();
     arm.set_state(&q, &[0.0, 0.0]);
     arm.advance(&[0.0, 0.0], 1.0).unwrap();
@@ -192,8 +236,15 @@ fn coulomb_friction_above_the_gravity_torque_holds_the_arm() {
     let mut ideal = Arm::new(planar_with_dynamics(0.0, friction), exact_options()).unwrap();
     ideal.set_state(&q, &[0.0, 0.0]);
     ideal.advance(&[0.0, 0.0], 0.1).unwrap();
-    let falling = ideal.velocities().iter().map(|v| v.abs()).fold(0.0, f64::max);
-    assert!(creep < 2e-3 && creep < 1e-3 * falling * 2.0, "creep {creep} rad/s vs free {falling}");
+    let falling = ideal
+        .velocities()
+        .iter()
+        .map(|v| v.abs())
+        .fold(0.0, f64::max);
+    assert!(
+        creep < 2e-3 && creep < 1e-3 * falling * 2.0,
+        "creep {creep} rad/s vs free {falling}"
+    );
 }
 
 /// A 2-DOF arm with anisotropic inertials, given either plainly or with the tensor expressed in
@@ -212,7 +263,15 @@ fn anisotropic_urdf(rotated: bool, scale: f64) -> String {
         format!(
             r#"<link name="{name}"><inertial><origin xyz="0.1 0.02 -0.03" rpy="{} {} {}"/><mass value="{mass}"/>
 <inertia ixx="{:e}" ixy="{:e}" ixz="{:e}" iyy="{:e}" iyz="{:e}" izz="{:e}"/></inertial></link>"#,
-            rpy.x, rpy.y, rpy.z, i[(0, 0)], i[(0, 1)], i[(0, 2)], i[(1, 1)], i[(1, 2)], i[(2, 2)]
+            rpy.x,
+            rpy.y,
+            rpy.z,
+            i[(0, 0)],
+            i[(0, 1)],
+            i[(0, 2)],
+            i[(1, 1)],
+            i[(1, 2)],
+            i[(2, 2)]
         )
     };
     format!(
@@ -237,7 +296,10 @@ fn write_urdf(name: &str, text: &str) -> PathBuf {
 fn rotated_inertial_frames_give_the_same_accelerations() {
     for (label, scale) in [("ordinary", 1.0), ("tiny like the Panda fingers", 1e-5)] {
         let accelerations = |rotated: bool| {
-            let path = write_urdf(&format!("rpy_{rotated}_{scale}.urdf"), &anisotropic_urdf(rotated, scale));
+            let path = write_urdf(
+                &format!("rpy_{rotated}_{scale}.urdf"),
+                &anisotropic_urdf(rotated, scale),
+            );
             let model = robot::load(&path, &LoadOptions::default()).unwrap();
             let mut arm = Arm::new(model, exact_options()).unwrap();
             let q = [0.7, -1.2];
@@ -247,7 +309,10 @@ fn rotated_inertial_frames_give_the_same_accelerations() {
             arm.free_acceleration()
         };
         let (plain, rotated) = (accelerations(false), accelerations(true));
-        assert!(relative(&rotated, &plain) < 1e-9, "{label}: {rotated:?} vs {plain:?}");
+        assert!(
+            relative(&rotated, &plain) < 1e-9,
+            "{label}: {rotated:?} vs {plain:?}"
+        );
     }
 }
 
@@ -259,11 +324,17 @@ fn panda_and_ur5_load_with_all_collision_meshes() {
     ]);
     let panda = robot::load(
         &robots().join("example-robot-data/robots/panda_description/urdf/panda.urdf"),
-        &LoadOptions { locked, ..LoadOptions::default() },
+        &LoadOptions {
+            locked,
+            ..LoadOptions::default()
+        },
     )
     .unwrap();
     let collisions: usize = panda.links.iter().map(|l| l.collisions.len()).sum();
-    let in_urdf = std::fs::read_to_string(&panda.source).unwrap().matches("<collision").count();
+    let in_urdf = std::fs::read_to_string(&panda.source)
+        .unwrap()
+        .matches("<collision")
+        .count();
     assert_eq!(collisions, in_urdf);
     assert_eq!(panda.dof_names().len(), 7);
     let arm = Arm::new(panda, ArmOptions::default()).unwrap();
@@ -271,7 +342,10 @@ fn panda_and_ur5_load_with_all_collision_meshes() {
 
     let ur5 = load("example-robot-data/robots/ur_description/urdf/ur5_robot.urdf");
     let collisions: usize = ur5.links.iter().map(|l| l.collisions.len()).sum();
-    let in_urdf = std::fs::read_to_string(&ur5.source).unwrap().matches("<collision").count();
+    let in_urdf = std::fs::read_to_string(&ur5.source)
+        .unwrap()
+        .matches("<collision")
+        .count();
     assert_eq!(collisions, in_urdf);
     assert_eq!(ur5.dof_names().len(), 6);
     Arm::new(ur5, ArmOptions::default()).unwrap();
@@ -285,7 +359,10 @@ fn panda_mimic_finger_is_a_clear_error_unless_locked() {
     )
     .unwrap_err();
     let text = e.to_string();
-    assert!(text.contains("panda_finger_joint2") && text.contains("mimic"), "{text}");
+    assert!(
+        text.contains("panda_finger_joint2") && text.contains("mimic"),
+        "{text}"
+    );
 }
 
 fn load_error(name: &str, text: &str) -> RobotError {
@@ -296,8 +373,12 @@ const LINK: &str = r#"<inertial><mass value="1"/><inertia ixx="0.01" ixy="0" ixz
 
 #[test]
 fn bad_urdfs_give_clear_errors() {
-    let missing = robot::load(Path::new("no/such/robot.urdf"), &LoadOptions::default()).unwrap_err();
-    assert!(matches!(missing, RobotError::Io { .. }) && missing.to_string().contains("no/such/robot.urdf"));
+    let missing =
+        robot::load(Path::new("no/such/robot.urdf"), &LoadOptions::default()).unwrap_err();
+    assert!(
+        matches!(missing, RobotError::Io { .. })
+            && missing.to_string().contains("no/such/robot.urdf")
+    );
 
     let malformed = load_error("malformed.urdf", "<robot name=\"x\"><link name=\"a\">");
     assert!(matches!(malformed, RobotError::Parse { .. }), "{malformed}");
@@ -305,7 +386,7 @@ fn bad_urdfs_give_clear_errors() {
     let cases = [
         (
             "mesh.urdf",
-            format!(r#"<robot name="x"><link name="a"><collision><geometry><mesh filename="package://nowhere/m.stl"/></geometry></collision></link></robot>"#),
+            r#"<robot name="x"><link name="a"><collision><geometry><mesh filename="package://nowhere/m.stl"/></geometry></collision></link></robot>"#.to_string(),
             "package://nowhere/m.stl",
         ),
         (
@@ -336,7 +417,10 @@ fn bad_urdfs_give_clear_errors() {
     for (name, text, expected) in cases {
         let e = load_error(name, &text);
         let message = e.to_string();
-        assert!(message.contains(name) && message.contains(expected), "{name}: {message}");
+        assert!(
+            message.contains(name) && message.contains(expected),
+            "{name}: {message}"
+        );
     }
 }
 
@@ -347,7 +431,14 @@ fn paper_plant_on_rapier_follows_the_linear_plant() {
     let (m, b, k) = (1.0, 2.0, 10.0);
     let exact = |t: f64| (-t).exp() * ((3.0 * t).cos() + (3.0 * t).sin() / 3.0);
     let gap = |dt: f64| {
-        let mut arm = Arm::new(load("paper_plant/paper_plant.urdf"), ArmOptions { dt, ..exact_options() }).unwrap();
+        let mut arm = Arm::new(
+            load("paper_plant/paper_plant.urdf"),
+            ArmOptions {
+                dt,
+                ..exact_options()
+            },
+        )
+        .unwrap();
         arm.set_linear_plant(0, m, b, k).unwrap();
         arm.set_state(&[1.0], &[0.0]);
         let mut worst: f64 = 0.0;
@@ -359,7 +450,10 @@ fn paper_plant_on_rapier_follows_the_linear_plant() {
     };
     let (coarse, fine) = (gap(1e-3), gap(1e-4));
     assert!(coarse < 5e-3, "gap {coarse} at dt = 1 ms");
-    assert!(fine < coarse / 5.0, "gap {fine} at 0.1 ms vs {coarse} at 1 ms");
+    assert!(
+        fine < coarse / 5.0,
+        "gap {fine} at 0.1 ms vs {coarse} at 1 ms"
+    );
 }
 
 #[test]
@@ -398,11 +492,17 @@ fn payload_adds_its_gravity_torque_and_reports_it_as_external() {
     let (c1, c12) = (q[0].cos(), (q[0] + q[1]).cos());
     let expected = Vector2::new(-G * 1.5 * (L1 * c1 + 0.4 * c12), -G * 1.5 * 0.4 * c12);
     let added = arm.gravity_torque() - &before;
-    assert!(relative(added.as_slice(), expected.as_slice()) < 1e-9, "{added} vs {expected}");
+    assert!(
+        relative(added.as_slice(), expected.as_slice()) < 1e-9,
+        "{added} vs {expected}"
+    );
     // The payload's gravity is the external torque the arm reports (with the opposite sign:
     // it acts on the joints, g is what holds them).
     let external = arm.external_torque();
-    assert!(relative(&external, (-expected).as_slice()) < 1e-9, "{external:?}");
+    assert!(
+        relative(&external, (-expected).as_slice()) < 1e-9,
+        "{external:?}"
+    );
     // Holding with the new g(q) keeps the loaded arm still.
     let hold = arm.gravity_torque();
     let a = free_acceleration(&mut arm, &q, hold.as_slice());
@@ -419,13 +519,22 @@ fn arm_resting_on_an_obstacle_is_held_by_the_contact_torque() {
     // contact torque Jᵀ·F equals the gravity torque g(q).
     let model = robot::load(
         &robots().join("planar_2link/planar_2link.urdf"),
-        &LoadOptions { locked: BTreeMap::from([("elbow".to_string(), 0.0)]), ..LoadOptions::default() },
+        &LoadOptions {
+            locked: BTreeMap::from([("elbow".to_string(), 0.0)]),
+            ..LoadOptions::default()
+        },
     )
     .unwrap();
-    let options = ArmOptions { solver_iterations: 4, colliders: true, ..exact_options() };
+    let options = ArmOptions {
+        solver_iterations: 4,
+        colliders: true,
+        ..exact_options()
+    };
     let mut arm = Arm::new(model, options).unwrap();
     arm.add_obstacle(&tddob_sim::Obstacle {
-        shape: tddob_sim::ObstacleShape::Box { half_extents: Vector3::new(0.15, 0.2, 0.05) },
+        shape: tddob_sim::ObstacleShape::Box {
+            half_extents: Vector3::new(0.15, 0.2, 0.05),
+        },
         pose: nalgebra::Isometry3::translation(0.75, 0.0, -0.2),
         friction: 0.0,
     });
@@ -439,14 +548,24 @@ fn arm_resting_on_an_obstacle_is_held_by_the_contact_torque() {
     let g = arm.gravity_torque()[0];
     let contact = arm.external_torque()[0];
     assert!(arm.contact_force() > 1.0, "no contact");
-    assert!((contact - g).abs() < 0.01 * g.abs(), "contact torque {contact} vs g(q) {g}");
+    assert!(
+        (contact - g).abs() < 0.01 * g.abs(),
+        "contact torque {contact} vs g(q) {g}"
+    );
 }
 
 #[test]
 fn mass_scale_scales_the_mass_matrix_and_gravity() {
     let q = [0.2, 1.1];
     let at = |scale: f64| {
-        let mut arm = Arm::new(load("planar_2link/planar_2link.urdf"), ArmOptions { mass_scale: scale, ..exact_options() }).unwrap();
+        let mut arm = Arm::new(
+            load("planar_2link/planar_2link.urdf"),
+            ArmOptions {
+                mass_scale: scale,
+                ..exact_options()
+            },
+        )
+        .unwrap();
         arm.set_state(&q, &[0.0, 0.0]);
         (arm.mass_matrix(), arm.gravity_torque())
     };
@@ -464,10 +583,20 @@ fn panda_held_by_its_gravity_torque_stays_still_with_colliders_on() {
     ]);
     let panda = robot::load(
         &robots().join("example-robot-data/robots/panda_description/urdf/panda.urdf"),
-        &LoadOptions { locked, ..LoadOptions::default() },
+        &LoadOptions {
+            locked,
+            ..LoadOptions::default()
+        },
     )
     .unwrap();
-    let mut arm = Arm::new(panda, ArmOptions { ideal_joints: true, ..ArmOptions::default() }).unwrap();
+    let mut arm = Arm::new(
+        panda,
+        ArmOptions {
+            ideal_joints: true,
+            ..ArmOptions::default()
+        },
+    )
+    .unwrap();
     arm.set_state(&[0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785], &[0.0; 7]);
     for _ in 0..100 {
         let g = arm.gravity_torque();
@@ -476,4 +605,34 @@ fn panda_held_by_its_gravity_torque_stays_still_with_colliders_on() {
     assert_eq!(arm.contact_force(), 0.0);
     let v = arm.velocities().iter().map(|v| v.abs()).fold(0.0, f64::max);
     assert!(v < 1e-9, "held arm moves at {v} rad/s");
+}
+
+#[test]
+fn wrench_pulse_acts_as_j_transpose_f_while_it_lasts() {
+    // An upward 5 N force on link 2's COM: τ = J_vᵀ·F = 5·[−(L1·c1 + LC2·c12), −LC2·c12]
+    // (a rotation +q about +y lowers the link), reported as external and felt by the dynamics.
+    let mut arm = Arm::new(load("planar_2link/planar_2link.urdf"), exact_options()).unwrap();
+    let link2 = arm.model.link_index("link2").unwrap();
+    arm.add_wrench(tddob_sim::WrenchPulse {
+        link: link2,
+        force: Vector3::new(0.0, 0.0, 5.0),
+        torque: Vector3::zeros(),
+        start: 0.0,
+        end: 0.05,
+    });
+    let q = [0.3, 0.4];
+    arm.set_state(&q, &[0.0, 0.0]);
+    let (c1, c12) = (q[0].cos(), (q[0] + q[1]).cos());
+    let expected = Vector2::new(-5.0 * (L1 * c1 + LC2 * c12), -5.0 * LC2 * c12);
+    assert!(relative(&arm.external_torque(), expected.as_slice()) < 1e-9);
+    let g = planar_gravity(&q);
+    let a = free_acceleration(&mut arm, &q, &[0.0, 0.0]);
+    let predicted = planar_mass(&q).try_inverse().unwrap() * (expected - g);
+    assert!(
+        relative(&a, predicted.as_slice()) < 1e-6,
+        "{a:?} vs {predicted}"
+    );
+    // After the pulse the arm feels gravity alone.
+    arm.advance(&[0.0, 0.0], 0.1).unwrap();
+    assert!(arm.external_torque().iter().all(|t| *t == 0.0));
 }

@@ -211,10 +211,25 @@ fn paper_prints_the_table_for_every_plant_and_variant() {
 
 #[test]
 fn inspect_json_reports_the_model_as_the_simulator_sees_it() {
-    let o = tddob(&["inspect", "robots/planar_2link/planar_2link.urdf", "--q", "0.3,-0.2", "--json"], &root());
+    let o = tddob(
+        &[
+            "inspect",
+            "robots/planar_2link/planar_2link.urdf",
+            "--q",
+            "0.3,-0.2",
+            "--json",
+        ],
+        &root(),
+    );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    for key in ["joints", "links", "mass_matrix", "gravity_torque", "free_acceleration"] {
+    for key in [
+        "joints",
+        "links",
+        "mass_matrix",
+        "gravity_torque",
+        "free_acceleration",
+    ] {
         assert!(r.get(key).is_some(), "missing {key}");
     }
     // M22 of the planar arm: m2·lc2² + I2 = 1·0.04 + 0.16/12.
@@ -232,5 +247,10 @@ fn inspect_of_a_broken_urdf_names_the_file_and_exits_2() {
     let o = tddob(&["inspect", urdf.to_str().unwrap()], &root());
     assert_eq!(o.status.code(), Some(2));
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("broken.urdf") && err.contains("package://gone/x.stl") && !err.contains("panicked"), "{err}");
+    assert!(
+        err.contains("broken.urdf")
+            && err.contains("package://gone/x.stl")
+            && !err.contains("panicked"),
+        "{err}"
+    );
 }

@@ -15,12 +15,17 @@ fn last(rows: &Rows) -> &[tddob::experiment::JointRow] {
 fn gravity_compensated_pd_sags_by_the_payload_torque_over_its_stiffness() {
     // PD + the URDF's g(q) holds the unloaded arm exactly; the payload's gravity τ_p is then
     // the only unbalanced torque, and at rest m̂·K_p·e = −τ_p on every joint.
-    let (rows, outcome, (experiment, _)) =
-        run_file_with_plant(PANDA_PAYLOAD, &["controller.variant=pd-gravity", "reference={}"]);
+    let (rows, outcome, (experiment, _)) = run_file_with_plant(
+        PANDA_PAYLOAD,
+        &["controller.variant=pd-gravity", "reference={}"],
+    );
     assert!(outcome.divergence.is_none());
     let kp = 400.0;
     let mut sag = 0.0_f64;
-    let scale = last(&rows).iter().map(|r| r.tau_ext.abs()).fold(0.0, f64::max);
+    let scale = last(&rows)
+        .iter()
+        .map(|r| r.tau_ext.abs())
+        .fold(0.0, f64::max);
     for (i, r) in last(&rows).iter().enumerate() {
         let stiffness = experiment.nominal_inertia[i] * kp;
         let e = r.q_ref - r.q;
@@ -32,7 +37,10 @@ fn gravity_compensated_pd_sags_by_the_payload_torque_over_its_stiffness() {
         );
         sag = sag.max(e.abs());
     }
-    assert!(sag > 1e-3, "the payload should make the arm sag visibly ({sag} rad)");
+    assert!(
+        sag > 1e-3,
+        "the payload should make the arm sag visibly ({sag} rad)"
+    );
 }
 
 #[test]
@@ -42,16 +50,28 @@ fn td_dob_returns_the_loaded_panda_to_its_pose() {
     // round-off, far below what PD + g(q) leaves (the previous test: > 1e-3 rad).
     let (rows, outcome) = run_file(PANDA_PAYLOAD, &["reference={}"]);
     assert!(outcome.divergence.is_none());
-    let late: Vec<_> = rows.t.iter().zip(&rows.all).filter(|(t, _)| **t >= 4.0).collect();
+    let late: Vec<_> = rows
+        .t
+        .iter()
+        .zip(&rows.all)
+        .filter(|(t, _)| **t >= 4.0)
+        .collect();
     let worst = late
         .iter()
         .flat_map(|(_, joints)| joints.iter().map(|r| (r.q_ref - r.q).abs()))
         .fold(0.0, f64::max);
-    assert!(worst < 1e-6, "steady-state error {worst} rad after the payload");
+    assert!(
+        worst < 1e-6,
+        "steady-state error {worst} rad after the payload"
+    );
     // The payload was felt: the estimate moved by the payload torque.
     let before = &rows.all[1999];
     let after = last(&rows);
-    let moved = before.iter().zip(after).map(|(a, b)| (a.d_hat - b.d_hat).abs()).fold(0.0, f64::max);
+    let moved = before
+        .iter()
+        .zip(after)
+        .map(|(a, b)| (a.d_hat - b.d_hat).abs())
+        .fold(0.0, f64::max);
     assert!(moved > 1.0, "d̂ moved by {moved} N·m");
 }
 
@@ -62,7 +82,11 @@ fn td_dob_estimate_takes_up_the_contact_torque_and_does_not_wind_up() {
     let (rows, outcome, (_, plant)) = run_file_with_plant(PANDA_PRESS, &["duration=3.4"]);
     assert!(outcome.divergence.is_none());
     let arm = plant.arm().expect("a URDF plant");
-    assert!(arm.contact_force() > 10.0, "not pressing: {} N", arm.contact_force());
+    assert!(
+        arm.contact_force() > 10.0,
+        "not pressing: {} N",
+        arm.contact_force()
+    );
     let g = arm.gravity_torque();
     for (i, r) in last(&rows).iter().enumerate() {
         let expected = g[i] - r.tau_ext;
@@ -73,7 +97,10 @@ fn td_dob_estimate_takes_up_the_contact_torque_and_does_not_wind_up() {
             r.tau_ext
         );
     }
-    assert!(rows.all.iter().any(|joints| joints.iter().any(|r| r.saturated)));
+    assert!(rows
+        .all
+        .iter()
+        .any(|joints| joints.iter().any(|r| r.saturated)));
     // The fingers leave the table at about 4.8 s. From 5.5 s on the arm tracks as if it had
     // never touched: no wound-up integrator.
     let late_error = |rows: &Rows| {
@@ -87,12 +114,20 @@ fn td_dob_estimate_takes_up_the_contact_torque_and_does_not_wind_up() {
     let (pressed, _) = run_file(PANDA_PRESS, &[]);
     let (free, _) = run_file(PANDA_PRESS, &["obstacle=[]"]);
     let (released, untouched) = (late_error(&pressed), late_error(&free));
-    assert!(released <= 2.0 * untouched + 1e-4, "error {released} rad after release vs {untouched} without contact");
+    assert!(
+        released <= 2.0 * untouched + 1e-4,
+        "error {released} rad after release vs {untouched} without contact"
+    );
 }
 
 #[test]
 fn paper_plants_on_the_rapier_arm_give_the_linear_plants_table() {
-    for plant in ["plant1-double-integrator", "plant2-damped", "plant3-undamped", "plant4-heavy"] {
+    for plant in [
+        "plant1-double-integrator",
+        "plant2-damped",
+        "plant3-undamped",
+        "plant4-heavy",
+    ] {
         for variant in ["pd", "td-delayed", "td-direct"] {
             let set = format!("controller.variant={variant}");
             let (linear, _) = run_file(&format!("scenes/paper/{plant}.toml"), &[&set]);
@@ -102,8 +137,24 @@ fn paper_plants_on_the_rapier_arm_give_the_linear_plants_table() {
             // one, which moves the tiny DOB-on residual by a few per cent.
             let close = |a: f64, b: f64, rel: f64| (a - b).abs() <= rel * b.abs();
             let (off, on) = ((3.0, 5.0), (7.0, 10.0));
-            assert!(close(rapier.max_error(off.0, off.1), linear.max_error(off.0, off.1), 2e-3), "{plant} {variant} off");
-            assert!(close(rapier.max_error(on.0, on.1), linear.max_error(on.0, on.1), 0.03), "{plant} {variant} on: {} vs {}", rapier.max_error(on.0, on.1), linear.max_error(on.0, on.1));
+            assert!(
+                close(
+                    rapier.max_error(off.0, off.1),
+                    linear.max_error(off.0, off.1),
+                    2e-3
+                ),
+                "{plant} {variant} off"
+            );
+            assert!(
+                close(
+                    rapier.max_error(on.0, on.1),
+                    linear.max_error(on.0, on.1),
+                    0.03
+                ),
+                "{plant} {variant} on: {} vs {}",
+                rapier.max_error(on.0, on.1),
+                linear.max_error(on.0, on.1)
+            );
         }
     }
 }
@@ -119,17 +170,31 @@ fn arm_recording_has_the_documented_entities() {
     };
     let scene = tddob_tests::scene_path("scenes/arms/planar-paper.toml");
     tddob::run_scene(&scene, &options).expect("run");
-    let paths = tddob::recording::entity_paths(&dir.join("recording.rrd")).expect("readable recording");
+    let paths =
+        tddob::recording::entity_paths(&dir.join("recording.rrd")).expect("readable recording");
     let mut expected: Vec<String> = [
-        "tracking/q", "tracking/q_ref", "error/e", "torque/tau", "disturbance/d_hat",
-        "disturbance/d_lumped", "disturbance/tau_ext", "world/payload", "world/contacts",
-        "world/arm/base", "world/arm/link1", "world/arm/link2", "world/arm/link1/visual_0",
+        "tracking/q",
+        "tracking/q_ref",
+        "error/e",
+        "torque/tau",
+        "disturbance/d_hat",
+        "disturbance/d_lumped",
+        "disturbance/tau_ext",
+        "world/payload",
+        "world/contacts",
+        "world/arm/base",
+        "world/arm/link1",
+        "world/arm/link2",
+        "world/arm/link1/visual_0",
         "world/arm/link2/visual_0",
     ]
     .iter()
     .map(|p| format!("/{p}"))
     .collect();
     expected.sort();
-    let found: Vec<String> = paths.into_iter().filter(|p| !p.starts_with("/__")).collect();
+    let found: Vec<String> = paths
+        .into_iter()
+        .filter(|p| !p.starts_with("/__"))
+        .collect();
     assert_eq!(found, expected);
 }

@@ -16,7 +16,12 @@ pub struct Rows {
 }
 
 impl RowSink for Rows {
-    fn record(&mut self, time: f64, joints: &[JointRow], _plant: &dyn tddob_sim::Plant) -> Result<(), tddob::Error> {
+    fn record(
+        &mut self,
+        time: f64,
+        joints: &[JointRow],
+        _plant: &dyn tddob_sim::Plant,
+    ) -> Result<(), tddob::Error> {
         self.t.push(time);
         self.joint.push(joints[0]);
         self.all.push(joints.to_vec());

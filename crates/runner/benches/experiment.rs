@@ -43,7 +43,9 @@ fn loops(c: &mut Criterion) {
             || experiment::build(&scene).expect("build"),
             |(experiment, mut plant)| {
                 let mut metrics = MetricsSink::default();
-                experiment.run(plant.as_mut(), &mut [&mut metrics as &mut dyn RowSink]).expect("run");
+                experiment
+                    .run(plant.as_mut(), &mut [&mut metrics as &mut dyn RowSink])
+                    .expect("run");
             },
         )
     });
@@ -54,9 +56,18 @@ fn loops(c: &mut Criterion) {
             || experiment::build(&scene).expect("build"),
             |(experiment, mut plant)| {
                 let mut metrics = MetricsSink::default();
-                let mut rerun = RerunSink::create(&dir.join("bench.rrd"), "bench", plant.as_ref(), &Viewer::None).expect("recording");
+                let mut rerun = RerunSink::create(
+                    &dir.join("bench.rrd"),
+                    "bench",
+                    plant.as_ref(),
+                    &Viewer::None,
+                )
+                .expect("recording");
                 experiment
-                    .run(plant.as_mut(), &mut [&mut metrics as &mut dyn RowSink, &mut rerun])
+                    .run(
+                        plant.as_mut(),
+                        &mut [&mut metrics as &mut dyn RowSink, &mut rerun],
+                    )
                     .expect("run");
                 rerun.finish().expect("flush");
             },

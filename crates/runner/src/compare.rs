@@ -23,7 +23,9 @@ pub fn run(
     recording: bool,
 ) -> Result<Vec<Entry>, Error> {
     if controllers.is_empty() {
-        return Err(Error::Usage("--controllers: name at least one variant".into()));
+        return Err(Error::Usage(
+            "--controllers: name at least one variant".into(),
+        ));
     }
     let mut entries = Vec::new();
     for controller in controllers {
@@ -56,14 +58,24 @@ pub fn table(entries: &[Entry]) -> String {
     );
     for entry in entries {
         let Some(m) = &entry.metrics else {
-            out.push_str(&format!("| {} | – | diverged | diverged | – | – |\n", entry.controller));
+            out.push_str(&format!(
+                "| {} | – | diverged | diverged | – | – |\n",
+                entry.controller
+            ));
             continue;
         };
-        let windows: Vec<&String> = m.joints.values().next().map_or(Vec::new(), |j| j.windows.keys().collect());
+        let windows: Vec<&String> = m
+            .joints
+            .values()
+            .next()
+            .map_or(Vec::new(), |j| j.windows.keys().collect());
         let peak_torque = m.joints.values().map(|j| j.peak_torque).fold(0.0, f64::max);
         for w in windows {
             let worst = |f: fn(&crate::metrics::WindowMetrics) -> f64| {
-                m.joints.values().map(|j| f(&j.windows[w])).fold(0.0, f64::max)
+                m.joints
+                    .values()
+                    .map(|j| f(&j.windows[w]))
+                    .fold(0.0, f64::max)
             };
             out.push_str(&format!(
                 "| {} | {w} | {:.3e} | {:.3e} | {:.3e} | {:.1} |\n",

@@ -45,23 +45,38 @@ fn log_shape(rec: &RecordingStream, entity: &str, shape: &Shape) -> Result<(), S
         _ => None,
     };
     let e = |e: rerun::RecordingStreamError| e.to_string();
-    rec.log_static(entity, &transform(&shape.origin, scale)).map_err(e)?;
+    rec.log_static(entity, &transform(&shape.origin, scale))
+        .map_err(e)?;
     match &shape.geometry {
         Geometry::Mesh { path, .. } => {
-            let asset = Asset3D::from_file_path(path).map_err(|err| format!("{}: {err}", path.display()))?;
+            let asset = Asset3D::from_file_path(path)
+                .map_err(|err| format!("{}: {err}", path.display()))?;
             rec.log_static(entity, &asset).map_err(e)
         }
         Geometry::Box { size } => rec
-            .log_static(entity, &Boxes3D::from_half_sizes([[size.x as f32 / 2.0, size.y as f32 / 2.0, size.z as f32 / 2.0]]))
+            .log_static(
+                entity,
+                &Boxes3D::from_half_sizes([[
+                    size.x as f32 / 2.0,
+                    size.y as f32 / 2.0,
+                    size.z as f32 / 2.0,
+                ]]),
+            )
             .map_err(e),
         Geometry::Sphere { radius } => rec
             .log_static(entity, &Ellipsoids3D::from_radii([*radius as f32]))
             .map_err(e),
         Geometry::Cylinder { radius, length } => rec
-            .log_static(entity, &Cylinders3D::from_lengths_and_radii([*length as f32], [*radius as f32]))
+            .log_static(
+                entity,
+                &Cylinders3D::from_lengths_and_radii([*length as f32], [*radius as f32]),
+            )
             .map_err(e),
         Geometry::Capsule { radius, length } => rec
-            .log_static(entity, &Capsules3D::from_lengths_and_radii([*length as f32], [*radius as f32]))
+            .log_static(
+                entity,
+                &Capsules3D::from_lengths_and_radii([*length as f32], [*radius as f32]),
+            )
             .map_err(e),
     }
 }
@@ -69,13 +84,24 @@ fn log_shape(rec: &RecordingStream, entity: &str, shape: &Shape) -> Result<(), S
 /// Logs the arm's geometry and the obstacles once, as static data.
 pub fn log_static(rec: &RecordingStream, arm: &Arm) -> Result<(), String> {
     for link in &arm.model.links {
-        let shapes = if link.visuals.is_empty() { &link.collisions } else { &link.visuals };
+        let shapes = if link.visuals.is_empty() {
+            &link.collisions
+        } else {
+            &link.visuals
+        };
         for (k, shape) in shapes.iter().enumerate() {
-            log_shape(rec, &format!("{}/visual_{k}", link_entity(&link.name)), shape)?;
+            log_shape(
+                rec,
+                &format!("{}/visual_{k}", link_entity(&link.name)),
+                shape,
+            )?;
         }
     }
     for (k, (pose, geometry)) in arm.obstacle_shapes().iter().enumerate() {
-        let shape = Shape { origin: *pose, geometry: geometry.clone() };
+        let shape = Shape {
+            origin: *pose,
+            geometry: geometry.clone(),
+        };
         log_shape(rec, &format!("{WORLD}/obstacles/{k}"), &shape)?;
     }
     Ok(())
@@ -85,19 +111,36 @@ pub fn log_static(rec: &RecordingStream, arm: &Arm) -> Result<(), String> {
 pub fn log_frame(rec: &RecordingStream, arm: &Arm) -> Result<(), String> {
     let e = |e: rerun::RecordingStreamError| e.to_string();
     for (link, pose) in arm.model.links.iter().zip(arm.link_poses()) {
-        rec.log(link_entity(&link.name), &transform(&pose, None)).map_err(e)?;
+        rec.log(link_entity(&link.name), &transform(&pose, None))
+            .map_err(e)?;
     }
     let payloads: Vec<[f32; 3]> = (0..arm.model.links.len())
         .filter_map(|l| arm.payload_position(l))
         .map(|p| [p.x as f32, p.y as f32, p.z as f32])
         .collect();
-    rec.log(format!("{WORLD}/payload"), &Points3D::new(payloads).with_radii([0.03])).map_err(e)?;
+    rec.log(
+        format!("{WORLD}/payload"),
+        &Points3D::new(payloads).with_radii([0.03]),
+    )
+    .map_err(e)?;
     let contacts = arm.contacts();
-    let origins: Vec<[f32; 3]> = contacts.iter().map(|c| [c.point.x as f32, c.point.y as f32, c.point.z as f32]).collect();
+    let origins: Vec<[f32; 3]> = contacts
+        .iter()
+        .map(|c| [c.point.x as f32, c.point.y as f32, c.point.z as f32])
+        .collect();
     let vectors: Vec<[f32; 3]> = contacts
         .iter()
-        .map(|c| [c.force.x as f32 * FORCE_SCALE, c.force.y as f32 * FORCE_SCALE, c.force.z as f32 * FORCE_SCALE])
+        .map(|c| {
+            [
+                c.force.x as f32 * FORCE_SCALE,
+                c.force.y as f32 * FORCE_SCALE,
+                c.force.z as f32 * FORCE_SCALE,
+            ]
+        })
         .collect();
-    rec.log(format!("{WORLD}/contacts"), &Arrows3D::from_vectors(vectors).with_origins(origins))
-        .map_err(e)
+    rec.log(
+        format!("{WORLD}/contacts"),
+        &Arrows3D::from_vectors(vectors).with_origins(origins),
+    )
+    .map_err(e)
 }

@@ -25,6 +25,9 @@ pub enum Error {
         time: f64,
         message: String,
     },
+    /// Ctrl-C stopped the run; outputs up to `time` were written.
+    #[error("{}: interrupted at t = {time:.4} s; outputs up to then are written", scene.display())]
+    Interrupted { scene: PathBuf, time: f64 },
     /// A URDF could not be loaded; the message names the file and element.
     #[error(transparent)]
     Robot(#[from] tddob_sim::RobotError),
@@ -34,10 +37,11 @@ pub enum Error {
 }
 
 impl Error {
-    /// 3 for a diverged simulation, 2 for bad input and I/O.
+    /// 3 for a diverged simulation, 130 for an interrupt, 2 for bad input and I/O.
     pub fn exit_code(&self) -> u8 {
         match self {
             Error::Diverged { .. } => 3,
+            Error::Interrupted { .. } => 130,
             _ => 2,
         }
     }

@@ -1,11 +1,11 @@
 //! An experiment: the plant and controller built from a scene, and the one loop that moves them
 //! (measure → control → apply → record), one control period at a time.
 
+use nalgebra::{DMatrix, DVector, Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3};
 use tddob_control::{
     AccelerationSource, Compensation, Controller, ControllerState, Discretisation, JointCommand,
     JointLaw, JointSample, PdGains, QFilter, Reference,
 };
-use nalgebra::{DMatrix, DVector, Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3};
 use tddob_sim::robot::{Inertial, LoadOptions};
 use tddob_sim::{
     Arm, ArmOptions, Instrumented, JointState, LinearPlant, LinearPlantModel, LinearPlantState,
@@ -76,7 +76,12 @@ pub struct Outcome {
     pub rows: usize,
     /// Time and reason, if the simulation left its bounds.
     pub divergence: Option<(f64, String)>,
+    /// Simulated time at which an interrupt (Ctrl-C) stopped the run.
+    pub interrupted: Option<f64>,
 }
+
+/// Set by the Ctrl-C handler; the loop stops at the next sample, so outputs stay valid.
+pub static INTERRUPT: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
 
 /// Receives every row of a run, in order, and the events between them.
 pub trait RowSink {
@@ -99,7 +104,10 @@ pub fn build(scene: &LoadedScene) -> Result<(Experiment, Box<dyn Plant>), Error>
         known_joint(scene, &joints, &format!("reference.{name}"), name)?;
         if let ReferenceSpec::MinJerk { waypoints } = reference {
             let increasing = waypoints.windows(2).all(|w| w[0][0] < w[1][0]);
-            if waypoints.is_empty() || !increasing || waypoints.iter().flatten().any(|v| !v.is_finite()) {
+            if waypoints.is_empty()
+                || !increasing
+                || waypoints.iter().flatten().any(|v| !v.is_finite())
+            {
                 return Err(scene.error(
                     format!("reference.{name}.waypoints"),
                     "needs finite [time, position] pairs with strictly increasing times",
@@ -120,11 +128,19 @@ pub fn build(scene: &LoadedScene) -> Result<(Experiment, Box<dyn Plant>), Error>
         })
         .collect();
     let mut warnings = Vec::new();
+    positive(
+        scene,
+        "controller.nominal_scale",
+        s.controller.nominal_scale,
+    )?;
     let nominal_inertia = nominal_inertia(scene, &joints, plant.as_ref(), &mut warnings)?;
     if s.controller.variant.is_model_based() && plant.arm().is_none() {
         return Err(scene.error(
             "controller.variant",
-            format!("`{}` uses the simulator's model and needs a URDF plant", s.controller.variant.name()),
+            format!(
+                "`{}` uses the simulator's model and needs a URDF plant",
+                s.controller.variant.name()
+            ),
         ));
     }
     let limits = torque_limits(scene, &joints, plant.as_ref())?;
@@ -143,9 +159,15 @@ pub fn build(scene: &LoadedScene) -> Result<(Experiment, Box<dyn Plant>), Error>
         windows.push((format!("payload{i}_during"), p.attach, end));
         if p.detach < s.duration {
             windows.push((format!("payload{i}_after"), p.detach, s.duration));
-            events.push((p.detach, format!("payload {i} ({} kg) detached from {}", p.mass, p.link)));
+            events.push((
+                p.detach,
+                format!("payload {i} ({} kg) detached from {}", p.mass, p.link),
+            ));
         }
-        events.push((p.attach, format!("payload {i} ({} kg) attached to {}", p.mass, p.link)));
+        events.push((
+            p.attach,
+            format!("payload {i} ({} kg) attached to {}", p.mass, p.link),
+        ));
     }
     for (name, [start, end]) in &s.metrics.windows {
         if !(start.is_finite() && end.is_finite() && start < end) {
@@ -181,8 +203,15 @@ pub fn build(scene: &LoadedScene) -> Result<(Experiment, Box<dyn Plant>), Error>
 /// Eigenvalues of `M⁻¹M̂` for a diagonal M̂ > 0, ascending: real and positive, as those of the
 /// SPD matrix `M̂^½·M⁻¹·M̂^½`.
 fn inertia_ratio_eigenvalues(m_inv: &DMatrix<f64>, m_hat: &[f64]) -> Vec<f64> {
-    let root = DMatrix::from_diagonal(&DVector::from_iterator(m_hat.len(), m_hat.iter().map(|v| v.max(0.0).sqrt())));
-    let mut e: Vec<f64> = nalgebra::SymmetricEigen::new(&root * m_inv * &root).eigenvalues.iter().copied().collect();
+    let root = DMatrix::from_diagonal(&DVector::from_iterator(
+        m_hat.len(),
+        m_hat.iter().map(|v| v.max(0.0).sqrt()),
+    ));
+    let mut e: Vec<f64> = nalgebra::SymmetricEigen::new(&root * m_inv * &root)
+        .eigenvalues
+        .iter()
+        .copied()
+        .collect();
     e.sort_by(f64::total_cmp);
     e
 }
@@ -204,15 +233,26 @@ fn nominal_inertia(
     let m_hat = match (&scene.scene.controller.nominal_inertia, arm, &m_inv) {
         (NominalInertia::Given(v), _, _) => per_joint(scene, joints, field, v)?,
         (NominalInertia::Derived(DerivedInertia::MassMatrix), Some(arm), Some(m_inv)) => {
-            let diagonal: Vec<f64> = arm.nominal_dynamics().0.diagonal().iter().copied().collect();
+            let diagonal: Vec<f64> = arm
+                .nominal_dynamics()
+                .0
+                .diagonal()
+                .iter()
+                .copied()
+                .collect();
             let e = inertia_ratio_eigenvalues(m_inv, &diagonal);
             let alpha = 2.0 / (e[0] + e[e.len() - 1]);
             diagonal.iter().map(|d| alpha * d).collect()
         }
         (NominalInertia::Derived(_), _, _) => {
-            return Err(scene.error(field, "\"mass-matrix\" needs a URDF plant with an invertible M(q0); give numbers"))
+            return Err(scene.error(
+                field,
+                "\"mass-matrix\" needs a URDF plant with an invertible M(q0); give numbers",
+            ))
         }
     };
+    let scale = scene.scene.controller.nominal_scale;
+    let m_hat: Vec<f64> = m_hat.iter().map(|m| m * scale).collect();
     if let Some(m_inv) = &m_inv {
         if m_hat.iter().all(|v| *v > 0.0) {
             let e = inertia_ratio_eigenvalues(m_inv, &m_hat);
@@ -228,7 +268,11 @@ fn nominal_inertia(
 }
 
 /// |τ| limits: the scene's, else the URDF effort limits, else none.
-fn torque_limits(scene: &LoadedScene, joints: &[String], plant: &dyn Plant) -> Result<Vec<f64>, Error> {
+fn torque_limits(
+    scene: &LoadedScene,
+    joints: &[String],
+    plant: &dyn Plant,
+) -> Result<Vec<f64>, Error> {
     match (&scene.scene.controller.torque_limit, plant.arm()) {
         (Some(l), _) => per_joint(scene, joints, "controller.torque_limit", l),
         (None, Some(arm)) => Ok(arm
@@ -280,10 +324,19 @@ fn build_plant(scene: &LoadedScene) -> Result<Box<dyn Plant>, Error> {
             let mut disturbance = Vec::new();
             for (i, d) in s.disturbance.iter().enumerate() {
                 let (target, profile) = torque_profile(d);
-                known_joint(scene, std::slice::from_ref(joint), &format!("disturbance[{i}].joint"), target)?;
+                known_joint(
+                    scene,
+                    std::slice::from_ref(joint),
+                    &format!("disturbance[{i}].joint"),
+                    target,
+                )?;
                 disturbance.push(profile);
             }
-            for (section, empty) in [("payload", s.payload.is_empty()), ("obstacle", s.obstacle.is_empty()), ("wrench", s.wrench.is_empty())] {
+            for (section, empty) in [
+                ("payload", s.payload.is_empty()),
+                ("obstacle", s.obstacle.is_empty()),
+                ("wrench", s.wrench.is_empty()),
+            ] {
                 if !empty {
                     return Err(scene.error(section, "needs a URDF plant"));
                 }
@@ -346,7 +399,10 @@ fn build_arm(scene: &LoadedScene, spec: &UrdfSpec) -> Result<Arm, Error> {
     if (ratio - ratio.round()).abs() > 1e-9 * ratio {
         return Err(scene.error(
             "control_period",
-            format!("{} s is not a whole multiple of plant.physics_dt = {} s", s.control_period, spec.physics_dt),
+            format!(
+                "{} s is not a whole multiple of plant.physics_dt = {} s",
+                s.control_period, spec.physics_dt
+            ),
         ));
     }
     let options = ArmOptions {
@@ -362,7 +418,12 @@ fn build_arm(scene: &LoadedScene, spec: &UrdfSpec) -> Result<Arm, Error> {
     let joints = arm.joint_names();
     let mut q0 = vec![0.0; joints.len()];
     for (name, value) in &spec.initial_position {
-        known_joint(scene, &joints, &format!("plant.initial_position.{name}"), name)?;
+        known_joint(
+            scene,
+            &joints,
+            &format!("plant.initial_position.{name}"),
+            name,
+        )?;
         q0[arm.dof_index(name).expect("known joint")] = *value;
     }
     arm.set_state(&q0, &vec![0.0; joints.len()]);
@@ -380,7 +441,10 @@ fn build_arm(scene: &LoadedScene, spec: &UrdfSpec) -> Result<Arm, Error> {
     let link = |field: String, name: &str, arm: &Arm| {
         arm.model.link_index(name).ok_or_else(|| {
             let names: Vec<&str> = arm.model.links.iter().map(|l| l.name.as_str()).collect();
-            scene.error(field, format!("unknown link `{name}`; the links are {}", names.join(", ")))
+            scene.error(
+                field,
+                format!("unknown link `{name}`; the links are {}", names.join(", ")),
+            )
         })
     };
     for (i, p) in s.payload.iter().enumerate() {
@@ -419,18 +483,38 @@ fn build_arm(scene: &LoadedScene, spec: &UrdfSpec) -> Result<Arm, Error> {
 
 fn obstacle(spec: &ObstacleSpec) -> Obstacle {
     match spec {
-        ObstacleSpec::Box { half_extents, position, rpy, friction } => Obstacle {
-            shape: ObstacleShape::Box { half_extents: Vector3::from(*half_extents) },
+        ObstacleSpec::Box {
+            half_extents,
+            position,
+            rpy,
+            friction,
+        } => Obstacle {
+            shape: ObstacleShape::Box {
+                half_extents: Vector3::from(*half_extents),
+            },
             pose: isometry(position, rpy),
             friction: *friction,
         },
-        ObstacleSpec::Sphere { radius, position, friction } => Obstacle {
+        ObstacleSpec::Sphere {
+            radius,
+            position,
+            friction,
+        } => Obstacle {
             shape: ObstacleShape::Sphere { radius: *radius },
             pose: isometry(position, &[0.0; 3]),
             friction: *friction,
         },
-        ObstacleSpec::Cylinder { radius, length, position, rpy, friction } => Obstacle {
-            shape: ObstacleShape::Cylinder { radius: *radius, length: *length },
+        ObstacleSpec::Cylinder {
+            radius,
+            length,
+            position,
+            rpy,
+            friction,
+        } => Obstacle {
+            shape: ObstacleShape::Cylinder {
+                radius: *radius,
+                length: *length,
+            },
             pose: isometry(position, rpy),
             friction: *friction,
         },
@@ -620,7 +704,10 @@ pub fn reference_at(spec: &ReferenceSpec, t: f64, period: f64) -> Reference {
 /// The minimum-jerk reference through rest-to-rest waypoints `[time, position]`:
 /// `q = q0 + Δ·(10s³ − 15s⁴ + 6s⁵)` with `s = (t − t0)/(t1 − t0)`.
 fn min_jerk(waypoints: &[[f64; 2]], t: f64) -> Reference {
-    let hold = |q: f64| Reference { position: q, ..Reference::default() };
+    let hold = |q: f64| Reference {
+        position: q,
+        ..Reference::default()
+    };
     let (Some(first), Some(last)) = (waypoints.first(), waypoints.last()) else {
         return Reference::default();
     };
@@ -671,7 +758,13 @@ fn divergence(states: &[JointState], joints: &[String]) -> Option<String> {
 impl Experiment {
     /// The model-based torque of the reference controllers (zero for every other variant):
     /// `g(q)` for PD + gravity, `M(q)·ū + g(q) − m̂·ū` for computed torque (the law adds m̂·ū).
-    fn model_feedforward(&self, plant: &dyn Plant, refs: &[Reference], samples: &[JointSample], out: &mut [f64]) {
+    fn model_feedforward(
+        &self,
+        plant: &dyn Plant,
+        refs: &[Reference],
+        samples: &[JointSample],
+        out: &mut [f64],
+    ) {
         let Some(arm) = plant.arm().filter(|_| self.variant.is_model_based()) else {
             return;
         };
@@ -680,7 +773,11 @@ impl Experiment {
         if self.variant == Variant::ComputedTorque {
             let ubar = DVector::from_iterator(
                 out.len(),
-                self.controller.joints.iter().zip(refs.iter().zip(samples)).map(|(j, (r, s))| j.outer_loop(r, s)),
+                self.controller
+                    .joints
+                    .iter()
+                    .zip(refs.iter().zip(samples))
+                    .map(|(j, (r, s))| j.outer_loop(r, s)),
             );
             let torque = m * &ubar;
             for (i, o) in out.iter_mut().enumerate() {
@@ -709,14 +806,27 @@ impl Experiment {
         let mut rows = vec![JointRow::default(); n];
         let mut feedforward = vec![0.0; n];
         let mut events = self.events.clone();
-        if !matches!(self.variant, Variant::Pd | Variant::PdGravity | Variant::ComputedTorque) {
-            events.push((self.switch_on_time, format!("DOB on ({})", self.variant.name())));
+        if !matches!(
+            self.variant,
+            Variant::Pd | Variant::PdGravity | Variant::ComputedTorque
+        ) {
+            events.push((
+                self.switch_on_time,
+                format!("DOB on ({})", self.variant.name()),
+            ));
         }
         events.sort_by(|a, b| a.0.total_cmp(&b.0));
         let mut events = events.into_iter().peekable();
         let mut touching = false;
         for k in 0..self.steps {
             let t = k as f64 * self.period;
+            if INTERRUPT.load(std::sync::atomic::Ordering::Relaxed) {
+                return Ok(Outcome {
+                    rows: k,
+                    divergence: None,
+                    interrupted: Some(t),
+                });
+            }
             while let Some((_, text)) = events.next_if(|(at, _)| *at <= t) {
                 for sink in sinks.iter_mut() {
                     sink.event(t, &text)?;
@@ -727,8 +837,14 @@ impl Experiment {
                 samples[i] = sample(&states[i]);
             }
             self.model_feedforward(plant, &refs, &samples, &mut feedforward);
-            self.controller
-                .step(&mut control, t, &refs, &samples, &feedforward, &mut commands);
+            self.controller.step(
+                &mut control,
+                t,
+                &refs,
+                &samples,
+                &feedforward,
+                &mut commands,
+            );
             for (tau, c) in torques.iter_mut().zip(&commands) {
                 *tau = c.torque;
             }
@@ -767,6 +883,7 @@ impl Experiment {
                 return Ok(Outcome {
                     rows: k + 1,
                     divergence: Some((t + self.period, message)),
+                    interrupted: None,
                 });
             }
             std::mem::swap(&mut states, &mut next);
@@ -774,6 +891,7 @@ impl Experiment {
         Ok(Outcome {
             rows: self.steps,
             divergence: None,
+            interrupted: None,
         })
     }
 }

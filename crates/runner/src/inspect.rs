@@ -71,7 +71,12 @@ fn kind_name(kind: JointKind, locked: bool) -> &'static str {
 }
 
 /// Loads `urdf` and evaluates the model at `q` (DOF order; zero if empty).
-pub fn inspect(urdf: &Path, package_paths: &[PathBuf], locked: &[String], q: &[f64]) -> Result<Report, Error> {
+pub fn inspect(
+    urdf: &Path,
+    package_paths: &[PathBuf],
+    locked: &[String],
+    q: &[f64],
+) -> Result<Report, Error> {
     let mut lock = BTreeMap::new();
     for entry in locked {
         let (name, value) = entry
@@ -90,7 +95,11 @@ pub fn inspect(urdf: &Path, package_paths: &[PathBuf], locked: &[String], q: &[f
         },
     )?;
     let n = model.dofs().count();
-    let q = if q.is_empty() { vec![0.0; n] } else { q.to_vec() };
+    let q = if q.is_empty() {
+        vec![0.0; n]
+    } else {
+        q.to_vec()
+    };
     if q.len() != n || q.iter().any(|v| !v.is_finite()) {
         return Err(Error::Usage(format!(
             "--q: expected {n} finite values ({}), got {}",
@@ -136,8 +145,14 @@ pub fn inspect(urdf: &Path, package_paths: &[PathBuf], locked: &[String], q: &[f
         colliders: false,
         ..ArmOptions::default()
     };
-    let (total_mass, name, dofs, warnings) = (model.total_mass(), model.name.clone(), model.dof_names(), model.warnings.clone());
-    let mut arm = Arm::new(model, options).map_err(|e| Error::Usage(format!("{}: {e}", urdf.display())))?;
+    let (total_mass, name, dofs, warnings) = (
+        model.total_mass(),
+        model.name.clone(),
+        model.dof_names(),
+        model.warnings.clone(),
+    );
+    let mut arm =
+        Arm::new(model, options).map_err(|e| Error::Usage(format!("{}: {e}", urdf.display())))?;
     arm.set_state(&q, &vec![0.0; n]);
     let m = arm.mass_matrix();
     let g = arm.gravity_torque();
@@ -162,7 +177,9 @@ pub fn inspect(urdf: &Path, package_paths: &[PathBuf], locked: &[String], q: &[f
 pub fn text(r: &Report) -> String {
     let mut out = format!("robot {} ({})\n\njoints:\n", r.robot, r.urdf.display());
     for j in &r.joints {
-        let limits = j.limits.map_or("none".to_string(), |[lo, hi]| format!("[{lo}, {hi}]"));
+        let limits = j
+            .limits
+            .map_or("none".to_string(), |[lo, hi]| format!("[{lo}, {hi}]"));
         out.push_str(&format!(
             "  {:<24} {:<10} axis {:?} limits {limits} effort {:?} velocity {:?} damping {} friction {}\n",
             j.name, j.kind, j.axis, j.effort_limit, j.velocity_limit, j.damping, j.friction
@@ -175,11 +192,23 @@ pub fn text(r: &Report) -> String {
             l.name, l.mass, l.com, l.principal_inertia, l.collision_shapes, l.visual_shapes
         ));
     }
-    out.push_str(&format!("\ntotal mass {:.6} kg\nq = {:?}\n\nM(q):\n", r.total_mass, r.q));
+    out.push_str(&format!(
+        "\ntotal mass {:.6} kg\nq = {:?}\n\nM(q):\n",
+        r.total_mass, r.q
+    ));
     for row in &r.mass_matrix {
-        out.push_str(&format!("  {}\n", row.iter().map(|v| format!("{v:>12.6}")).collect::<Vec<_>>().join(" ")));
+        out.push_str(&format!(
+            "  {}\n",
+            row.iter()
+                .map(|v| format!("{v:>12.6}"))
+                .collect::<Vec<_>>()
+                .join(" ")
+        ));
     }
-    out.push_str(&format!("\ng(q) = {:?}\nfree acceleration = {:?}\n", r.gravity_torque, r.free_acceleration));
+    out.push_str(&format!(
+        "\ng(q) = {:?}\nfree acceleration = {:?}\n",
+        r.gravity_torque, r.free_acceleration
+    ));
     for w in &r.warnings {
         out.push_str(&format!("warning: {w}\n"));
     }

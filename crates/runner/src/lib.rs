@@ -6,6 +6,7 @@
 //! - `metrics.json` ([`metrics::Metrics`]),
 //! - `recording.rrd`, a Rerun recording ([`recording`]).
 
+pub mod check;
 pub mod compare;
 pub mod drawing;
 pub mod error;
@@ -15,6 +16,7 @@ pub mod metrics;
 pub mod paper;
 pub mod recording;
 pub mod scene;
+pub mod sweep;
 pub mod trajectory;
 
 use std::path::{Path, PathBuf};
@@ -85,6 +87,12 @@ pub fn run_scene(path: &Path, options: &RunOptions) -> Result<RunReport, Error> 
             scene: path.to_path_buf(),
             time,
             message,
+        });
+    }
+    if let Some(time) = outcome.interrupted {
+        return Err(Error::Interrupted {
+            scene: path.to_path_buf(),
+            time,
         });
     }
     Ok(RunReport {

@@ -6,7 +6,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 use tddob::paper::{self, PaperOptions};
 use tddob::recording::Viewer;
-use tddob::{compare, inspect, run_scene, scene, Error, RunOptions};
+use tddob::{check, compare, inspect, run_scene, scene, sweep, Error, RunOptions};
 
 #[derive(Parser)]
 #[command(
@@ -40,6 +40,55 @@ enum Command {
         /// Do not write recording.rrd.
         #[arg(long, conflicts_with_all = ["spawn", "connect"])]
         no_recording: bool,
+    },
+    /// Regression run: every scene headless and in parallel, metrics against stored baselines.
+    Check {
+        /// Scene files or folders [default: scenes].
+        scenes: Vec<PathBuf>,
+        /// Baseline folder.
+        #[arg(long, default_value = "tests/baselines")]
+        baselines: PathBuf,
+        /// Parallel runs [default: the number of cores].
+        #[arg(short = 'j', long)]
+        jobs: Option<usize>,
+        /// Rewrite the baselines from this run (keeping their tolerances).
+        #[arg(long)]
+        bless: bool,
+        /// Also write JUnit XML here.
+        #[arg(long, value_name = "FILE")]
+        junit: Option<PathBuf>,
+        /// Output folder of the runs.
+        #[arg(long, default_value = "out/check")]
+        out: PathBuf,
+    },
+    /// Run a scene over a grid of overrides, in parallel; one summary row per run.
+    Sweep {
+        /// Scene file (TOML).
+        scene: PathBuf,
+        /// An axis of the grid, e.g. --grid controller.nominal_scale=0.5,1,1.9 (repeatable).
+        #[arg(long = "grid", value_name = "KEY=V1,V2,...", required = true)]
+        grid: Vec<String>,
+        /// Override a scene value in every run (repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        overrides: Vec<String>,
+        /// Parallel runs [default: the number of cores].
+        #[arg(short = 'j', long)]
+        jobs: Option<usize>,
+        /// Run only the grid points with index % n == i (0-based), e.g. --shard 0/4.
+        #[arg(long, value_name = "I/N")]
+        shard: Option<String>,
+        /// Output folder: summary.csv, summary.json and one folder per run.
+        #[arg(long, default_value = "out/sweep")]
+        out: PathBuf,
+    },
+    /// Join the summaries of sweep shards into one.
+    Merge {
+        /// Output folder of the merged summary.
+        #[arg(long, default_value = "out/sweep")]
+        out: PathBuf,
+        /// Shard output folders.
+        #[arg(required = true)]
+        shards: Vec<PathBuf>,
     },
     /// Run one scene under several controllers and print their metrics side by side.
     Compare {
@@ -93,8 +142,60 @@ enum Command {
     },
 }
 
-fn run(cli: Cli) -> Result<(), Error> {
+/// `-j N`, or the number of cores.
+fn jobs_or_cores(jobs: Option<usize>) -> Result<usize, Error> {
+    match jobs {
+        Some(0) => Err(Error::Usage("-j: must be at least 1".into())),
+        Some(n) => Ok(n),
+        None => Ok(std::thread::available_parallelism().map_or(1, |n| n.get())),
+    }
+}
+
+/// What a command ended with, when it did not fail.
+enum Done {
+    Ok,
+    /// `check` found regressions: exit code 1.
+    Regressions,
+}
+
+fn run(cli: Cli) -> Result<Done, Error> {
     match cli.command {
+        Command::Check {
+            scenes,
+            baselines,
+            jobs,
+            bless,
+            junit,
+            out,
+        } => {
+            let jobs = jobs_or_cores(jobs)?;
+            let scenes = if scenes.is_empty() {
+                vec![PathBuf::from("scenes")]
+            } else {
+                scenes
+            };
+            let outcomes = check::run(&check::CheckOptions {
+                scenes,
+                baselines,
+                jobs,
+                bless,
+                out,
+            })?;
+            print!("{}", check::table(&outcomes));
+            if let Some(path) = junit {
+                std::fs::write(&path, check::junit(&outcomes)).map_err(|e| Error::Io {
+                    path: path.clone(),
+                    message: e.to_string(),
+                })?;
+            }
+            let failed = outcomes.iter().filter(|o| o.is_failure()).count();
+            println!("{} passed, {failed} failed", outcomes.len() - failed);
+            Ok(if failed > 0 {
+                Done::Regressions
+            } else {
+                Done::Ok
+            })
+        }
         Command::Run {
             scene: path,
             out,
@@ -128,7 +229,38 @@ fn run(cli: Cli) -> Result<(), Error> {
                 );
             }
             println!("wrote {}", report.out.display());
-            Ok(())
+            Ok(Done::Ok)
+        }
+        Command::Sweep {
+            scene: path,
+            grid,
+            overrides,
+            jobs,
+            shard,
+            out,
+        } => {
+            let grid = grid
+                .iter()
+                .map(|g| sweep::parse_axis(g))
+                .collect::<Result<Vec<_>, _>>()?;
+            let shard = shard.as_deref().map(sweep::parse_shard).transpose()?;
+            let jobs = jobs_or_cores(jobs)?;
+            let rows = sweep::run(&sweep::SweepOptions {
+                scene: path,
+                grid,
+                overrides,
+                jobs,
+                shard,
+                out: out.clone(),
+            })?;
+            print!("{}", sweep::report(&rows));
+            println!("wrote {}", out.join("summary.csv").display());
+            Ok(Done::Ok)
+        }
+        Command::Merge { out, shards } => {
+            let rows = sweep::merge(&shards, &out)?;
+            print!("{}", sweep::report(&rows));
+            Ok(Done::Ok)
         }
         Command::Compare {
             scene: path,
@@ -143,7 +275,7 @@ fn run(cli: Cli) -> Result<(), Error> {
             };
             let entries = compare::run(&path, &controllers, &overrides, &out, !no_recording)?;
             print!("{}", compare::table(&entries));
-            Ok(())
+            Ok(Done::Ok)
         }
         Command::Inspect {
             urdf,
@@ -154,11 +286,14 @@ fn run(cli: Cli) -> Result<(), Error> {
         } => {
             let report = inspect::inspect(&urdf, &package_paths, &locked, &q)?;
             if json {
-                println!("{}", serde_json::to_string_pretty(&report).expect("report serialises"));
+                println!(
+                    "{}",
+                    serde_json::to_string_pretty(&report).expect("report serialises")
+                );
             } else {
                 print!("{}", inspect::text(&report));
             }
-            Ok(())
+            Ok(Done::Ok)
         }
         Command::Paper {
             scenes,
@@ -173,14 +308,22 @@ fn run(cli: Cli) -> Result<(), Error> {
                 recording: !no_recording,
             })?;
             print!("{}", paper::table(&rows));
-            Ok(())
+            Ok(Done::Ok)
         }
     }
 }
 
 fn main() -> ExitCode {
-    match run(Cli::parse()) {
-        Ok(()) => ExitCode::SUCCESS,
+    let cli = Cli::parse();
+    // Ctrl-C ends the run at the next sample; the outputs are then flushed as at the end.
+    if let Err(e) = ctrlc::set_handler(|| {
+        tddob::experiment::INTERRUPT.store(true, std::sync::atomic::Ordering::Relaxed)
+    }) {
+        eprintln!("warning: no Ctrl-C handler ({e}); an interrupt will lose unflushed output");
+    }
+    match run(cli) {
+        Ok(Done::Ok) => ExitCode::SUCCESS,
+        Ok(Done::Regressions) => ExitCode::from(1),
         Err(e) => {
             eprintln!("error: {e}");
             ExitCode::from(e.exit_code())

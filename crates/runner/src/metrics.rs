@@ -2,7 +2,7 @@
 
 use std::collections::BTreeMap;
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::error::Error;
 use tddob_sim::Plant;
@@ -10,7 +10,7 @@ use tddob_sim::Plant;
 use crate::experiment::{Experiment, JointRow, Outcome, RowSink};
 
 /// Tracking error over one window.
-#[derive(Clone, Debug, Serialize, PartialEq)]
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 pub struct WindowMetrics {
     /// Window start and end, s.
     pub start: f64,
@@ -24,7 +24,7 @@ pub struct WindowMetrics {
 }
 
 /// The figures of one joint.
-#[derive(Clone, Debug, Serialize, PartialEq)]
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 pub struct JointMetrics {
     pub windows: BTreeMap<String, WindowMetrics>,
     /// Mean e over the last 10 % of the run, rad (m).
@@ -43,9 +43,11 @@ pub struct JointMetrics {
 }
 
 /// The whole `metrics.json`.
-#[derive(Clone, Debug, Serialize, PartialEq)]
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 pub struct Metrics {
     pub scene: String,
+    /// SHA-256 of the scene text and overrides.
+    pub scene_hash: String,
     pub variant: String,
     pub tool_version: String,
     pub control_period: f64,
@@ -54,6 +56,8 @@ pub struct Metrics {
     pub diverged: bool,
     /// Why and when the run diverged.
     pub divergence: Option<String>,
+    /// Simulated time at which Ctrl-C stopped the run, s.
+    pub interrupted_at: Option<f64>,
     /// Largest sum of contact normal forces on the arm, N (0 without contact).
     pub peak_contact_force: f64,
     /// Warnings raised while building the experiment.
@@ -148,6 +152,7 @@ impl MetricsSink {
             .collect();
         Metrics {
             scene: experiment.scene.name(),
+            scene_hash: experiment.scene.hash.clone(),
             variant: experiment.variant.name().to_string(),
             tool_version: env!("CARGO_PKG_VERSION").to_string(),
             control_period: experiment.period,
@@ -157,6 +162,7 @@ impl MetricsSink {
                 .divergence
                 .as_ref()
                 .map(|(t, m)| format!("t = {t:.4} s: {m}")),
+            interrupted_at: outcome.interrupted,
             peak_contact_force: self.peak_contact_force,
             warnings: experiment.warnings.clone(),
             joints,

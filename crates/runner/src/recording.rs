@@ -6,7 +6,9 @@
 
 use std::path::{Path, PathBuf};
 
-use rerun::blueprint::{Blueprint, Grid, Horizontal, Spatial3DView, TextLogView, TimeSeriesView, Vertical};
+use rerun::blueprint::{
+    Blueprint, Grid, Horizontal, Spatial3DView, TextLogView, TimeSeriesView, Vertical,
+};
 use tddob_sim::Plant;
 
 use crate::drawing;
@@ -110,7 +112,12 @@ fn recording_error(path: &Path, e: impl std::fmt::Display) -> Error {
 
 impl RerunSink {
     /// Creates `path` (and streams to `viewer`) for a run of `plant`, named `name`.
-    pub fn create(path: &Path, name: &str, plant: &dyn Plant, viewer: &Viewer) -> Result<Self, Error> {
+    pub fn create(
+        path: &Path,
+        name: &str,
+        plant: &dyn Plant,
+        viewer: &Viewer,
+    ) -> Result<Self, Error> {
         let joints = plant.joint_names();
         let builder = RecordingStreamBuilder::new("tddob")
             .recording_name(name)
@@ -142,7 +149,11 @@ impl RerunSink {
             rec,
             path: path.to_path_buf(),
             joints: joints.len(),
-            next_frame: if plant.arm().is_some() { 0.0 } else { f64::INFINITY },
+            next_frame: if plant.arm().is_some() {
+                0.0
+            } else {
+                f64::INFINITY
+            },
             times: Vec::with_capacity(BLOCK),
             values: vec![Vec::with_capacity(BLOCK * joints.len()); SIGNALS.len()],
         })
@@ -186,7 +197,9 @@ impl RowSink for RerunSink {
         if let (Some(arm), true) = (plant.arm(), time >= self.next_frame) {
             self.rec.set_duration_secs(TIMELINE, time);
             drawing::log_frame(&self.rec, arm).map_err(|e| recording_error(&self.path, e))?;
-            self.next_frame += (1.0 / DISPLAY_RATE) * ((time - self.next_frame) * DISPLAY_RATE).floor().max(0.0) + 1.0 / DISPLAY_RATE;
+            self.next_frame += (1.0 / DISPLAY_RATE)
+                * ((time - self.next_frame) * DISPLAY_RATE).floor().max(0.0)
+                + 1.0 / DISPLAY_RATE;
         }
         self.times.push(time);
         for ((_, _, value), store) in SIGNALS.iter().zip(&mut self.values) {
@@ -219,7 +232,8 @@ pub fn entity_paths(path: &Path) -> Result<std::collections::BTreeSet<String>, E
             if store.kind() != StoreKind::Recording {
                 continue;
             }
-            let chunk = rerun::log::Chunk::from_arrow_msg(&arrow).map_err(|e| recording_error(path, e))?;
+            let chunk =
+                rerun::log::Chunk::from_arrow_msg(&arrow).map_err(|e| recording_error(path, e))?;
             paths.insert(chunk.entity_path().to_string());
         }
     }

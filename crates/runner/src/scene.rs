@@ -343,6 +343,9 @@ pub struct ControllerSpec {
     pub kd: PerJoint,
     /// m̂, kg·m² (kg), or `"mass-matrix"`.
     pub nominal_inertia: NominalInertia,
+    /// Multiplies m̂ on every joint (m̂/m in a sweep of the stability boundary).
+    #[serde(default = "default_one")]
+    pub nominal_scale: f64,
     /// |τ| limit, N·m (N); none by default.
     #[serde(default)]
     pub torque_limit: Option<PerJoint>,
@@ -424,6 +427,8 @@ pub struct MetricsSpec {
 pub struct LoadedScene {
     pub path: PathBuf,
     pub scene: Scene,
+    /// SHA-256 (hex) of the scene text and its overrides: what produced a run.
+    pub hash: String,
 }
 
 impl LoadedScene {
@@ -485,7 +490,19 @@ pub fn parse(path: &Path, text: &str, overrides: &[String]) -> Result<LoadedScen
     Ok(LoadedScene {
         path: path.to_path_buf(),
         scene,
+        hash: hash(text, overrides),
     })
+}
+
+fn hash(text: &str, overrides: &[String]) -> String {
+    use sha2::{Digest, Sha256};
+    let mut h = Sha256::new();
+    h.update(text.as_bytes());
+    for o in overrides {
+        h.update(b"\n--set ");
+        h.update(o.as_bytes());
+    }
+    h.finalize().iter().map(|b| format!("{b:02x}")).collect()
 }
 
 /// A TOML syntax error as `line L, column C: message`.

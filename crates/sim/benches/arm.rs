@@ -17,8 +17,22 @@ fn panda(colliders: bool) -> Arm {
         ("panda_finger_joint1".to_string(), 0.02),
         ("panda_finger_joint2".to_string(), 0.02),
     ]);
-    let model = robot::load(&urdf, &LoadOptions { locked, ..LoadOptions::default() }).expect("panda loads");
-    let mut arm = Arm::new(model, ArmOptions { colliders, ..ArmOptions::default() }).expect("panda builds");
+    let model = robot::load(
+        &urdf,
+        &LoadOptions {
+            locked,
+            ..LoadOptions::default()
+        },
+    )
+    .expect("panda loads");
+    let mut arm = Arm::new(
+        model,
+        ArmOptions {
+            colliders,
+            ..ArmOptions::default()
+        },
+    )
+    .expect("panda builds");
     arm.set_state(&[0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785], &[0.0; 7]);
     arm
 }
@@ -29,7 +43,11 @@ fn steps(c: &mut Criterion) {
         let mut arm = panda(colliders);
         let hold = arm.gravity_torque().as_slice().to_vec();
         let mut states = vec![JointState::default(); 7];
-        let name = if colliders { "joint_space/colliders" } else { "joint_space/no_colliders" };
+        let name = if colliders {
+            "joint_space/colliders"
+        } else {
+            "joint_space/no_colliders"
+        };
         group.bench_function(name, |b| {
             b.iter(|| {
                 arm.step(black_box(&hold), 1e-3).expect("step");
@@ -38,7 +56,11 @@ fn steps(c: &mut Criterion) {
             })
         });
         let mut bare = panda(colliders);
-        let name = if colliders { "bare_rapier/colliders" } else { "bare_rapier/no_colliders" };
+        let name = if colliders {
+            "bare_rapier/colliders"
+        } else {
+            "bare_rapier/no_colliders"
+        };
         group.bench_function(name, |b| b.iter(|| bare.bare_step()));
     }
     group.finish();

@@ -143,10 +143,17 @@ pub struct Contact {
 #[derive(Clone, Debug, PartialEq)]
 pub enum ObstacleShape {
     /// Half extents, m.
-    Box { half_extents: Vector3<f64> },
-    Sphere { radius: f64 },
+    Box {
+        half_extents: Vector3<f64>,
+    },
+    Sphere {
+        radius: f64,
+    },
     /// Along the obstacle's z, full length.
-    Cylinder { radius: f64, length: f64 },
+    Cylinder {
+        radius: f64,
+        length: f64,
+    },
 }
 
 /// A static obstacle in the world.
@@ -238,8 +245,11 @@ fn collider(geometry: &Geometry) -> Result<ColliderBuilder, String> {
         Geometry::Sphere { radius } => ColliderBuilder::ball(*radius),
         Geometry::Cylinder { radius, length } => {
             // URDF cylinders lie along z, Rapier's along y.
-            ColliderBuilder::cylinder(length / 2.0, *radius)
-                .rotation(Vector::new(std::f64::consts::FRAC_PI_2, 0.0, 0.0))
+            ColliderBuilder::cylinder(length / 2.0, *radius).rotation(Vector::new(
+                std::f64::consts::FRAC_PI_2,
+                0.0,
+                0.0,
+            ))
         }
         Geometry::Capsule { radius, length } => ColliderBuilder::capsule_z(length / 2.0, *radius),
         Geometry::Mesh { path, scale } => {
@@ -277,10 +287,16 @@ impl Arm {
             message,
         };
         if !(options.dt.is_finite() && options.dt > 0.0) {
-            return Err(parameter("dt", format!("must be finite and > 0, got {}", options.dt)));
+            return Err(parameter(
+                "dt",
+                format!("must be finite and > 0, got {}", options.dt),
+            ));
         }
         if !(options.mass_scale.is_finite() && options.mass_scale > 0.0) {
-            return Err(parameter("mass_scale", format!("must be finite and > 0, got {}", options.mass_scale)));
+            return Err(parameter(
+                "mass_scale",
+                format!("must be finite and > 0, got {}", options.mass_scale),
+            ));
         }
         if options.solver_iterations == 0 {
             return Err(parameter("solver_iterations", "must be at least 1".into()));
@@ -311,7 +327,9 @@ impl Arm {
                         .density(0.0)
                         .collision_groups(ARM_GROUPS)
                         .build();
-                    world.colliders.insert_with_parent(c, handle, &mut world.bodies);
+                    world
+                        .colliders
+                        .insert_with_parent(c, handle, &mut world.bodies);
                 }
             }
             bodies.push(handle);
@@ -333,10 +351,9 @@ impl Arm {
             if !joint.is_dof() {
                 continue;
             }
-            let (mb, link_id) = world
-                .multibody_joints
-                .get(h)
-                .ok_or_else(|| parameter(&format!("joint {}", joint.name), "was not inserted".into()))?;
+            let (mb, link_id) = world.multibody_joints.get(h).ok_or_else(|| {
+                parameter(&format!("joint {}", joint.name), "was not inserted".into())
+            })?;
             let link = mb.link(link_id).expect("link of a live handle");
             dofs.push(Dof {
                 joint: j,
@@ -399,11 +416,13 @@ impl Arm {
                 let (locked_axes, frame1) = match (joint.kind, joint.locked_at) {
                     (JointKind::Fixed, _) => (JointAxesMask::LOCKED_FIXED_AXES, joint.origin),
                     (_, Some(q)) => (JointAxesMask::LOCKED_FIXED_AXES, joint.transform(q)),
-                    (JointKind::Prismatic, None) => (JointAxesMask::LOCKED_PRISMATIC_AXES, joint.origin),
+                    (JointKind::Prismatic, None) => {
+                        (JointAxesMask::LOCKED_PRISMATIC_AXES, joint.origin)
+                    }
                     (_, None) => (JointAxesMask::LOCKED_REVOLUTE_AXES, joint.origin),
                 };
                 let mut frame1 = pose(&frame1);
-                frame1.rotation = frame1.rotation * rotation;
+                frame1.rotation *= rotation;
                 let mut builder = GenericJointBuilder::new(locked_axes)
                     .local_frame1(frame1)
                     .local_frame2(Pose::from_parts(Vector::ZERO, rotation))
@@ -439,7 +458,11 @@ impl Arm {
     /// Clears Rapier's default 0.1 N·m·s/rad damping and applies the URDF's own dynamics
     /// unless the joints are ideal.
     fn set_joint_dynamics(&mut self) {
-        let (mb, _) = self.world.multibody_joints.get_mut(self.handle).expect("live multibody");
+        let (mb, _) = self
+            .world
+            .multibody_joints
+            .get_mut(self.handle)
+            .expect("live multibody");
         mb.damping_mut().fill(0.0);
         mb.frictions_mut().fill(0.0);
         if self.options.ideal_joints {
@@ -453,7 +476,11 @@ impl Arm {
     }
 
     fn multibody(&self) -> &Multibody {
-        self.world.multibody_joints.get(self.handle).expect("live multibody").0
+        self.world
+            .multibody_joints
+            .get(self.handle)
+            .expect("live multibody")
+            .0
     }
 
     /// Number of DOFs.
@@ -463,7 +490,9 @@ impl Arm {
 
     /// Index of the DOF called `name`.
     pub fn dof_index(&self, name: &str) -> Option<usize> {
-        self.dofs.iter().position(|d| self.model.joints[d.joint].name == name)
+        self.dofs
+            .iter()
+            .position(|d| self.model.joints[d.joint].name == name)
     }
 
     /// Joint positions, rad (m), in DOF order.
@@ -487,7 +516,11 @@ impl Arm {
     /// Sets q and q̇ (DOF order) and updates link poses.
     pub fn set_state(&mut self, q: &[f64], qd: &[f64]) {
         let current = self.positions();
-        let (mb, _) = self.world.multibody_joints.get_mut(self.handle).expect("live multibody");
+        let (mb, _) = self
+            .world
+            .multibody_joints
+            .get_mut(self.handle)
+            .expect("live multibody");
         let mut displacement = vec![0.0; mb.ndofs()];
         for (i, d) in self.dofs.iter().enumerate() {
             displacement[d.index] = q[i] - current[i];
@@ -513,10 +546,14 @@ impl Arm {
         damping: f64,
         stiffness: f64,
     ) -> Result<(), SimError> {
-        let d = self.dofs.get(dof).cloned().ok_or_else(|| SimError::Parameter {
-            field: "plant".into(),
-            message: format!("no DOF {dof}"),
-        })?;
+        let d = self
+            .dofs
+            .get(dof)
+            .cloned()
+            .ok_or_else(|| SimError::Parameter {
+                field: "plant".into(),
+                message: format!("no DOF {dof}"),
+            })?;
         if !d.prismatic {
             return Err(SimError::Parameter {
                 field: format!("joint {}", self.model.joints[d.joint].name),
@@ -533,7 +570,11 @@ impl Arm {
         let body = &mut self.world.bodies[d.child];
         body.set_additional_mass_properties(mass_properties(&inertial), true);
         body.recompute_mass_properties_from_colliders(&self.world.colliders);
-        let (mb, _) = self.world.multibody_joints.get_mut(self.handle).expect("live multibody");
+        let (mb, _) = self
+            .world
+            .multibody_joints
+            .get_mut(self.handle)
+            .expect("live multibody");
         mb.damping_mut()[d.index] = damping;
         mb.link_mut(d.link_id)
             .expect("live link")
@@ -590,8 +631,11 @@ impl Arm {
         let builder = match &obstacle.shape {
             ObstacleShape::Box { half_extents: h } => ColliderBuilder::cuboid(h.x, h.y, h.z),
             ObstacleShape::Sphere { radius } => ColliderBuilder::ball(*radius),
-            ObstacleShape::Cylinder { radius, length } => ColliderBuilder::cylinder(length / 2.0, *radius)
-                .rotation(Vector::new(std::f64::consts::FRAC_PI_2, 0.0, 0.0)),
+            ObstacleShape::Cylinder { radius, length } => ColliderBuilder::cylinder(
+                length / 2.0,
+                *radius,
+            )
+            .rotation(Vector::new(std::f64::consts::FRAC_PI_2, 0.0, 0.0)),
         };
         let body = self
             .world
@@ -614,9 +658,14 @@ impl Arm {
             .iter()
             .map(|o| {
                 let g = match &o.shape {
-                    ObstacleShape::Box { half_extents } => Geometry::Box { size: half_extents * 2.0 },
+                    ObstacleShape::Box { half_extents } => Geometry::Box {
+                        size: half_extents * 2.0,
+                    },
                     ObstacleShape::Sphere { radius } => Geometry::Sphere { radius: *radius },
-                    ObstacleShape::Cylinder { radius, length } => Geometry::Cylinder { radius: *radius, length: *length },
+                    ObstacleShape::Cylinder { radius, length } => Geometry::Cylinder {
+                        radius: *radius,
+                        length: *length,
+                    },
                 };
                 (o.pose, g)
             })
@@ -648,13 +697,17 @@ impl Arm {
             tau[i] += total_torque(profile, self.time);
         }
         for (link, p) in self.payloads.iter().enumerate() {
-            let (Some(p), Some(at)) = (p, self.payload_position(link)) else { continue };
+            let (Some(p), Some(at)) = (p, self.payload_position(link)) else {
+                continue;
+            };
             if let Some(j) = self.point_jacobian(link, &at) {
                 tau += j.transpose() * (self.options.gravity * p.mass);
             }
         }
         for w in self.active_wrenches() {
-            let Some(id) = self.link_ids[w.link] else { continue };
+            let Some(id) = self.link_ids[w.link] else {
+                continue;
+            };
             let (jv, jw) = self.dof_columns(self.multibody().body_jacobian(id));
             tau += jv.transpose() * w.force + jw.transpose() * w.torque;
         }
@@ -663,7 +716,9 @@ impl Arm {
 
     fn active_wrenches(&self) -> impl Iterator<Item = &WrenchPulse> {
         let t = self.time;
-        self.wrenches.iter().filter(move |w| t >= w.start && t < w.end)
+        self.wrenches
+            .iter()
+            .filter(move |w| t >= w.start && t < w.end)
     }
 
     /// Sum of contact normal force magnitudes of the last physics step, N.
@@ -684,7 +739,10 @@ impl Arm {
                         continue;
                     }
                     // The manifold normal points from collider 1 to collider 2.
-                    let sides = [(m.data.rigid_body1, pt.data.solver_dp1, -1.0), (m.data.rigid_body2, pt.data.solver_dp2, 1.0)];
+                    let sides = [
+                        (m.data.rigid_body1, pt.data.solver_dp1, -1.0),
+                        (m.data.rigid_body2, pt.data.solver_dp2, 1.0),
+                    ];
                     for (body, dp, sign) in sides {
                         let Some(body) = body else { continue };
                         if let Some(link) = self.bodies.iter().position(|b| *b == body) {
@@ -737,7 +795,12 @@ impl Arm {
             b.reset_forces(false);
             b.reset_torques(false);
         }
-        let mb = self.world.multibody_joints.get(self.handle).expect("live multibody").0;
+        let mb = self
+            .world
+            .multibody_joints
+            .get(self.handle)
+            .expect("live multibody")
+            .0;
         let pairs: Vec<(Dof, Vector, f64)> = self
             .dofs
             .iter()
@@ -811,15 +874,22 @@ impl Arm {
 
     /// `M(q) = Σ m·J_vᵀJ_v + J_ωᵀ·I·J_ω` and `g(q) = −Σ m·J_vᵀ·g` at the current state, from
     /// Rapier's body Jacobians and the given link inertials.
-    fn dynamics_with(&self, inertial: impl Fn(usize) -> Option<Inertial>) -> (DMatrix<f64>, DVector<f64>) {
+    fn dynamics_with(
+        &self,
+        inertial: impl Fn(usize) -> Option<Inertial>,
+    ) -> (DMatrix<f64>, DVector<f64>) {
         let n = self.dofs.len();
         let (mut m, mut g) = (DMatrix::zeros(n, n), DVector::zeros(n));
         let poses = self.link_poses();
         let mb = self.multibody();
         for (link, pose) in poses.iter().enumerate() {
-            let (Some(i), Some(id)) = (inertial(link), self.link_ids[link]) else { continue };
+            let (Some(i), Some(id)) = (inertial(link), self.link_ids[link]) else {
+                continue;
+            };
             let com = pose * nalgebra::Point3::from(i.com);
-            let Some(jv) = self.point_jacobian(link, &com.coords) else { continue };
+            let Some(jv) = self.point_jacobian(link, &com.coords) else {
+                continue;
+            };
             let (_, jw) = self.dof_columns(mb.body_jacobian(id));
             let r = pose.rotation.to_rotation_matrix();
             let inertia = r.matrix() * i.inertia * r.matrix().transpose();
@@ -847,7 +917,10 @@ impl Arm {
     }
 
     /// Linear and angular Jacobian rows restricted to the DOF columns (3×n each).
-    fn dof_columns(&self, jac: &nalgebra::OMatrix<f64, nalgebra::U6, nalgebra::Dyn>) -> (DMatrix<f64>, DMatrix<f64>) {
+    fn dof_columns(
+        &self,
+        jac: &nalgebra::OMatrix<f64, nalgebra::U6, nalgebra::Dyn>,
+    ) -> (DMatrix<f64>, DMatrix<f64>) {
         let n = self.dofs.len();
         let mut jv = DMatrix::zeros(3, n);
         let mut jw = DMatrix::zeros(3, n);
@@ -898,7 +971,10 @@ impl Arm {
 
 impl Plant for Arm {
     fn joint_names(&self) -> Vec<String> {
-        self.dofs.iter().map(|d| self.model.joints[d.joint].name.clone()).collect()
+        self.dofs
+            .iter()
+            .map(|d| self.model.joints[d.joint].name.clone())
+            .collect()
     }
 
     fn time(&self) -> f64 {

@@ -64,7 +64,9 @@ impl<P: Plant> Instrumented<P> {
         if sigma == 0.0 {
             return 0.0;
         }
-        Normal::new(0.0, sigma).expect("sigma checked finite and >= 0").sample(rng)
+        Normal::new(0.0, sigma)
+            .expect("sigma checked finite and >= 0")
+            .sample(rng)
     }
 
     /// Reads the plant and adds this sample's noise.
@@ -139,13 +141,21 @@ mod tests {
             p.step(&[1.0], 0.1).unwrap();
             p.read(&mut s);
             let expected = if k < 2 { 0.0 } else { 0.1 };
-            assert!((s[0].velocity - expected).abs() < 1e-12, "sample {k}: {}", s[0].velocity);
+            assert!(
+                (s[0].velocity - expected).abs() < 1e-12,
+                "sample {k}: {}",
+                s[0].velocity
+            );
         }
     }
 
     #[test]
     fn noise_has_the_given_spread_and_repeats_with_the_seed() {
-        let noise = SensorNoise { position: 0.01, velocity: 0.0, acceleration: 0.0 };
+        let noise = SensorNoise {
+            position: 0.01,
+            velocity: 0.0,
+            acceleration: 0.0,
+        };
         let run = |seed| {
             let mut p = Instrumented::new(mass(), noise, 0, seed).unwrap();
             let mut s = [JointState::default()];

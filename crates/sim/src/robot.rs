@@ -100,13 +100,26 @@ pub struct Inertial {
 #[derive(Clone, Debug, PartialEq)]
 pub enum Geometry {
     /// Full edge lengths, m.
-    Box { size: Vector3<f64> },
-    Sphere { radius: f64 },
+    Box {
+        size: Vector3<f64>,
+    },
+    Sphere {
+        radius: f64,
+    },
     /// Along local z.
-    Cylinder { radius: f64, length: f64 },
-    Capsule { radius: f64, length: f64 },
+    Cylinder {
+        radius: f64,
+        length: f64,
+    },
+    Capsule {
+        radius: f64,
+        length: f64,
+    },
     /// A resolved, existing mesh file and its scale.
-    Mesh { path: PathBuf, scale: Vector3<f64> },
+    Mesh {
+        path: PathBuf,
+        scale: Vector3<f64>,
+    },
 }
 
 /// A geometry placed in its link frame.
@@ -167,7 +180,11 @@ impl RobotModel {
 
     /// Sum of link masses, kg.
     pub fn total_mass(&self) -> f64 {
-        self.links.iter().filter_map(|l| l.inertial).map(|i| i.mass).sum()
+        self.links
+            .iter()
+            .filter_map(|l| l.inertial)
+            .map(|i| i.mass)
+            .sum()
     }
 
     /// Link frames in the root frame at the DOF positions `q` (DOF order); locked joints at
@@ -176,8 +193,11 @@ impl RobotModel {
         let mut poses = vec![Isometry3::identity(); self.links.len()];
         let mut done = vec![false; self.links.len()];
         done[self.root] = true;
-        let positions: BTreeMap<&str, f64> =
-            self.dofs().map(|j| j.name.as_str()).zip(q.iter().copied()).collect();
+        let positions: BTreeMap<&str, f64> = self
+            .dofs()
+            .map(|j| j.name.as_str())
+            .zip(q.iter().copied())
+            .collect();
         // Joints may come in any order: sweep until every reachable link is placed.
         let mut progress = true;
         while progress {
@@ -204,7 +224,12 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<RobotModel, RobotError
         path: path.to_path_buf(),
         message: e.to_string(),
     })?;
-    let urdf = urdf_rs::read_from_string(&text).map_err(|e| RobotError::Parse {
+    parse(&text, path, options)
+}
+
+/// Parses and checks URDF text; `path` names it in errors and anchors relative mesh paths.
+pub fn parse(text: &str, path: &Path, options: &LoadOptions) -> Result<RobotModel, RobotError> {
+    let urdf = urdf_rs::read_from_string(text).map_err(|e| RobotError::Parse {
         path: path.to_path_buf(),
         message: e.to_string(),
     })?;
@@ -252,7 +277,9 @@ impl Loader<'_> {
         }
         for name in self.options.locked.keys() {
             if !urdf.joints.iter().any(|j| &j.name == name) {
-                return Err(self.invalid(format!("locked joint {name}"), "no such joint in the URDF"));
+                return Err(
+                    self.invalid(format!("locked joint {name}"), "no such joint in the URDF")
+                );
             }
         }
         let links = urdf
@@ -302,7 +329,10 @@ impl Loader<'_> {
                 format!(
                     "{} root links ({}): the links do not form one tree",
                     many.len(),
-                    many.iter().map(|&i| links[i].name.as_str()).collect::<Vec<_>>().join(", ")
+                    many.iter()
+                        .map(|&i| links[i].name.as_str())
+                        .collect::<Vec<_>>()
+                        .join(", ")
                 ),
             )),
         }
@@ -316,7 +346,9 @@ impl Loader<'_> {
             return Err(self.invalid(element, format!("mass must be finite and >= 0, got {mass}")));
         }
         let t = &i.inertia;
-        let local = Matrix3::new(t.ixx, t.ixy, t.ixz, t.ixy, t.iyy, t.iyz, t.ixz, t.iyz, t.izz);
+        let local = Matrix3::new(
+            t.ixx, t.ixy, t.ixz, t.ixy, t.iyy, t.iyz, t.ixz, t.iyz, t.izz,
+        );
         if local.iter().any(|v| !v.is_finite()) {
             return Err(self.invalid(element, "inertia has a non-finite entry"));
         }
@@ -398,7 +430,10 @@ impl Loader<'_> {
                 .flat_map(|root| {
                     let named = root.file_name().is_some_and(|n| n == package);
                     let inside = root.join(package).join(relative);
-                    named.then(|| root.join(relative)).into_iter().chain([inside])
+                    named
+                        .then(|| root.join(relative))
+                        .into_iter()
+                        .chain([inside])
                 })
                 .collect()
         } else if let Some(absolute) = uri.strip_prefix("file://") {
@@ -485,13 +520,18 @@ impl Loader<'_> {
             .as_ref()
             .map_or((0.0, 0.0), |d| (d.damping, d.friction));
         if !(damping.is_finite() && damping >= 0.0 && friction.is_finite() && friction >= 0.0) {
-            return Err(self.invalid(element, "dynamics damping and friction must be finite and >= 0"));
+            return Err(self.invalid(
+                element,
+                "dynamics damping and friction must be finite and >= 0",
+            ));
         }
         if joint.safety_controller.is_some() {
-            self.warnings.push(format!("{element}: <safety_controller> ignored"));
+            self.warnings
+                .push(format!("{element}: <safety_controller> ignored"));
         }
         if joint.mimic.is_some() {
-            self.warnings.push(format!("{element}: <mimic> ignored (joint locked)"));
+            self.warnings
+                .push(format!("{element}: <mimic> ignored (joint locked)"));
         }
         Ok(JointModel {
             name: joint.name.clone(),
@@ -516,12 +556,21 @@ impl Loader<'_> {
             let mut mass = 0.0;
             while let Some(l) = stack.pop() {
                 mass += model.links[l].inertial.map_or(0.0, |i| i.mass);
-                stack.extend(model.joints.iter().filter(|c| c.parent == l).map(|c| c.child));
+                stack.extend(
+                    model
+                        .joints
+                        .iter()
+                        .filter(|c| c.parent == l)
+                        .map(|c| c.child),
+                );
             }
             if mass <= 0.0 {
                 return Err(self.invalid(
                     format!("link {}", model.links[j.child].name),
-                    format!("moves with joint {} but it and the links after it have zero mass", j.name),
+                    format!(
+                        "moves with joint {} but it and the links after it have zero mass",
+                        j.name
+                    ),
                 ));
             }
         }

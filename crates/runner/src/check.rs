@@ -1,0 +1,431 @@
+//! `tddob check`: regression runs. Runs scenes headless and in parallel, compares their metrics
+//! with stored baselines under per-metric tolerances, and reports what moved.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::error::Error;
+use crate::metrics::Metrics;
+use crate::recording::Viewer;
+use crate::{run_scene, scene, RunOptions};
+
+/// How far a metric may move: `|new − old| ≤ absolute + relative·|old|`.
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Tolerance {
+    pub relative: f64,
+    pub absolute: f64,
+}
+
+/// Same build, same scene: bit-identical. The slack covers only a change of compiler or CPU.
+pub const DEFAULT_TOLERANCE: Tolerance = Tolerance {
+    relative: 1e-9,
+    absolute: 1e-12,
+};
+
+/// One stored baseline, `BASELINES/<scene name>.json`.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Baseline {
+    /// The scene file it was made from.
+    pub scene: PathBuf,
+    /// SHA-256 of the scene text when it was made.
+    pub scene_hash: String,
+    pub tool_version: String,
+    /// Default tolerance of every metric.
+    pub tolerance: Tolerance,
+    /// Tolerances of single metrics, by flattened key (e.g. `joints.y.peak_torque`).
+    #[serde(default)]
+    pub tolerances: BTreeMap<String, Tolerance>,
+    /// The metrics, flattened: dotted keys to numbers (booleans as 0/1).
+    pub metrics: BTreeMap<String, f64>,
+}
+
+/// A metric that left its tolerance.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Moved {
+    pub key: String,
+    /// `None` when the metric is new or gone.
+    pub baseline: Option<f64>,
+    pub current: Option<f64>,
+}
+
+/// What happened to one scene.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Status {
+    Pass,
+    /// Metrics moved beyond their tolerances.
+    Regressed(Vec<Moved>),
+    /// No baseline existed, or `--bless` wrote it.
+    Blessed,
+    /// The scene could not run (bad input): the message.
+    Failed(String),
+}
+
+/// One scene's result.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Outcome {
+    pub scene: PathBuf,
+    pub name: String,
+    pub status: Status,
+    /// Wall time of the run, s.
+    pub seconds: f64,
+    /// The scene changed since its baseline was made.
+    pub scene_changed: bool,
+}
+
+impl Outcome {
+    pub fn is_failure(&self) -> bool {
+        matches!(self.status, Status::Regressed(_) | Status::Failed(_))
+    }
+}
+
+/// Options of a check.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CheckOptions {
+    /// Scene files, or folders searched recursively for `*.toml`.
+    pub scenes: Vec<PathBuf>,
+    pub baselines: PathBuf,
+    /// Runs in parallel.
+    pub jobs: usize,
+    /// Rewrite the baselines (keeping their tolerances).
+    pub bless: bool,
+    /// Output folder of the runs (one subfolder per scene).
+    pub out: PathBuf,
+}
+
+fn collect_scenes(paths: &[PathBuf]) -> Result<Vec<PathBuf>, Error> {
+    fn walk(dir: &Path, out: &mut Vec<PathBuf>) -> Result<(), Error> {
+        let entries = std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))?;
+        for entry in entries {
+            let path = entry.map_err(|e| Error::io(dir, e))?.path();
+            if path.is_dir() {
+                walk(&path, out)?;
+            } else if path.extension().is_some_and(|x| x == "toml") {
+                out.push(path);
+            }
+        }
+        Ok(())
+    }
+    let mut files = Vec::new();
+    for p in paths {
+        if p.is_dir() {
+            walk(p, &mut files)?;
+        } else if p.is_file() {
+            files.push(p.clone());
+        } else {
+            return Err(Error::io(p, "no such scene file or folder"));
+        }
+    }
+    files.sort();
+    if files.is_empty() {
+        return Err(Error::Usage("no scenes to check".into()));
+    }
+    Ok(files)
+}
+
+/// Metrics flattened to dotted keys: numbers, and booleans as 0/1.
+pub fn flatten(metrics: &Metrics) -> BTreeMap<String, f64> {
+    fn walk(prefix: &str, v: &serde_json::Value, out: &mut BTreeMap<String, f64>) {
+        let key = |k: &str| {
+            if prefix.is_empty() {
+                k.to_string()
+            } else {
+                format!("{prefix}.{k}")
+            }
+        };
+        match v {
+            serde_json::Value::Object(map) => {
+                for (k, v) in map {
+                    walk(&key(k), v, out);
+                }
+            }
+            serde_json::Value::Number(n) => {
+                out.insert(prefix.to_string(), n.as_f64().unwrap_or(f64::NAN));
+            }
+            serde_json::Value::Bool(b) => {
+                out.insert(prefix.to_string(), f64::from(u8::from(*b)));
+            }
+            _ => {}
+        }
+    }
+    let mut out = BTreeMap::new();
+    walk(
+        "",
+        &serde_json::to_value(metrics).expect("metrics serialise"),
+        &mut out,
+    );
+    out
+}
+
+/// The metrics that moved from `baseline` to `current`.
+pub fn compare(baseline: &Baseline, current: &BTreeMap<String, f64>) -> Vec<Moved> {
+    let mut moved = Vec::new();
+    for (key, old) in &baseline.metrics {
+        let tol = baseline.tolerances.get(key).unwrap_or(&baseline.tolerance);
+        match current.get(key) {
+            Some(new) if (new - old).abs() <= tol.absolute + tol.relative * old.abs() => {}
+            Some(new) if new.is_nan() && old.is_nan() => {}
+            new => moved.push(Moved {
+                key: key.clone(),
+                baseline: Some(*old),
+                current: new.copied(),
+            }),
+        }
+    }
+    for (key, new) in current {
+        if !baseline.metrics.contains_key(key) {
+            moved.push(Moved {
+                key: key.clone(),
+                baseline: None,
+                current: Some(*new),
+            });
+        }
+    }
+    moved
+}
+
+fn read_baseline(path: &Path) -> Result<Option<Baseline>, Error> {
+    match std::fs::read_to_string(path) {
+        Ok(text) => serde_json::from_str(&text)
+            .map(Some)
+            .map_err(|e| Error::io(path, format!("malformed baseline: {e}"))),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
+        Err(e) => Err(Error::io(path, e)),
+    }
+}
+
+/// Runs one scene and reads its metrics (also when it diverged).
+fn metrics_of(scene: &Path, out: &Path) -> Result<Metrics, Error> {
+    let options = RunOptions {
+        overrides: Vec::new(),
+        out: out.to_path_buf(),
+        recording: false,
+        viewer: Viewer::None,
+    };
+    match run_scene(scene, &options) {
+        Ok(report) => Ok(report.metrics),
+        Err(Error::Diverged { .. }) => {
+            let path = out.join("metrics.json");
+            let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
+            serde_json::from_str(&text).map_err(|e| Error::io(&path, e))
+        }
+        Err(e) => Err(e),
+    }
+}
+
+fn check_one(scene_path: &Path, options: &CheckOptions) -> Outcome {
+    let start = Instant::now();
+    let failed = |name: String, e: Error| Outcome {
+        scene: scene_path.to_path_buf(),
+        name,
+        status: Status::Failed(e.to_string()),
+        seconds: start.elapsed().as_secs_f64(),
+        scene_changed: false,
+    };
+    let loaded = match scene::load(scene_path, &[]) {
+        Ok(l) => l,
+        Err(e) => return failed(scene_path.display().to_string(), e),
+    };
+    let name = loaded.name();
+    let result = (|| {
+        let metrics = metrics_of(scene_path, &options.out.join(&name))?;
+        let current = flatten(&metrics);
+        let path = options.baselines.join(format!("{name}.json"));
+        let stored = read_baseline(&path)?;
+        let changed = stored.as_ref().is_some_and(|b| b.scene_hash != loaded.hash);
+        let status = match &stored {
+            Some(b) if !options.bless => {
+                let moved = compare(b, &current);
+                if moved.is_empty() {
+                    Status::Pass
+                } else {
+                    Status::Regressed(moved)
+                }
+            }
+            _ => {
+                let baseline = Baseline {
+                    scene: scene_path.to_path_buf(),
+                    scene_hash: loaded.hash.clone(),
+                    tool_version: metrics.tool_version.clone(),
+                    tolerance: stored.as_ref().map_or(DEFAULT_TOLERANCE, |b| b.tolerance),
+                    tolerances: stored.map(|b| b.tolerances).unwrap_or_default(),
+                    metrics: current,
+                };
+                std::fs::create_dir_all(&options.baselines)
+                    .map_err(|e| Error::io(&options.baselines, e))?;
+                let json = serde_json::to_string_pretty(&baseline).expect("baseline serialises");
+                std::fs::write(&path, json + "\n").map_err(|e| Error::io(&path, e))?;
+                Status::Blessed
+            }
+        };
+        Ok::<_, Error>((status, changed))
+    })();
+    match result {
+        Ok((status, scene_changed)) => Outcome {
+            scene: scene_path.to_path_buf(),
+            name,
+            status,
+            seconds: start.elapsed().as_secs_f64(),
+            scene_changed,
+        },
+        Err(e) => failed(name, e),
+    }
+}
+
+/// Checks every scene, `options.jobs` at a time; results in scene-file order.
+pub fn run(options: &CheckOptions) -> Result<Vec<Outcome>, Error> {
+    let scenes = collect_scenes(&options.scenes)?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(options.jobs.max(1))
+        .build()
+        .map_err(|e| Error::Usage(format!("-j: {e}")))?;
+    Ok(pool.install(|| scenes.par_iter().map(|s| check_one(s, options)).collect()))
+}
+
+fn number(v: Option<f64>) -> String {
+    v.map_or_else(|| "–".to_string(), |v| format!("{v:.6e}"))
+}
+
+/// The results as a Markdown table, with every metric that moved.
+pub fn table(outcomes: &[Outcome]) -> String {
+    let mut out = String::from("| scene | status | time (s) | detail |\n|---|---|---:|---|\n");
+    for o in outcomes {
+        let (status, detail) = match &o.status {
+            Status::Pass => ("pass", String::new()),
+            Status::Blessed => ("blessed", String::new()),
+            Status::Failed(m) => ("FAILED", m.clone()),
+            Status::Regressed(moved) => (
+                "REGRESSED",
+                moved
+                    .iter()
+                    .map(|m| format!("`{}` {} → {}", m.key, number(m.baseline), number(m.current)))
+                    .collect::<Vec<_>>()
+                    .join("<br>"),
+            ),
+        };
+        let note = if o.scene_changed {
+            " (scene changed since its baseline)"
+        } else {
+            ""
+        };
+        out.push_str(&format!(
+            "| {} | {status} | {:.2} | {detail}{note} |\n",
+            o.name, o.seconds
+        ));
+    }
+    out
+}
+
+fn xml_escape(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
+}
+
+/// The results as JUnit XML.
+pub fn junit(outcomes: &[Outcome]) -> String {
+    let failures = outcomes.iter().filter(|o| o.is_failure()).count();
+    let total: f64 = outcomes.iter().map(|o| o.seconds).sum();
+    let mut xml = format!(
+        "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<testsuites>\n<testsuite name=\"tddob check\" tests=\"{}\" failures=\"{failures}\" time=\"{total:.3}\">\n",
+        outcomes.len()
+    );
+    for o in outcomes {
+        xml.push_str(&format!(
+            "  <testcase classname=\"tddob.check\" name=\"{}\" time=\"{:.3}\"",
+            xml_escape(&o.name),
+            o.seconds
+        ));
+        let message = match &o.status {
+            Status::Regressed(moved) => Some(
+                moved
+                    .iter()
+                    .map(|m| format!("{}: {} -> {}", m.key, number(m.baseline), number(m.current)))
+                    .collect::<Vec<_>>()
+                    .join("\n"),
+            ),
+            Status::Failed(m) => Some(m.clone()),
+            _ => None,
+        };
+        match message {
+            Some(m) => xml.push_str(&format!(
+                ">\n    <failure message=\"metrics moved or run failed\">{}</failure>\n  </testcase>\n",
+                xml_escape(&m)
+            )),
+            None => xml.push_str("/>\n"),
+        }
+    }
+    xml.push_str("</testsuite>\n</testsuites>\n");
+    xml
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn baseline(metrics: &[(&str, f64)]) -> Baseline {
+        Baseline {
+            scene: "s.toml".into(),
+            scene_hash: String::new(),
+            tool_version: String::new(),
+            tolerance: Tolerance {
+                relative: 1e-3,
+                absolute: 1e-9,
+            },
+            tolerances: BTreeMap::from([(
+                "loose".to_string(),
+                Tolerance {
+                    relative: 0.5,
+                    absolute: 0.0,
+                },
+            )]),
+            metrics: metrics.iter().map(|(k, v)| (k.to_string(), *v)).collect(),
+        }
+    }
+
+    #[test]
+    fn metrics_within_tolerance_pass_and_others_are_listed() {
+        let b = baseline(&[("a", 1.0), ("b", 2.0), ("loose", 10.0), ("gone", 1.0)]);
+        let current = BTreeMap::from([
+            ("a".to_string(), 1.0005),
+            ("b".to_string(), 2.01),
+            ("loose".to_string(), 14.0),
+            ("new".to_string(), 3.0),
+        ]);
+        let moved: Vec<String> = compare(&b, &current).into_iter().map(|m| m.key).collect();
+        assert_eq!(moved, ["b", "gone", "new"]);
+    }
+
+    #[test]
+    fn junit_marks_regressions_as_failures() {
+        let outcomes = [
+            Outcome {
+                scene: "a".into(),
+                name: "a".into(),
+                status: Status::Pass,
+                seconds: 0.1,
+                scene_changed: false,
+            },
+            Outcome {
+                scene: "b".into(),
+                name: "b<1>".into(),
+                status: Status::Regressed(vec![Moved {
+                    key: "k".into(),
+                    baseline: Some(1.0),
+                    current: Some(2.0),
+                }]),
+                seconds: 0.2,
+                scene_changed: false,
+            },
+        ];
+        let xml = junit(&outcomes);
+        assert!(xml.contains("tests=\"2\" failures=\"1\""));
+        assert!(xml.contains("name=\"b&lt;1&gt;\"") && xml.contains("<failure"));
+    }
+}

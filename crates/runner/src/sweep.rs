@@ -1,0 +1,301 @@
+//! `tddob sweep` and `tddob merge`: a scene over a grid of overrides, in parallel, one summary
+//! row per run; `--shard i/n` runs a deterministic slice so a job array can split a sweep.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use indicatif::ProgressBar;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::check::flatten;
+use crate::error::Error;
+use crate::metrics::Metrics;
+use crate::recording::Viewer;
+use crate::{run_scene, RunOptions};
+
+/// One axis of the grid: a dotted key and its values (as `--set` reads them).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Axis {
+    pub key: String,
+    pub values: Vec<String>,
+}
+
+/// Parses `key=v1,v2,...`.
+pub fn parse_axis(text: &str) -> Result<Axis, Error> {
+    let (key, values) = text
+        .split_once('=')
+        .ok_or_else(|| Error::Usage(format!("--grid {text}: expected key=v1,v2,...")))?;
+    let values: Vec<String> = values
+        .split(',')
+        .map(|v| v.trim().to_string())
+        .filter(|v| !v.is_empty())
+        .collect();
+    if key.trim().is_empty() || values.is_empty() {
+        return Err(Error::Usage(format!(
+            "--grid {text}: needs a key and at least one value"
+        )));
+    }
+    Ok(Axis {
+        key: key.trim().to_string(),
+        values,
+    })
+}
+
+/// Parses `i/n` with `0 <= i < n`.
+pub fn parse_shard(text: &str) -> Result<(usize, usize), Error> {
+    let bad = || {
+        Error::Usage(format!(
+            "--shard {text}: expected i/n with 0 <= i < n, e.g. 0/4"
+        ))
+    };
+    let (i, n) = text.split_once('/').ok_or_else(bad)?;
+    let (i, n): (usize, usize) = (
+        i.trim().parse().map_err(|_| bad())?,
+        n.trim().parse().map_err(|_| bad())?,
+    );
+    if n == 0 || i >= n {
+        return Err(bad());
+    }
+    Ok((i, n))
+}
+
+/// Every combination of the axes, first axis slowest: `(run index, [(key, value)])`.
+pub fn combinations(grid: &[Axis]) -> Vec<(usize, Vec<(String, String)>)> {
+    let mut runs: Vec<Vec<(String, String)>> = vec![Vec::new()];
+    for axis in grid {
+        runs = runs
+            .into_iter()
+            .flat_map(|prefix| {
+                axis.values.iter().map(move |v| {
+                    let mut run = prefix.clone();
+                    run.push((axis.key.clone(), v.clone()));
+                    run
+                })
+            })
+            .collect();
+    }
+    runs.into_iter().enumerate().collect()
+}
+
+/// One run of a sweep, as stored in `summary.json`.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+pub struct SweepRow {
+    /// Index in the full grid (stable across shards).
+    pub run: usize,
+    /// The grid values of this run.
+    pub values: BTreeMap<String, String>,
+    pub diverged: bool,
+    /// The worst joint's max|e| over the whole run, rad (m); `None` when it diverged.
+    pub max_abs_error: Option<f64>,
+    /// The worst joint's RMS e over the whole run; `None` when it diverged.
+    pub rms_error: Option<f64>,
+    /// The metrics, flattened.
+    pub metrics: BTreeMap<String, f64>,
+}
+
+fn worst(metrics: &Metrics, f: impl Fn(&crate::metrics::JointMetrics) -> f64) -> f64 {
+    metrics.joints.values().map(f).fold(0.0, f64::max)
+}
+
+/// Options of a sweep.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SweepOptions {
+    pub scene: PathBuf,
+    pub grid: Vec<Axis>,
+    /// Fixed overrides applied to every run.
+    pub overrides: Vec<String>,
+    pub jobs: usize,
+    pub shard: Option<(usize, usize)>,
+    pub out: PathBuf,
+}
+
+fn read_metrics(out: &Path) -> Result<Metrics, Error> {
+    let path = out.join("metrics.json");
+    let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
+    serde_json::from_str(&text).map_err(|e| Error::io(&path, e))
+}
+
+fn run_one(
+    options: &SweepOptions,
+    run: usize,
+    values: &[(String, String)],
+) -> Result<SweepRow, Error> {
+    let mut overrides = options.overrides.clone();
+    overrides.extend(values.iter().map(|(k, v)| format!("{k}={v}")));
+    let out = options.out.join(format!("run{run:05}"));
+    let run_options = RunOptions {
+        overrides,
+        out: out.clone(),
+        recording: false,
+        viewer: Viewer::None,
+    };
+    let metrics = match run_scene(&options.scene, &run_options) {
+        Ok(report) => report.metrics,
+        Err(Error::Diverged { .. }) => read_metrics(&out)?,
+        Err(e) => return Err(e),
+    };
+    let all = |j: &crate::metrics::JointMetrics, f: fn(&crate::metrics::WindowMetrics) -> f64| {
+        j.windows.get("all").map_or(f64::NAN, f)
+    };
+    Ok(SweepRow {
+        run,
+        values: values.iter().cloned().collect(),
+        diverged: metrics.diverged,
+        max_abs_error: (!metrics.diverged)
+            .then(|| worst(&metrics, |j| all(j, |w| w.max_abs_error))),
+        rms_error: (!metrics.diverged).then(|| worst(&metrics, |j| all(j, |w| w.rms_error))),
+        metrics: flatten(&metrics),
+    })
+}
+
+/// Runs the sweep (or its shard) and writes `summary.json` and `summary.csv` into `out`.
+pub fn run(options: &SweepOptions) -> Result<Vec<SweepRow>, Error> {
+    if options.grid.is_empty() {
+        return Err(Error::Usage(
+            "--grid: give at least one key=v1,v2,... axis".into(),
+        ));
+    }
+    let mut runs = combinations(&options.grid);
+    if let Some((i, n)) = options.shard {
+        runs.retain(|(index, _)| index % n == i);
+    }
+    std::fs::create_dir_all(&options.out)
+        .map_err(|e| Error::io(&options.out, format!("cannot create output folder: {e}")))?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(options.jobs.max(1))
+        .build()
+        .map_err(|e| Error::Usage(format!("-j: {e}")))?;
+    // indicatif draws to stderr only when it is a terminal.
+    let progress = ProgressBar::new(runs.len() as u64);
+    let rows: Result<Vec<SweepRow>, Error> = pool.install(|| {
+        runs.par_iter()
+            .map(|(run, values)| {
+                let row = run_one(options, *run, values);
+                progress.inc(1);
+                row
+            })
+            .collect()
+    });
+    progress.finish_and_clear();
+    let rows = rows?;
+    write_summary(&options.out, &rows)?;
+    Ok(rows)
+}
+
+/// Writes `summary.json` and `summary.csv` (one row per run, grid values then figures).
+pub fn write_summary(out: &Path, rows: &[SweepRow]) -> Result<(), Error> {
+    let json_path = out.join("summary.json");
+    let json = serde_json::to_string_pretty(rows).expect("rows serialise");
+    std::fs::write(&json_path, json + "\n").map_err(|e| Error::io(&json_path, e))?;
+    let csv_path = out.join("summary.csv");
+    let mut writer = csv::Writer::from_path(&csv_path).map_err(|e| Error::io(&csv_path, e))?;
+    let keys: Vec<String> = rows
+        .first()
+        .map_or(Vec::new(), |r| r.values.keys().cloned().collect());
+    let header = ["run".to_string()]
+        .into_iter()
+        .chain(keys.iter().cloned())
+        .chain(["diverged", "max_abs_error", "rms_error"].map(String::from));
+    writer
+        .write_record(header)
+        .map_err(|e| Error::io(&csv_path, e))?;
+    for r in rows {
+        let record = [r.run.to_string()]
+            .into_iter()
+            .chain(
+                keys.iter()
+                    .map(|k| r.values.get(k).cloned().unwrap_or_default()),
+            )
+            .chain([
+                r.diverged.to_string(),
+                r.max_abs_error.map_or_else(String::new, |v| v.to_string()),
+                r.rms_error.map_or_else(String::new, |v| v.to_string()),
+            ]);
+        writer
+            .write_record(record)
+            .map_err(|e| Error::io(&csv_path, e))?;
+    }
+    writer.flush().map_err(|e| Error::io(&csv_path, e))
+}
+
+/// Joins the `summary.json` of shard folders into one summary in `out`, ordered by run.
+pub fn merge(shards: &[PathBuf], out: &Path) -> Result<Vec<SweepRow>, Error> {
+    if shards.is_empty() {
+        return Err(Error::Usage("merge: name the shard folders".into()));
+    }
+    let mut rows = Vec::new();
+    for dir in shards {
+        let path = dir.join("summary.json");
+        let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
+        let part: Vec<SweepRow> = serde_json::from_str(&text)
+            .map_err(|e| Error::io(&path, format!("not a sweep summary: {e}")))?;
+        rows.extend(part);
+    }
+    rows.sort_by_key(|r| r.run);
+    if let Some(w) = rows.windows(2).find(|w| w[0].run == w[1].run) {
+        return Err(Error::Usage(format!(
+            "merge: run {} appears in two shards",
+            w[0].run
+        )));
+    }
+    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+    write_summary(out, &rows)?;
+    Ok(rows)
+}
+
+/// The best and worst runs by the worst joint's max|e| (diverged runs are worst).
+pub fn report(rows: &[SweepRow]) -> String {
+    let describe = |r: &SweepRow| {
+        let values: Vec<String> = r.values.iter().map(|(k, v)| format!("{k}={v}")).collect();
+        match (r.max_abs_error, r.rms_error) {
+            (Some(max), Some(rms)) => format!(
+                "run {} ({}): max|e| {max:.3e}, RMS e {rms:.3e}",
+                r.run,
+                values.join(", ")
+            ),
+            _ => format!("run {} ({}): diverged", r.run, values.join(", ")),
+        }
+    };
+    let key = |r: &SweepRow| r.max_abs_error.unwrap_or(f64::INFINITY);
+    let best = rows.iter().min_by(|a, b| key(a).total_cmp(&key(b)));
+    let worst = rows.iter().max_by(|a, b| key(a).total_cmp(&key(b)));
+    let diverged = rows.iter().filter(|r| r.diverged).count();
+    match (best, worst) {
+        (Some(b), Some(w)) => format!(
+            "{} runs, {diverged} diverged\nbest:  {}\nworst: {}\n",
+            rows.len(),
+            describe(b),
+            describe(w)
+        ),
+        _ => "no runs\n".into(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn grid_is_the_cartesian_product_first_axis_slowest() {
+        let grid = [parse_axis("a=1,2").unwrap(), parse_axis("b=x,y,z").unwrap()];
+        let runs = combinations(&grid);
+        assert_eq!(runs.len(), 6);
+        assert_eq!(
+            runs[4].1,
+            vec![
+                ("a".to_string(), "2".to_string()),
+                ("b".to_string(), "y".to_string())
+            ]
+        );
+    }
+
+    #[test]
+    fn shards_are_checked() {
+        assert_eq!(parse_shard("1/4").unwrap(), (1, 4));
+        assert!(parse_shard("3/2").is_err());
+        assert!(parse_shard("0/0").is_err());
+        assert!(parse_shard("x").is_err());
+        assert!(parse_axis("a=").is_err());
+    }
+}
