@@ -16,6 +16,23 @@ fn load(relative: &str) -> tddob_sim::RobotModel {
     robot::load(&robots().join(relative), &LoadOptions::default()).expect("robot loads")
 }
 
+/// The Panda with its fingers locked half open (the second finger is a `<mimic>` joint).
+fn panda() -> tddob_sim::RobotModel {
+    let locked = BTreeMap::from([
+        ("panda_finger_joint1".to_string(), 0.02),
+        ("panda_finger_joint2".to_string(), 0.02),
+    ]);
+    let urdf = robots().join("example-robot-data/robots/panda_description/urdf/panda.urdf");
+    robot::load(
+        &urdf,
+        &LoadOptions {
+            locked,
+            ..LoadOptions::default()
+        },
+    )
+    .expect("panda loads")
+}
+
 /// Options for dynamics checks: one substep (so the free acceleration is that of the state
 /// set), ideal joints, no colliders.
 fn exact_options() -> ArmOptions {
@@ -318,18 +335,7 @@ fn rotated_inertial_frames_give_the_same_accelerations() {
 
 #[test]
 fn panda_and_ur5_load_with_all_collision_meshes() {
-    let locked = BTreeMap::from([
-        ("panda_finger_joint1".to_string(), 0.02),
-        ("panda_finger_joint2".to_string(), 0.02),
-    ]);
-    let panda = robot::load(
-        &robots().join("example-robot-data/robots/panda_description/urdf/panda.urdf"),
-        &LoadOptions {
-            locked,
-            ..LoadOptions::default()
-        },
-    )
-    .unwrap();
+    let panda = panda();
     let collisions: usize = panda.links.iter().map(|l| l.collisions.len()).sum();
     let in_urdf = std::fs::read_to_string(&panda.source)
         .unwrap()
@@ -577,18 +583,7 @@ fn mass_scale_scales_the_mass_matrix_and_gravity() {
 fn panda_held_by_its_gravity_torque_stays_still_with_colliders_on() {
     // Links fixed to each other through empty links (link7 – link8 – hand) must not collide:
     // a self-contact there once kicked the arm with 760 N on the first step.
-    let locked = BTreeMap::from([
-        ("panda_finger_joint1".to_string(), 0.02),
-        ("panda_finger_joint2".to_string(), 0.02),
-    ]);
-    let panda = robot::load(
-        &robots().join("example-robot-data/robots/panda_description/urdf/panda.urdf"),
-        &LoadOptions {
-            locked,
-            ..LoadOptions::default()
-        },
-    )
-    .unwrap();
+    let panda = panda();
     let mut arm = Arm::new(
         panda,
         ArmOptions {

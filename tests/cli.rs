@@ -1,35 +1,16 @@
 //! The `tddob` binary end to end: outputs of a run, and clear errors on bad input.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+#[path = "binary.rs"]
+mod binary;
 
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
-
-fn tddob(args: &[&str], dir: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_tddob"))
-        .args(args)
-        .current_dir(dir)
-        .env("RERUN", "on")
-        .output()
-        .expect("tddob starts")
-}
-
-/// A fresh scratch folder under the target folder.
-fn scratch(name: &str) -> PathBuf {
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
+use binary::{root, scratch, tddob};
 
 const PLANT2: &str = "scenes/paper/plant2-damped.toml";
 
 #[test]
 fn run_writes_trajectory_metrics_and_recording() {
     let out = scratch("run_outputs");
-    let o = tddob(&["run", PLANT2, "--out", out.to_str().unwrap()], &root());
+    let o = tddob(&["run", PLANT2, "--out", out.to_str().unwrap()]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 
     let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
@@ -61,16 +42,13 @@ fn run_writes_trajectory_metrics_and_recording() {
 fn same_scene_gives_bit_identical_trajectories() {
     let (a, b) = (scratch("det_a"), scratch("det_b"));
     for out in [&a, &b] {
-        let o = tddob(
-            &[
-                "run",
-                PLANT2,
-                "--out",
-                out.to_str().unwrap(),
-                "--no-recording",
-            ],
-            &root(),
-        );
+        let o = tddob(&[
+            "run",
+            PLANT2,
+            "--out",
+            out.to_str().unwrap(),
+            "--no-recording",
+        ]);
         assert!(o.status.success());
     }
     assert_eq!(
@@ -91,7 +69,7 @@ fn run_bad_scene(name: &str, text: &str, extra: &[&str]) -> (i32, String) {
         dir.to_str().unwrap(),
     ];
     args.extend_from_slice(extra);
-    let o = tddob(&args, &root());
+    let o = tddob(&args);
     let stderr = String::from_utf8_lossy(&o.stderr).into_owned();
     assert!(!stderr.contains("panicked"), "{name}: {stderr}");
     (o.status.code().unwrap_or(-1), stderr)
@@ -128,7 +106,7 @@ fn nan_gain_is_an_error_that_names_the_field() {
 
 #[test]
 fn missing_scene_file_is_an_error_that_names_it() {
-    let o = tddob(&["run", "no/such/scene.toml"], &root());
+    let o = tddob(&["run", "no/such/scene.toml"]);
     assert_eq!(o.status.code(), Some(2));
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(
@@ -158,19 +136,16 @@ fn bad_override_and_unknown_joint_are_named() {
 #[test]
 fn diverging_run_exits_3_and_keeps_what_it_recorded() {
     let dir = scratch("diverge");
-    let o = tddob(
-        &[
-            "run",
-            PLANT2,
-            "--out",
-            dir.to_str().unwrap(),
-            "--set",
-            "controller.nominal_inertia=2.5",
-            "--set",
-            "controller.switch_on_time=0",
-        ],
-        &root(),
-    );
+    let o = tddob(&[
+        "run",
+        PLANT2,
+        "--out",
+        dir.to_str().unwrap(),
+        "--set",
+        "controller.nominal_inertia=2.5",
+        "--set",
+        "controller.switch_on_time=0",
+    ]);
     assert_eq!(
         o.status.code(),
         Some(3),
@@ -193,10 +168,7 @@ fn diverging_run_exits_3_and_keeps_what_it_recorded() {
 #[test]
 fn paper_prints_the_table_for_every_plant_and_variant() {
     let out = scratch("paper");
-    let o = tddob(
-        &["paper", "--out", out.to_str().unwrap(), "--no-recording"],
-        &root(),
-    );
+    let o = tddob(&["paper", "--out", out.to_str().unwrap(), "--no-recording"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let table = String::from_utf8_lossy(&o.stdout);
     assert_eq!(
@@ -211,16 +183,13 @@ fn paper_prints_the_table_for_every_plant_and_variant() {
 
 #[test]
 fn inspect_json_reports_the_model_as_the_simulator_sees_it() {
-    let o = tddob(
-        &[
-            "inspect",
-            "robots/planar_2link/planar_2link.urdf",
-            "--q",
-            "0.3,-0.2",
-            "--json",
-        ],
-        &root(),
-    );
+    let o = tddob(&[
+        "inspect",
+        "robots/planar_2link/planar_2link.urdf",
+        "--q",
+        "0.3,-0.2",
+        "--json",
+    ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     for key in [
@@ -244,7 +213,7 @@ fn inspect_of_a_broken_urdf_names_the_file_and_exits_2() {
     let dir = scratch("inspect_broken");
     let urdf = dir.join("broken.urdf");
     std::fs::write(&urdf, "<robot name=\"x\"><link name=\"a\"><collision><geometry><mesh filename=\"package://gone/x.stl\"/></geometry></collision></link></robot>").unwrap();
-    let o = tddob(&["inspect", urdf.to_str().unwrap()], &root());
+    let o = tddob(&["inspect", urdf.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2));
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(

@@ -1,27 +1,13 @@
 //! Headless use of the binary: regression checks, sweeps and shards, the catalogue of bad
 //! inputs, and interrupts.
 
-use std::path::{Path, PathBuf};
+#[path = "binary.rs"]
+mod binary;
+
+use std::path::Path;
 use std::process::{Command, Output, Stdio};
 
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
-
-fn tddob(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_tddob"))
-        .args(args)
-        .current_dir(root())
-        .output()
-        .expect("tddob starts")
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
+use binary::{root, scratch, tddob};
 
 fn text(o: &Output) -> (String, String) {
     (
