@@ -7,7 +7,8 @@
 use std::path::{Path, PathBuf};
 
 use rerun::blueprint::{
-    Blueprint, Grid, Horizontal, Spatial3DView, TextLogView, TimeSeriesView, Vertical,
+    Blueprint, BlueprintPanel, Grid, Horizontal, SelectionPanel, Spatial3DView, TextLogView,
+    TimePanel, TimeSeriesView, Vertical,
 };
 use tddob_sim::Plant;
 
@@ -87,7 +88,7 @@ fn blueprint(with_arm: bool) -> Blueprint {
             .into(),
     ])
     .with_row_shares([4.0, 1.0]);
-    if with_arm {
+    let blueprint = if with_arm {
         Blueprint::new(
             Horizontal::new([
                 Spatial3DView::new("arm")
@@ -100,7 +101,13 @@ fn blueprint(with_arm: bool) -> Blueprint {
         )
     } else {
         Blueprint::new(plots)
-    }
+    };
+    // The layout is the point: fold the side panels away, keep the sim_time playback bar.
+    let collapsed = || rerun::blueprint::components::PanelState::Collapsed;
+    blueprint
+        .with_blueprint_panel(BlueprintPanel::new().with_state(collapsed()))
+        .with_selection_panel(SelectionPanel::new().with_state(collapsed()))
+        .with_time_panel(TimePanel::new().with_timeline(TIMELINE).with_state(collapsed()))
 }
 
 fn recording_error(path: &Path, e: impl std::fmt::Display) -> Error {
