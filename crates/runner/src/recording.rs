@@ -144,6 +144,8 @@ impl RerunSink {
             Viewer::Connect(url) => builder.set_sinks((grpc_sink(path, url)?, file)),
         }
         .map_err(|e| recording_error(path, e))?;
+        // Everything lives on sim_time; a wall-clock log_time timeline would only add noise.
+        rec.set_log_time_enabled(false);
         for (entity, prefix, _) in SIGNALS {
             let names: Vec<String> = joints.iter().map(|j| format!("{prefix} {j}")).collect();
             rec.log_static(entity, &SeriesLines::new().with_names(names))
