@@ -1,5 +1,6 @@
-//! The whole experiment loop on the Panda free-space TD-DOB scene (dt = T = 1 ms), against
-//! bare Rapier stepping, and with full-rate Rerun logging.
+//! The whole experiment loop on the Panda free-space TD-DOB scene (dt = T = 1 ms, 5 s), against
+//! bare Rapier stepping, with the CSV, and with full-rate Rerun logging; and the one-off cost of
+//! a recording (blueprint and the Panda's 10 MB of meshes, flush and footer).
 //! Run: `cargo bench -p tddob --bench experiment`.
 
 use std::path::Path;
@@ -9,20 +10,21 @@ use tddob::experiment::{self, RowSink};
 use tddob::metrics::MetricsSink;
 use tddob::recording::{RerunSink, Viewer};
 use tddob::scene;
+use tddob::trajectory::CsvSink;
 
-const STEPS: usize = 1000;
+const STEPS: usize = 5000;
 
 fn scene_file() -> std::path::PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes/arms/panda-payload.toml")
 }
 
 fn loaded() -> scene::LoadedScene {
-    // Free space: no payload; 1 s of simulated time.
-    scene::load(&scene_file(), &["payload=[]".into(), "duration=1".into()]).expect("scene")
+    // Free space: no payload; 5 s of simulated time.
+    scene::load(&scene_file(), &["payload=[]".into(), "duration=5".into()]).expect("scene")
 }
 
 fn loops(c: &mut Criterion) {
-    let mut group = c.benchmark_group("panda_1000_steps");
+    let mut group = c.benchmark_group("panda_5000_steps");
     group.sample_size(10);
     let scene = loaded();
     group.bench_function("bare_rapier", |b| {
@@ -51,6 +53,38 @@ fn loops(c: &mut Criterion) {
     });
     let dir = std::env::temp_dir().join("tddob-bench");
     std::fs::create_dir_all(&dir).expect("temp dir");
+    group.bench_function("experiment_loop_with_csv", |b| {
+        b.iter_with_setup(
+            || experiment::build(&scene).expect("build"),
+            |(experiment, mut plant)| {
+                let mut metrics = MetricsSink::default();
+                let mut csv =
+                    CsvSink::create(&dir.join("bench.csv"), &experiment.joints).expect("csv");
+                experiment
+                    .run(
+                        plant.as_mut(),
+                        &mut [&mut metrics as &mut dyn RowSink, &mut csv],
+                    )
+                    .expect("run");
+                csv.finish().expect("flush");
+            },
+        )
+    });
+    group.bench_function("recording_setup_and_flush_only", |b| {
+        b.iter_with_setup(
+            || experiment::build(&scene).expect("build").1,
+            |plant| {
+                let rerun = RerunSink::create(
+                    &dir.join("setup.rrd"),
+                    "bench",
+                    plant.as_ref(),
+                    &Viewer::None,
+                )
+                .expect("recording");
+                rerun.finish().expect("flush");
+            },
+        )
+    });
     group.bench_function("experiment_loop_with_rerun", |b| {
         b.iter_with_setup(
             || experiment::build(&scene).expect("build"),

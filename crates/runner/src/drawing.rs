@@ -107,40 +107,103 @@ pub fn log_static(rec: &RecordingStream, arm: &Arm) -> Result<(), String> {
     Ok(())
 }
 
-/// Logs link poses, the payload and contact forces at the recording's current time.
-pub fn log_frame(rec: &RecordingStream, arm: &Arm) -> Result<(), String> {
-    let e = |e: rerun::RecordingStreamError| e.to_string();
-    for (link, pose) in arm.model.links.iter().zip(arm.link_poses()) {
-        rec.log(link_entity(&link.name), &transform(&pose, None))
-            .map_err(e)?;
+/// Link poses at display rate, buffered and sent with `send_columns` (a `log` call per link and
+/// frame would cost ~8 µs each); the payload and contact forces are logged when they change.
+pub struct Frames {
+    /// Entity of each link.
+    entities: Vec<String>,
+    times: Vec<f64>,
+    /// Per link: translations and rotations of the buffered frames.
+    translations: Vec<Vec<[f32; 3]>>,
+    rotations: Vec<Vec<Quaternion>>,
+    /// Last logged payload positions (`None` before the first frame).
+    payloads: Option<Vec<[f32; 3]>>,
+    /// Whether the last logged contact set was non-empty (true at first, to log the empty set).
+    contacts: bool,
+}
+
+fn point(p: &Vector3<f64>) -> [f32; 3] {
+    [p.x as f32, p.y as f32, p.z as f32]
+}
+
+impl Frames {
+    pub fn new(arm: &Arm) -> Self {
+        let n = arm.model.links.len();
+        Frames {
+            entities: arm
+                .model
+                .links
+                .iter()
+                .map(|l| link_entity(&l.name))
+                .collect(),
+            times: Vec::new(),
+            translations: vec![Vec::new(); n],
+            rotations: vec![Vec::new(); n],
+            payloads: None,
+            contacts: true,
+        }
     }
-    let payloads: Vec<[f32; 3]> = (0..arm.model.links.len())
-        .filter_map(|l| arm.payload_position(l))
-        .map(|p| [p.x as f32, p.y as f32, p.z as f32])
-        .collect();
-    rec.log(
-        format!("{WORLD}/payload"),
-        &Points3D::new(payloads).with_radii([0.03]),
-    )
-    .map_err(e)?;
-    let contacts = arm.contacts();
-    let origins: Vec<[f32; 3]> = contacts
-        .iter()
-        .map(|c| [c.point.x as f32, c.point.y as f32, c.point.z as f32])
-        .collect();
-    let vectors: Vec<[f32; 3]> = contacts
-        .iter()
-        .map(|c| {
-            [
-                c.force.x as f32 * FORCE_SCALE,
-                c.force.y as f32 * FORCE_SCALE,
-                c.force.z as f32 * FORCE_SCALE,
-            ]
-        })
-        .collect();
-    rec.log(
-        format!("{WORLD}/contacts"),
-        &Arrows3D::from_vectors(vectors).with_origins(origins),
-    )
-    .map_err(e)
+
+    /// Adds the arm's state at `time` (s) as a frame.
+    pub fn push(&mut self, rec: &RecordingStream, arm: &Arm, time: f64) -> Result<(), String> {
+        let e = |e: rerun::RecordingStreamError| e.to_string();
+        self.times.push(time);
+        for (l, pose) in arm.link_poses().iter().enumerate() {
+            let q = pose.rotation.coords;
+            self.translations[l].push(point(&pose.translation.vector));
+            self.rotations[l].push(Quaternion::from_xyzw([
+                q.x as f32, q.y as f32, q.z as f32, q.w as f32,
+            ]));
+        }
+        let payloads: Vec<[f32; 3]> = (0..arm.model.links.len())
+            .filter_map(|l| arm.payload_position(l))
+            .map(|p| point(&p))
+            .collect();
+        let contacts = arm.contacts();
+        let payload_changed = self.payloads.as_ref() != Some(&payloads);
+        if payload_changed || !contacts.is_empty() || self.contacts {
+            rec.set_duration_secs(crate::recording::TIMELINE, time);
+        }
+        if payload_changed {
+            rec.log(
+                format!("{WORLD}/payload"),
+                &Points3D::new(payloads.clone()).with_radii([0.03]),
+            )
+            .map_err(e)?;
+            self.payloads = Some(payloads);
+        }
+        if !contacts.is_empty() || self.contacts {
+            let origins: Vec<[f32; 3]> = contacts.iter().map(|c| point(&c.point)).collect();
+            let vectors: Vec<[f32; 3]> = contacts
+                .iter()
+                .map(|c| point(&(c.force * f64::from(FORCE_SCALE))))
+                .collect();
+            rec.log(
+                format!("{WORLD}/contacts"),
+                &Arrows3D::from_vectors(vectors).with_origins(origins),
+            )
+            .map_err(e)?;
+            self.contacts = !contacts.is_empty();
+        }
+        Ok(())
+    }
+
+    /// Sends the buffered link poses.
+    pub fn send(&mut self, rec: &RecordingStream) -> Result<(), String> {
+        if self.times.is_empty() {
+            return Ok(());
+        }
+        let time =
+            rerun::TimeColumn::new_duration_secs(crate::recording::TIMELINE, self.times.drain(..));
+        for (l, entity) in self.entities.iter().enumerate() {
+            let columns = Transform3D::update_fields()
+                .with_many_translation(self.translations[l].drain(..))
+                .with_many_quaternion(self.rotations[l].drain(..))
+                .columns_of_unit_batches()
+                .map_err(|e| e.to_string())?;
+            rec.send_columns(entity.as_str(), [time.clone()], columns)
+                .map_err(|e| e.to_string())?;
+        }
+        Ok(())
+    }
 }

@@ -62,6 +62,8 @@ pub struct RerunSink {
     joints: usize,
     /// Simulated time of the next 3D frame, s (infinite without an arm).
     next_frame: f64,
+    /// Buffered 3D frames of an arm.
+    frames: Option<drawing::Frames>,
     times: Vec<f64>,
     /// Per signal, row-major `joints` values per row.
     values: Vec<Vec<f64>>,
@@ -107,7 +109,11 @@ fn blueprint(with_arm: bool) -> Blueprint {
     blueprint
         .with_blueprint_panel(BlueprintPanel::new().with_state(collapsed()))
         .with_selection_panel(SelectionPanel::new().with_state(collapsed()))
-        .with_time_panel(TimePanel::new().with_timeline(TIMELINE).with_state(collapsed()))
+        .with_time_panel(
+            TimePanel::new()
+                .with_timeline(TIMELINE)
+                .with_state(collapsed()),
+        )
 }
 
 fn recording_error(path: &Path, e: impl std::fmt::Display) -> Error {
@@ -163,12 +169,18 @@ impl RerunSink {
             } else {
                 f64::INFINITY
             },
+            frames: plant.arm().map(drawing::Frames::new),
             times: Vec::with_capacity(BLOCK),
             values: vec![Vec::with_capacity(BLOCK * joints.len()); SIGNALS.len()],
         })
     }
 
     fn send_block(&mut self) -> Result<(), Error> {
+        if let Some(frames) = self.frames.as_mut() {
+            frames
+                .send(&self.rec)
+                .map_err(|e| recording_error(&self.path, e))?;
+        }
         if self.times.is_empty() {
             return Ok(());
         }
@@ -203,12 +215,13 @@ fn grpc_sink(path: &Path, url: &str) -> Result<GrpcSink, Error> {
 
 impl RowSink for RerunSink {
     fn record(&mut self, time: f64, joints: &[JointRow], plant: &dyn Plant) -> Result<(), Error> {
-        if let (Some(arm), true) = (plant.arm(), time >= self.next_frame) {
-            self.rec.set_duration_secs(TIMELINE, time);
-            drawing::log_frame(&self.rec, arm).map_err(|e| recording_error(&self.path, e))?;
-            self.next_frame += (1.0 / DISPLAY_RATE)
-                * ((time - self.next_frame) * DISPLAY_RATE).floor().max(0.0)
-                + 1.0 / DISPLAY_RATE;
+        if let (Some(arm), Some(frames), true) =
+            (plant.arm(), self.frames.as_mut(), time >= self.next_frame)
+        {
+            frames
+                .push(&self.rec, arm, time)
+                .map_err(|e| recording_error(&self.path, e))?;
+            self.next_frame = (time * DISPLAY_RATE).floor() / DISPLAY_RATE + 1.0 / DISPLAY_RATE;
         }
         self.times.push(time);
         for ((_, _, value), store) in SIGNALS.iter().zip(&mut self.values) {

@@ -14,12 +14,12 @@ pub const JOINT_COLUMNS: [&str; 8] = [
     "q", "qd", "qdd", "q_ref", "tau", "d_hat", "d_lumped", "tau_ext",
 ];
 
-/// Streams rows to a CSV file. Numbers are written in Rust's shortest round-trip form, so
-/// equal files mean bit-identical runs.
+/// Streams rows to a CSV file. Numbers are written in their shortest round-trip form (ryu),
+/// so equal files mean bit-identical runs.
 pub struct CsvSink {
     path: PathBuf,
     writer: csv::Writer<BufWriter<File>>,
-    fields: Vec<String>,
+    number: ryu::Buffer,
 }
 
 impl CsvSink {
@@ -38,7 +38,7 @@ impl CsvSink {
         Ok(CsvSink {
             path: path.to_path_buf(),
             writer,
-            fields: Vec::new(),
+            number: ryu::Buffer::new(),
         })
     }
 
@@ -50,17 +50,18 @@ impl CsvSink {
 
 impl RowSink for CsvSink {
     fn record(&mut self, time: f64, joints: &[JointRow], _plant: &dyn Plant) -> Result<(), Error> {
-        self.fields.clear();
-        self.fields.push(time.to_string());
-        for r in joints {
-            for v in [
+        let values = joints.iter().flat_map(|r| {
+            [
                 r.q, r.qd, r.qdd, r.q_ref, r.tau, r.d_hat, r.d_lumped, r.tau_ext,
-            ] {
-                self.fields.push(v.to_string());
-            }
+            ]
+        });
+        for v in std::iter::once(time).chain(values) {
+            self.writer
+                .write_field(self.number.format(v))
+                .map_err(|e| Error::io(&self.path, e))?;
         }
         self.writer
-            .write_record(&self.fields)
+            .write_record(None::<&[u8]>)
             .map_err(|e| Error::io(&self.path, e))
     }
 }
