@@ -198,3 +198,16 @@ fn arm_recording_has_the_documented_entities() {
         .collect();
     assert_eq!(found, expected);
 }
+
+#[test]
+fn rapier_paper_plant_has_the_stability_boundary_of_the_linear_one() {
+    let run = |ratio: &str| {
+        run_file(
+            "scenes/paper-rapier/plant2-damped.toml",
+            &[&format!("controller.nominal_scale={ratio}"), "controller.switch_on_time=0", "control_period=0.001", "duration=1"],
+        )
+        .1
+    };
+    assert!(run("1.9").divergence.is_none());
+    assert!(run("2.1").divergence.is_some());
+}

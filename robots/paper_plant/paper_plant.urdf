@@ -20,7 +20,9 @@
     <child link="slider"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="1 0 0"/>
-    <limit lower="-100" upper="100" effort="1000000" velocity="1000"/>
+    <!-- effort="0": no torque limit, as the paper plant has none (a limit would turn the
+         instability above m̂ = 2m into a bounded, saturated limit cycle). -->
+    <limit lower="-100" upper="100" effort="0" velocity="1000"/>
     <dynamics damping="0" friction="0"/>
   </joint>
 </robot>
