@@ -204,7 +204,12 @@ fn rapier_paper_plant_has_the_stability_boundary_of_the_linear_one() {
     let run = |ratio: &str| {
         run_file(
             "scenes/paper-rapier/plant2-damped.toml",
-            &[&format!("controller.nominal_scale={ratio}"), "controller.switch_on_time=0", "control_period=0.001", "duration=1"],
+            &[
+                &format!("controller.nominal_scale={ratio}"),
+                "controller.switch_on_time=0",
+                "control_period=0.001",
+                "duration=1",
+            ],
         )
         .1
     };

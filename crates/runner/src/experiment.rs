@@ -228,18 +228,13 @@ fn nominal_inertia(
     warnings: &mut Vec<String>,
 ) -> Result<Vec<f64>, Error> {
     let field = "controller.nominal_inertia";
-    let arm = plant.arm();
-    let m_inv = arm.and_then(|a| a.nominal_dynamics().0.try_inverse());
-    let m_hat = match (&scene.scene.controller.nominal_inertia, arm, &m_inv) {
+    // The URDF's M(q0) and its inverse, for an arm.
+    let mass = plant.arm().map(|a| a.nominal_dynamics().0);
+    let m_inv = mass.clone().and_then(|m| m.try_inverse());
+    let m_hat = match (&scene.scene.controller.nominal_inertia, &mass, &m_inv) {
         (NominalInertia::Given(v), _, _) => per_joint(scene, joints, field, v)?,
-        (NominalInertia::Derived(DerivedInertia::MassMatrix), Some(arm), Some(m_inv)) => {
-            let diagonal: Vec<f64> = arm
-                .nominal_dynamics()
-                .0
-                .diagonal()
-                .iter()
-                .copied()
-                .collect();
+        (NominalInertia::Derived(DerivedInertia::MassMatrix), Some(m), Some(m_inv)) => {
+            let diagonal: Vec<f64> = m.diagonal().iter().copied().collect();
             let e = inertia_ratio_eigenvalues(m_inv, &diagonal);
             let alpha = 2.0 / (e[0] + e[e.len() - 1]);
             diagonal.iter().map(|d| alpha * d).collect()
@@ -321,17 +316,10 @@ fn build_plant(scene: &LoadedScene) -> Result<Box<dyn Plant>, Error> {
             stiffness,
             initial_position,
         } => {
-            let mut disturbance = Vec::new();
-            for (i, d) in s.disturbance.iter().enumerate() {
-                let (target, profile) = torque_profile(d);
-                known_joint(
-                    scene,
-                    std::slice::from_ref(joint),
-                    &format!("disturbance[{i}].joint"),
-                    target,
-                )?;
-                disturbance.push(profile);
-            }
+            let disturbance = disturbances(scene, std::slice::from_ref(joint))?
+                .into_iter()
+                .map(|(_, profile)| profile)
+                .collect();
             for (section, empty) in [
                 ("payload", s.payload.is_empty()),
                 ("obstacle", s.obstacle.is_empty()),
@@ -433,10 +421,8 @@ fn build_arm(scene: &LoadedScene, spec: &UrdfSpec) -> Result<Arm, Error> {
         arm.set_linear_plant(dof, linear.mass, linear.damping, linear.stiffness)
             .map_err(|e| sim_error(scene, e))?;
     }
-    for (i, d) in s.disturbance.iter().enumerate() {
-        let (target, profile) = torque_profile(d);
-        known_joint(scene, &joints, &format!("disturbance[{i}].joint"), target)?;
-        arm.add_torque_profile(arm.dof_index(target).expect("known joint"), profile);
+    for (dof, profile) in disturbances(scene, &joints)? {
+        arm.add_torque_profile(dof, profile);
     }
     let link = |field: String, name: &str, arm: &Arm| {
         arm.model.link_index(name).ok_or_else(|| {
@@ -529,6 +515,29 @@ fn sim_error(scene: &LoadedScene, e: tddob_sim::SimError) -> Error {
         }
         tddob_sim::SimError::Robot(e) => Error::Robot(e),
     }
+}
+
+/// The scene's disturbance torques as (joint index in `joints`, profile); unknown joints are
+/// errors naming the entry.
+fn disturbances(
+    scene: &LoadedScene,
+    joints: &[String],
+) -> Result<Vec<(usize, TorqueProfile)>, Error> {
+    scene
+        .scene
+        .disturbance
+        .iter()
+        .enumerate()
+        .map(|(i, d)| {
+            let (target, profile) = torque_profile(d);
+            known_joint(scene, joints, &format!("disturbance[{i}].joint"), target)?;
+            let index = joints
+                .iter()
+                .position(|j| j == target)
+                .expect("known joint");
+            Ok((index, profile))
+        })
+        .collect()
 }
 
 /// The joint a disturbance acts on and its time profile.
