@@ -127,7 +127,10 @@ pub fn build(scene: &LoadedScene) -> Result<(Experiment, Box<dyn Plant>), Error>
                 .unwrap_or(ReferenceSpec::Hold { value: st.position })
         })
         .collect();
-    let mut warnings = Vec::new();
+    // What the URDF loader ignored or changed goes with the run's warnings.
+    let mut warnings = plant
+        .arm()
+        .map_or_else(Vec::new, |a| a.model.warnings.clone());
     positive(
         scene,
         "controller.nominal_scale",

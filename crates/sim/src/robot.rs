@@ -372,6 +372,18 @@ impl Loader<'_> {
             .enumerate()
             .map(|(k, c)| self.shape(&format!("{element} collision {k}"), &c.origin, &c.geometry))
             .collect::<Result<Vec<_>, _>>()?;
+        for (k, c) in collisions.iter().enumerate() {
+            if let Geometry::Mesh { path, .. } = &c.geometry {
+                self.warnings.push(format!(
+                    "{element} collision {k}: mesh {} is simulated by its convex hull",
+                    path.display()
+                ));
+            }
+        }
+        if mass == 0.0 && (t.ixx, t.iyy, t.izz) != (0.0, 0.0, 0.0) {
+            self.warnings
+                .push(format!("{element}: inertia without mass ignored"));
+        }
         Ok(LinkModel {
             name: link.name.clone(),
             inertial,
