@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::Error;
 use crate::metrics::Metrics;
 use crate::recording::Viewer;
-use crate::{run_scene, scene, RunOptions};
+use crate::{run_scene_metrics, scene, RunOptions};
 
 /// How far a metric may move: `|new − old| ≤ absolute + relative·|old|`.
 #[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq)]
@@ -199,7 +199,7 @@ fn read_baseline(path: &Path) -> Result<Option<Baseline>, Error> {
     }
 }
 
-/// Runs one scene and reads its metrics (also when it diverged).
+/// Runs one scene headless and returns its metrics (also when it diverged).
 fn metrics_of(scene: &Path, out: &Path) -> Result<Metrics, Error> {
     let options = RunOptions {
         overrides: Vec::new(),
@@ -207,15 +207,7 @@ fn metrics_of(scene: &Path, out: &Path) -> Result<Metrics, Error> {
         recording: false,
         viewer: Viewer::None,
     };
-    match run_scene(scene, &options) {
-        Ok(report) => Ok(report.metrics),
-        Err(Error::Diverged { .. }) => {
-            let path = out.join("metrics.json");
-            let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
-            serde_json::from_str(&text).map_err(|e| Error::io(&path, e))
-        }
-        Err(e) => Err(e),
-    }
+    run_scene_metrics(scene, &options)
 }
 
 fn check_one(scene_path: &Path, options: &CheckOptions) -> Outcome {

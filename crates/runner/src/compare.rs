@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use crate::error::Error;
 use crate::metrics::Metrics;
 use crate::recording::Viewer;
-use crate::{run_scene, RunOptions};
+use crate::{run_scene_metrics, RunOptions};
 
 /// One controller's run of the scene (`None` metrics when it diverged).
 #[derive(Clone, Debug, PartialEq)]
@@ -37,11 +37,8 @@ pub fn run(
             recording,
             viewer: Viewer::None,
         };
-        let metrics = match run_scene(scene, &options) {
-            Ok(report) => Some(report.metrics),
-            Err(Error::Diverged { .. }) => None,
-            Err(e) => return Err(e),
-        };
+        let metrics = run_scene_metrics(scene, &options)?;
+        let metrics = (!metrics.diverged).then_some(metrics);
         entries.push(Entry {
             controller: controller.clone(),
             metrics,

@@ -49,6 +49,44 @@ pub struct RunReport {
 /// Runs the scene at `path` and writes its outputs into `options.out`. A diverged run still
 /// writes every output up to the divergence and then returns [`Error::Diverged`].
 pub fn run_scene(path: &Path, options: &RunOptions) -> Result<RunReport, Error> {
+    let (metrics, outcome) = run_and_write(path, options)?;
+    if let Some((time, message)) = outcome.divergence {
+        return Err(Error::Diverged {
+            scene: path.to_path_buf(),
+            time,
+            message,
+        });
+    }
+    interrupted(path, &outcome)?;
+    Ok(RunReport {
+        metrics,
+        out: options.out.clone(),
+    })
+}
+
+/// As [`run_scene`], for batch runs (check, sweep, compare, paper): a divergence is a result,
+/// `metrics.diverged`, not an error. An interrupt still is one.
+pub fn run_scene_metrics(path: &Path, options: &RunOptions) -> Result<Metrics, Error> {
+    let (metrics, outcome) = run_and_write(path, options)?;
+    interrupted(path, &outcome)?;
+    Ok(metrics)
+}
+
+fn interrupted(path: &Path, outcome: &experiment::Outcome) -> Result<(), Error> {
+    match outcome.interrupted {
+        Some(time) => Err(Error::Interrupted {
+            scene: path.to_path_buf(),
+            time,
+        }),
+        None => Ok(()),
+    }
+}
+
+/// Runs the scene and writes all its outputs, however the run ended.
+fn run_and_write(
+    path: &Path,
+    options: &RunOptions,
+) -> Result<(Metrics, experiment::Outcome), Error> {
     let scene = scene::load(path, &options.overrides)?;
     let (experiment, mut plant) = experiment::build(&scene)?;
     std::fs::create_dir_all(&options.out)
@@ -82,21 +120,5 @@ pub fn run_scene(path: &Path, options: &RunOptions) -> Result<RunReport, Error> 
     let metrics_path = options.out.join("metrics.json");
     let json = serde_json::to_string_pretty(&metrics).expect("metrics serialise to JSON");
     std::fs::write(&metrics_path, json + "\n").map_err(|e| Error::io(&metrics_path, e))?;
-    if let Some((time, message)) = outcome.divergence {
-        return Err(Error::Diverged {
-            scene: path.to_path_buf(),
-            time,
-            message,
-        });
-    }
-    if let Some(time) = outcome.interrupted {
-        return Err(Error::Interrupted {
-            scene: path.to_path_buf(),
-            time,
-        });
-    }
-    Ok(RunReport {
-        metrics,
-        out: options.out.clone(),
-    })
+    Ok((metrics, outcome))
 }

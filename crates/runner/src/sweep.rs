@@ -12,7 +12,7 @@ use crate::check::flatten;
 use crate::error::Error;
 use crate::metrics::Metrics;
 use crate::recording::Viewer;
-use crate::{run_scene, RunOptions};
+use crate::{run_scene_metrics, RunOptions};
 
 /// One axis of the grid: a dotted key and its values (as `--set` reads them).
 #[derive(Clone, Debug, PartialEq)]
@@ -110,12 +110,6 @@ pub struct SweepOptions {
     pub out: PathBuf,
 }
 
-fn read_metrics(out: &Path) -> Result<Metrics, Error> {
-    let path = out.join("metrics.json");
-    let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
-    serde_json::from_str(&text).map_err(|e| Error::io(&path, e))
-}
-
 fn run_one(
     options: &SweepOptions,
     run: usize,
@@ -123,18 +117,13 @@ fn run_one(
 ) -> Result<SweepRow, Error> {
     let mut overrides = options.overrides.clone();
     overrides.extend(values.iter().map(|(k, v)| format!("{k}={v}")));
-    let out = options.out.join(format!("run{run:05}"));
     let run_options = RunOptions {
         overrides,
-        out: out.clone(),
+        out: options.out.join(format!("run{run:05}")),
         recording: false,
         viewer: Viewer::None,
     };
-    let metrics = match run_scene(&options.scene, &run_options) {
-        Ok(report) => report.metrics,
-        Err(Error::Diverged { .. }) => read_metrics(&out)?,
-        Err(e) => return Err(e),
-    };
+    let metrics = run_scene_metrics(&options.scene, &run_options)?;
     let all = |j: &crate::metrics::JointMetrics, f: fn(&crate::metrics::WindowMetrics) -> f64| {
         j.windows.get("all").map_or(f64::NAN, f)
     };
