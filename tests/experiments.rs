@@ -216,3 +216,16 @@ fn rapier_paper_plant_has_the_stability_boundary_of_the_linear_one() {
     assert!(run("1.9").divergence.is_none());
     assert!(run("2.1").divergence.is_some());
 }
+
+#[test]
+fn paper_plant_mass_from_the_scene_is_the_mass_the_model_reports() {
+    // plant 4 has m = 2 kg on a 1 kg URDF slider: M(q) and the derived m̂ must be 2.
+    let (_, _, (experiment, plant)) = run_file_with_plant(
+        "scenes/paper-rapier/plant4-heavy.toml",
+        &["controller.nominal_inertia=\"mass-matrix\"", "duration=0.1"],
+    );
+    let arm = plant.arm().expect("a URDF plant");
+    assert!((arm.mass_matrix()[(0, 0)] - 2.0).abs() < 1e-12);
+    assert!((arm.nominal_dynamics().0[(0, 0)] - 2.0).abs() < 1e-12);
+    assert!((experiment.nominal_inertia[0] - 2.0).abs() < 1e-12);
+}

@@ -560,16 +560,18 @@ impl Arm {
                 message: "the paper plant needs a prismatic joint".into(),
             });
         }
-        let link = &self.model.links[self.model.joints[d.joint].child];
+        // The scene's mass replaces the URDF's in the model itself, so M(q), g(q) and the
+        // nominal model all see the plant that is simulated.
+        let child = self.model.joints[d.joint].child;
+        let link = &mut self.model.links[child];
         let mut inertial = link.inertial.unwrap_or(Inertial {
             mass,
             com: Vector3::zeros(),
             inertia: Matrix3::identity() * 1e-3,
         });
         inertial.mass = mass;
-        let body = &mut self.world.bodies[d.child];
-        body.set_additional_mass_properties(mass_properties(&inertial), true);
-        body.recompute_mass_properties_from_colliders(&self.world.colliders);
+        link.inertial = Some(inertial);
+        self.refresh_mass_properties(child);
         let (mb, _) = self
             .world
             .multibody_joints
@@ -588,13 +590,15 @@ impl Arm {
     /// plus the payload.
     pub fn set_payload(&mut self, link: usize, payload: Option<Inertial>) {
         self.payloads[link] = payload;
-        let own = scaled(self.model.links[link].inertial, self.options.mass_scale);
-        let total = match (own, payload) {
-            (Some(a), Some(b)) => Some(combine(&a, &b)),
-            (a, b) => a.or(b),
-        };
+        self.refresh_mass_properties(link);
+    }
+
+    /// Gives a link's Rapier body the mass properties of [`Arm::simulated_inertial`].
+    fn refresh_mass_properties(&mut self, link: usize) {
+        let props = self
+            .simulated_inertial(link)
+            .map_or_else(MassProperties::default, |i| mass_properties(&i));
         let body = &mut self.world.bodies[self.bodies[link]];
-        let props = total.map_or_else(MassProperties::default, |i| mass_properties(&i));
         body.set_additional_mass_properties(props, true);
         body.recompute_mass_properties_from_colliders(&self.world.colliders);
     }
