@@ -68,17 +68,11 @@ pub fn table(entries: &[Entry]) -> String {
             .map_or(Vec::new(), |j| j.windows.keys().collect());
         let peak_torque = m.joints.values().map(|j| j.peak_torque).fold(0.0, f64::max);
         for w in windows {
-            let worst = |f: fn(&crate::metrics::WindowMetrics) -> f64| {
-                m.joints
-                    .values()
-                    .map(|j| f(&j.windows[w]))
-                    .fold(0.0, f64::max)
-            };
             out.push_str(&format!(
                 "| {} | {w} | {:.3e} | {:.3e} | {:.3e} | {:.1} |\n",
                 entry.controller,
-                worst(|x| x.max_abs_error),
-                worst(|x| x.rms_error),
+                m.worst_joint(w, |x| x.max_abs_error),
+                m.worst_joint(w, |x| x.rms_error),
                 peak_torque,
                 m.peak_contact_force
             ));

@@ -65,6 +65,17 @@ pub struct Metrics {
     pub joints: BTreeMap<String, JointMetrics>,
 }
 
+impl Metrics {
+    /// The largest `f` of window `window` over the joints (a joint without it counts as NaN,
+    /// which the maximum skips).
+    pub fn worst_joint(&self, window: &str, f: fn(&WindowMetrics) -> f64) -> f64 {
+        self.joints
+            .values()
+            .map(|j| j.windows.get(window).map_or(f64::NAN, f))
+            .fold(0.0, f64::max)
+    }
+}
+
 /// Keeps what the metrics need from every row.
 #[derive(Default)]
 pub struct MetricsSink {

@@ -10,7 +10,6 @@ use serde::{Deserialize, Serialize};
 
 use crate::check::flatten;
 use crate::error::Error;
-use crate::metrics::Metrics;
 use crate::recording::Viewer;
 use crate::{run_scene_metrics, RunOptions};
 
@@ -94,10 +93,6 @@ pub struct SweepRow {
     pub metrics: BTreeMap<String, f64>,
 }
 
-fn worst(metrics: &Metrics, f: impl Fn(&crate::metrics::JointMetrics) -> f64) -> f64 {
-    metrics.joints.values().map(f).fold(0.0, f64::max)
-}
-
 /// Options of a sweep.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SweepOptions {
@@ -124,16 +119,12 @@ fn run_one(
         viewer: Viewer::None,
     };
     let metrics = run_scene_metrics(&options.scene, &run_options)?;
-    let all = |j: &crate::metrics::JointMetrics, f: fn(&crate::metrics::WindowMetrics) -> f64| {
-        j.windows.get("all").map_or(f64::NAN, f)
-    };
     Ok(SweepRow {
         run,
         values: values.iter().cloned().collect(),
         diverged: metrics.diverged,
-        max_abs_error: (!metrics.diverged)
-            .then(|| worst(&metrics, |j| all(j, |w| w.max_abs_error))),
-        rms_error: (!metrics.diverged).then(|| worst(&metrics, |j| all(j, |w| w.rms_error))),
+        max_abs_error: (!metrics.diverged).then(|| metrics.worst_joint("all", |w| w.max_abs_error)),
+        rms_error: (!metrics.diverged).then(|| metrics.worst_joint("all", |w| w.rms_error)),
         metrics: flatten(&metrics),
     })
 }
