@@ -60,9 +60,9 @@ pub struct RerunSink {
     rec: RecordingStream,
     path: PathBuf,
     joints: usize,
-    /// Simulated time of the next 3D frame, s (infinite without an arm).
+    /// Simulated time of the next 3D frame, s.
     next_frame: f64,
-    /// Buffered 3D frames of an arm.
+    /// Buffered 3D frames; `None` for a plant that is not an arm.
     frames: Option<drawing::Frames>,
     times: Vec<f64>,
     /// Per signal, row-major `joints` values per row.
@@ -164,11 +164,7 @@ impl RerunSink {
             rec,
             path: path.to_path_buf(),
             joints: joints.len(),
-            next_frame: if plant.arm().is_some() {
-                0.0
-            } else {
-                f64::INFINITY
-            },
+            next_frame: 0.0,
             frames: plant.arm().map(drawing::Frames::new),
             times: Vec::with_capacity(BLOCK),
             values: vec![Vec::with_capacity(BLOCK * joints.len()); SIGNALS.len()],
