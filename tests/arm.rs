@@ -296,7 +296,7 @@ fn anisotropic_urdf(rotated: bool, scale: f64) -> String {
 <joint name="j1" type="revolute"><parent link="base"/><child link="a"/><axis xyz="0 0.6 0.8"/><limit lower="-3" upper="3" effort="10" velocity="5"/></joint>
 <joint name="j2" type="revolute"><parent link="a"/><child link="b"/><origin xyz="0.3 0 0" rpy="0.2 0 0"/><axis xyz="1 0 0"/><limit lower="-3" upper="3" effort="10" velocity="5"/></joint>
 </robot>"#,
-        link("a", 1.3, [0.02, 0.05, 0.09]),
+        link("a", 1.3, [0.02, 0.05, 0.065]),
         link("b", 0.7, [0.004, 0.011, 0.007]),
     )
 }
@@ -358,16 +358,19 @@ fn panda_and_ur5_load_with_all_collision_meshes() {
 }
 
 #[test]
-fn panda_mimic_finger_is_a_clear_error_unless_locked() {
-    let e = robot::load(
+fn panda_mimic_finger_and_its_leader_are_held_without_being_listed() {
+    // The default: the follower and its leader are held at the leader's initial position
+    // (0 here, the lower limit), and the arm has its 7 joints.
+    let panda = robot::load(
         &robots().join("example-robot-data/robots/panda_description/urdf/panda.urdf"),
         &LoadOptions::default(),
     )
-    .unwrap_err();
-    let text = e.to_string();
+    .unwrap();
+    assert_eq!(panda.dof_names().len(), 7, "{:?}", panda.dof_names());
+    let warning = panda.warnings.iter().find(|w| w.contains("mimic")).unwrap();
     assert!(
-        text.contains("panda_finger_joint2") && text.contains("mimic"),
-        "{text}"
+        warning.contains("panda_finger_joint2") && warning.contains("panda_finger_joint1"),
+        "{warning}"
     );
 }
 

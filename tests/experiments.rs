@@ -229,3 +229,49 @@ fn paper_plant_mass_from_the_scene_is_the_mass_the_model_reports() {
     assert!((arm.nominal_dynamics().0[(0, 0)] - 2.0).abs() < 1e-12);
     assert!((experiment.nominal_inertia[0] - 2.0).abs() < 1e-12);
 }
+
+#[test]
+fn payload_and_wrench_act_from_the_sample_they_name_at_1_ms_and_0_1_ms() {
+    // 2000 × 0.001 summed is 1.99999999999989 < 2: events are scheduled on step indices, so a
+    // payload set for 2.0 s acts from the row t = 2.0 on, and that row's tau_ext carries it.
+    for dt in ["0.001", "0.0001"] {
+        let (rows, outcome) = run_file(
+            PANDA_PAYLOAD,
+            &[
+                "reference={}",
+                "duration=3.5",
+                &format!("plant.physics_dt={dt}"),
+                "payload.0.detach=3.0",
+                "wrench=[{link=\"panda_link4\", force=[0,0,-5], start=1.0, end=1.5}]",
+            ],
+        );
+        assert!(outcome.divergence.is_none());
+        let tau_ext = |t: f64| {
+            let k = rows.t.iter().position(|s| (s - t).abs() < 1e-9).unwrap();
+            rows.all[k]
+                .iter()
+                .map(|r| r.tau_ext.abs())
+                .fold(0.0, f64::max)
+        };
+        for (before, at, what) in [(0.999, 1.0, "wrench on"), (1.999, 2.0, "payload on")] {
+            assert_eq!(
+                tau_ext(before),
+                0.0,
+                "dt {dt}: {what}: row {before} already acted on"
+            );
+            assert!(
+                tau_ext(at) > 0.1,
+                "dt {dt}: {what}: row {at} = {}",
+                tau_ext(at)
+            );
+        }
+        assert!(
+            tau_ext(1.499) > 0.1 && tau_ext(1.5) == 0.0,
+            "dt {dt}: wrench off at 1.5"
+        );
+        assert!(
+            tau_ext(2.999) > 0.1 && tau_ext(3.0) == 0.0,
+            "dt {dt}: payload off at 3.0"
+        );
+    }
+}

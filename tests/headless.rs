@@ -139,9 +139,10 @@ fn sweep_shards_merge_into_the_full_sweep_and_find_the_stability_boundary() {
         std::fs::read_to_string(dir.join("merged/summary.csv")).unwrap()
     );
     // m̂/m = 1.9 is stable and 2.1 diverges, at both periods.
-    let rows: Vec<serde_json::Value> =
+    let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("full/summary.json")).unwrap())
             .unwrap();
+    let rows = summary["runs"].as_array().unwrap().clone();
     assert_eq!(rows.len(), 6);
     for r in rows {
         let scale: f64 = r["values"]["controller.nominal_scale"]
@@ -159,6 +160,13 @@ struct Case {
     /// Replaces `FROM` by `TO` in plant2's scene (or, with `None`, the CLI args say it all).
     edit: Option<(&'static str, &'static str)>,
     args: &'static [&'static str],
+    expect: &'static [&'static str],
+}
+
+/// A bad URDF: `FROM` replaced by `TO` in the 2-link arm, run by the planar-paper scene.
+struct UrdfCase {
+    name: &'static str,
+    edit: (&'static str, &'static str),
     expect: &'static [&'static str],
 }
 
@@ -325,12 +333,6 @@ const CASES: &[Case] = &[
         expect: &["nowhere.urdf", "cannot read URDF"],
     },
     Case {
-        name: "mimic joint not locked",
-        edit: None,
-        args: &["run", PANDA, "--set", "plant.locked_joints={}"],
-        expect: &["panda_finger_joint2", "mimic"],
-    },
-    Case {
         name: "unknown locked joint",
         edit: None,
         args: &["run", PANDA, "--set", "plant.locked_joints={ghost=0.0}"],
@@ -384,11 +386,405 @@ const CASES: &[Case] = &[
         args: &["merge", "--out", "/tmp/tddob-merge", "robots"],
         expect: &["summary.json"],
     },
+    Case {
+        name: "huge actuation delay",
+        edit: None,
+        args: &["run", PANDA, "--set", "sensors.actuation_delay=1000000000"],
+        expect: &["sensors.actuation_delay", "limit"],
+    },
+    Case {
+        name: "a billion samples",
+        edit: None,
+        args: &[
+            "run",
+            PLANT2,
+            "--set",
+            "duration=1e9",
+            "--set",
+            "control_period=1e-6",
+        ],
+        expect: &["duration", "limit"],
+    },
+    Case {
+        name: "a billion solver iterations",
+        edit: None,
+        args: &["run", PANDA, "--set", "plant.solver_iterations=1000000000"],
+        expect: &["plant.solver_iterations"],
+    },
+    Case {
+        name: "a million physics steps per sample",
+        edit: None,
+        args: &["run", PANDA, "--set", "plant.physics_dt=1e-9"],
+        expect: &["plant.physics_dt", "limit"],
+    },
+    Case {
+        name: "scene is an endless file",
+        edit: None,
+        args: &["run", "/dev/zero"],
+        expect: &["/dev/zero", "limit"],
+    },
+    Case {
+        name: "negative cylinder length",
+        edit: None,
+        args: &[
+            "run",
+            PANDA,
+            "--set",
+            "obstacle=[{shape=\"cylinder\", radius=0.1, length=-1.0, position=[1,0,0]}]",
+        ],
+        expect: &["obstacle[0].length", "> 0"],
+    },
+    Case {
+        name: "zero box half extent",
+        edit: None,
+        args: &[
+            "run",
+            PANDA,
+            "--set",
+            "obstacle=[{shape=\"box\", half_extents=[0.1,0.0,0.1], position=[1,0,0]}]",
+        ],
+        expect: &["obstacle[0].half_extents[1]"],
+    },
+    Case {
+        name: "negative friction",
+        edit: None,
+        args: &[
+            "run",
+            PANDA,
+            "--set",
+            "obstacle=[{shape=\"sphere\", radius=0.1, position=[1,0,0], friction=-0.5}]",
+        ],
+        expect: &["obstacle[0].friction"],
+    },
+    Case {
+        name: "nan gravity",
+        edit: None,
+        args: &["run", PANDA, "--set", "plant.gravity=[0,0,nan]"],
+        expect: &["plant.gravity[2]", "NaN"],
+    },
+    Case {
+        name: "infinite payload com",
+        edit: None,
+        args: &[
+            "run",
+            PANDA,
+            "--set",
+            "payload=[{link=\"panda_hand\", mass=1.0, com=[inf,0,0]}]",
+        ],
+        expect: &["payload[0].com[0]", "finite"],
+    },
+    Case {
+        name: "nan wrench force",
+        edit: None,
+        args: &[
+            "run",
+            PANDA,
+            "--set",
+            "wrench=[{link=\"panda_hand\", force=[nan,0,0], start=1.0, end=2.0}]",
+        ],
+        expect: &["wrench[0].force[0]"],
+    },
+    Case {
+        name: "wrench that ends before it starts",
+        edit: None,
+        args: &[
+            "run",
+            PANDA,
+            "--set",
+            "wrench=[{link=\"panda_hand\", force=[1,0,0], start=2.0, end=1.0}]",
+        ],
+        expect: &["wrench[0].end"],
+    },
+    Case {
+        name: "nan reference amplitude",
+        edit: None,
+        args: &[
+            "run",
+            PANDA,
+            "--set",
+            "reference.panda_joint1.amplitude=nan",
+        ],
+        expect: &["reference.panda_joint1.amplitude"],
+    },
+    Case {
+        name: "nan step time",
+        edit: Some(("time = 0.0", "time = nan")),
+        args: &[],
+        expect: &["reference.y.time", "NaN"],
+    },
+    Case {
+        name: "nan disturbance value",
+        edit: Some(("value = -1.0", "value = nan")),
+        args: &[],
+        expect: &["disturbance[0].value"],
+    },
+    Case {
+        name: "disturbance that ends before it starts",
+        edit: Some(("value = -1.0", "value = -1.0\nstart = 3.0\nend = 2.0")),
+        args: &[],
+        expect: &["disturbance[0].end"],
+    },
+    Case {
+        name: "disturbance after the run",
+        edit: Some(("value = -1.0", "value = -1.0\nstart = 30.0")),
+        args: &[],
+        expect: &["disturbance[0].start", "never"],
+    },
+    Case {
+        name: "infinite initial position",
+        edit: Some((
+            "stiffness = 10.0",
+            "stiffness = 10.0\ninitial_position = inf",
+        )),
+        args: &[],
+        expect: &["plant.initial_position", "finite"],
+    },
+    Case {
+        name: "negative payload inertia",
+        edit: None,
+        args: &[
+            "run",
+            PANDA,
+            "--set",
+            "payload=[{link=\"panda_hand\", mass=1.0, inertia=[-0.1,0.1,0.1]}]",
+        ],
+        expect: &["payload[0].inertia"],
+    },
+    Case {
+        name: "payload inertia breaking the triangle inequality",
+        edit: None,
+        args: &[
+            "run",
+            PANDA,
+            "--set",
+            "payload=[{link=\"panda_hand\", mass=1.0, inertia=[0.1,0.1,0.5]}]",
+        ],
+        expect: &["payload[0].inertia", "sum"],
+    },
+    Case {
+        name: "payload attached after the run",
+        edit: None,
+        args: &["run", PANDA, "--set", "payload.0.attach=99"],
+        expect: &["payload[0].attach", "never"],
+    },
+    Case {
+        name: "control period longer than the run",
+        edit: Some(("control_period = 0.01", "control_period = 20.0")),
+        args: &[],
+        expect: &["control_period", "longer than the run"],
+    },
+    Case {
+        name: "nan base position",
+        edit: None,
+        args: &["run", PANDA, "--set", "plant.base_position=[nan,0,0]"],
+        expect: &["plant.base_position[0]"],
+    },
+    Case {
+        name: "nan base rpy",
+        edit: None,
+        args: &["run", PANDA, "--set", "plant.base_rpy=[0,nan,0]"],
+        expect: &["plant.base_rpy[1]"],
+    },
+    Case {
+        name: "nan initial position of a joint",
+        edit: None,
+        args: &[
+            "run",
+            PANDA,
+            "--set",
+            "plant.initial_position.panda_joint2=nan",
+        ],
+        expect: &["plant.initial_position.panda_joint2"],
+    },
+    Case {
+        name: "nan locked joint",
+        edit: None,
+        args: &[
+            "run",
+            PANDA,
+            "--set",
+            "plant.locked_joints.panda_finger_joint1=nan",
+        ],
+        expect: &["plant.locked_joints.panda_finger_joint1"],
+    },
+    Case {
+        name: "gain of the wrong shape",
+        edit: Some(("kp = 100.0", "kp = [1, 2]")),
+        args: &[],
+        expect: &[
+            "controller.kp",
+            "a number, or a table of numbers by joint name",
+        ],
+    },
+    Case {
+        name: "a name that is a path",
+        edit: None,
+        args: &["run", PLANT2, "--set", "name=\"../../escaped\""],
+        expect: &["name", "not a name"],
+    },
+    Case {
+        name: "an absolute name",
+        edit: None,
+        args: &["run", PLANT2, "--set", "name=\"/tmp/escaped\""],
+        expect: &["name", "not a name"],
+    },
+    Case {
+        name: "malformed viewer url",
+        edit: None,
+        args: &["run", PLANT2, "--connect", "http//nowhere"],
+        expect: &["--connect", "viewer URL"],
+    },
+    Case {
+        name: "repeated grid key",
+        edit: None,
+        args: &[
+            "sweep",
+            PLANT2,
+            "--grid",
+            "controller.kp=1,2",
+            "--grid",
+            "controller.kp=3",
+        ],
+        expect: &["--grid controller.kp", "twice"],
+    },
+    Case {
+        name: "inertia floor of 1",
+        edit: None,
+        args: &["run", PANDA, "--set", "plant.inertia_floor=1.0"],
+        expect: &["plant.inertia_floor"],
+    },
+    Case {
+        name: "unknown inertia repair",
+        edit: None,
+        args: &["run", PANDA, "--set", "plant.inertia_repair=\"maybe\""],
+        expect: &["plant.inertia_repair", "maybe", "degenerate"],
+    },
+];
+
+const URDF_CASES: &[UrdfCase] = &[
+    UrdfCase {
+        name: "negative collision radius",
+        edit: (
+            "<cylinder radius=\"0.02\" length=\"0.5\"/>",
+            "<cylinder radius=\"-0.1\" length=\"0.5\"/>",
+        ),
+        expect: &["link link1 collision 0", "cylinder radius"],
+    },
+    UrdfCase {
+        name: "zero box size",
+        edit: (
+            "<cylinder radius=\"0.02\" length=\"0.4\"/>",
+            "<box size=\"0.1 0 0.1\"/>",
+        ),
+        expect: &["link link2 collision 0", "box size y"],
+    },
+    UrdfCase {
+        name: "not positive semi-definite inertia",
+        edit: ("ixx=\"0.0004\"", "ixx=\"-0.48\""),
+        expect: &["link link1", "positive semi-definite"],
+    },
+    UrdfCase {
+        name: "inertia breaking the triangle inequality",
+        edit: ("ixx=\"0.0004\"", "ixx=\"0.5\""),
+        expect: &["link link1", "triangle"],
+    },
+    UrdfCase {
+        name: "lower limit above the upper",
+        edit: (
+            "lower=\"-3.2\" upper=\"3.2\" effort=\"60\"",
+            "lower=\"1\" upper=\"-1\" effort=\"60\"",
+        ),
+        expect: &["joint shoulder", "lower <= upper"],
+    },
+    UrdfCase {
+        name: "negative effort",
+        edit: ("effort=\"60\"", "effort=\"-60\""),
+        expect: &["joint shoulder", "effort"],
+    },
+    UrdfCase {
+        name: "two joints with one name",
+        edit: ("<joint name=\"elbow\"", "<joint name=\"shoulder\""),
+        expect: &["joint shoulder", "two joints"],
+    },
+    UrdfCase {
+        name: "nan joint origin",
+        edit: (
+            "<origin xyz=\"0.5 0 0\" rpy=\"0 0 0\"/>",
+            "<origin xyz=\"nan 0 0\" rpy=\"0 0 0\"/>",
+        ),
+        expect: &["joint elbow", "origin"],
+    },
+    UrdfCase {
+        name: "nan inertial origin",
+        edit: (
+            "<origin xyz=\"0.25 0 0\" rpy=\"0 0 0\"/>",
+            "<origin xyz=\"0.25 inf 0\" rpy=\"0 0 0\"/>",
+        ),
+        expect: &["link link1 inertial", "origin"],
+    },
+    UrdfCase {
+        name: "zero axis on a moving joint",
+        edit: (
+            "<axis xyz=\"0 1 0\"/>\n    <limit lower=\"-3.2\" upper=\"3.2\" effort=\"30\"",
+            "<axis xyz=\"0 0 0\"/>\n    <limit lower=\"-3.2\" upper=\"3.2\" effort=\"30\"",
+        ),
+        expect: &["joint elbow", "axis"],
+    },
+    UrdfCase {
+        name: "mesh outside its package",
+        edit: (
+            "<geometry><cylinder radius=\"0.02\" length=\"0.4\"/></geometry>",
+            "<geometry><mesh filename=\"package://planar_2link/../../../etc/passwd\"/></geometry>",
+        ),
+        expect: &["link link2 collision 0", "leaves its package"],
+    },
 ];
 
 #[test]
+fn every_bad_urdf_gets_one_clear_message_and_exit_code_2() {
+    let dir = scratch("bad_urdfs");
+    let original =
+        std::fs::read_to_string(root().join("robots/planar_2link/planar_2link.urdf")).unwrap();
+    for (i, case) in URDF_CASES.iter().enumerate() {
+        let (from, to) = case.edit;
+        assert!(
+            original.contains(from),
+            "{}: edit does not apply",
+            case.name
+        );
+        let urdf = dir.join("planar_2link").join(format!("case{i}.urdf"));
+        std::fs::create_dir_all(urdf.parent().unwrap()).unwrap();
+        std::fs::write(&urdf, original.replacen(from, to, 1)).unwrap();
+        let o = tddob(&[
+            "run",
+            "scenes/arms/planar-paper.toml",
+            "--set",
+            &format!("plant.urdf=\"{}\"", urdf.display()),
+            "--out",
+            dir.join(format!("out{i}")).to_str().unwrap(),
+        ]);
+        let (_, stderr) = text(&o);
+        assert_eq!(o.status.code(), Some(2), "{}: {stderr}", case.name);
+        assert_eq!(stderr.trim().lines().count(), 1, "{}: {stderr}", case.name);
+        assert!(!stderr.contains("panicked"), "{}: {stderr}", case.name);
+        assert!(
+            stderr.contains(urdf.to_str().unwrap()),
+            "{}: file not named: {stderr}",
+            case.name
+        );
+        for word in case.expect {
+            assert!(
+                stderr.contains(word),
+                "{}: `{word}` missing in {stderr}",
+                case.name
+            );
+        }
+    }
+}
+
+#[test]
 fn every_bad_input_gets_one_clear_message_and_exit_code_2() {
-    assert!(CASES.len() >= 25);
+    assert!(CASES.len() >= 60);
     let dir = scratch("bad_inputs");
     let original = std::fs::read_to_string(root().join(PLANT2)).unwrap();
     for (i, case) in CASES.iter().enumerate() {
@@ -416,6 +812,19 @@ fn every_bad_input_gets_one_clear_message_and_exit_code_2() {
         let (_, stderr) = text(&o);
         assert_eq!(o.status.code(), Some(2), "{}: {stderr}", case.name);
         assert!(!stderr.contains("panicked"), "{}: {stderr}", case.name);
+        for internal in [
+            "PerJoint",
+            "QFilterSpec",
+            "untagged",
+            "NominalInertia",
+            "\\\"",
+        ] {
+            assert!(
+                !stderr.contains(internal),
+                "{}: internal name in {stderr}",
+                case.name
+            );
+        }
         assert_eq!(
             stderr.trim().lines().count(),
             1,
@@ -480,4 +889,292 @@ fn ctrl_c_leaves_a_readable_recording_and_trajectory() {
     let entities =
         tddob::recording::entity_paths(&dir.join("recording.rrd")).expect("readable recording");
     assert!(entities.contains("/tracking/q"), "{entities:?}");
+}
+
+/// Every file below `dir`, by relative path, with its bytes.
+fn snapshot(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    fn walk(base: &Path, dir: &Path, out: &mut Vec<(String, Vec<u8>)>) {
+        for entry in std::fs::read_dir(dir).unwrap() {
+            let path = entry.unwrap().path();
+            if path.is_dir() {
+                walk(base, &path, out);
+            } else {
+                let name = path.strip_prefix(base).unwrap().display().to_string();
+                out.push((name, std::fs::read(&path).unwrap()));
+            }
+        }
+    }
+    let mut out = Vec::new();
+    walk(dir, dir, &mut out);
+    out.sort();
+    out
+}
+
+#[test]
+fn a_failed_start_leaves_the_previous_run_as_it_was_and_a_new_run_replaces_it_whole() {
+    let dir = scratch("atomic");
+    let out = dir.join("run");
+    let out_arg = out.to_str().unwrap();
+    let o = tddob(&["run", PLANT2, "--out", out_arg]);
+    assert!(o.status.success(), "{:?}", text(&o));
+    let before = snapshot(&out);
+    assert!(before.iter().any(|(n, _)| n == "recording.rrd"));
+    // A mistyped viewer URL, a bad override, an unwritable sibling: nothing is touched.
+    for args in [
+        vec![
+            "run",
+            PLANT2,
+            "--out",
+            out_arg,
+            "--connect",
+            "http//nowhere",
+        ],
+        vec![
+            "run",
+            PLANT2,
+            "--out",
+            out_arg,
+            "--set",
+            "controller.kp=nan",
+        ],
+        vec!["run", PLANT2, "--out", out_arg, "--set", "duration=1e12"],
+    ] {
+        let o = tddob(&args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {:?}", text(&o));
+        assert!(
+            snapshot(&out) == before,
+            "{args:?} changed the previous run"
+        );
+    }
+    // A new run without a recording leaves no old recording beside its CSV.
+    let o = tddob(&[
+        "run",
+        PLANT2,
+        "--out",
+        out_arg,
+        "--no-recording",
+        "--set",
+        "duration=2",
+    ]);
+    assert!(o.status.success(), "{:?}", text(&o));
+    let after = snapshot(&out);
+    assert!(
+        !after.iter().any(|(n, _)| n == "recording.rrd"),
+        "{:?}",
+        after.iter().map(|f| &f.0).collect::<Vec<_>>()
+    );
+    // No staging folders are left behind, and a folder of other files is never replaced.
+    let leftovers: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with('.'))
+        .collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+    let foreign = dir.join("mine");
+    std::fs::create_dir_all(&foreign).unwrap();
+    std::fs::write(foreign.join("thesis.tex"), "precious").unwrap();
+    let o = tddob(&["run", PLANT2, "--out", foreign.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        text(&o).1.contains("not a tddob output folder"),
+        "{:?}",
+        text(&o)
+    );
+    assert_eq!(
+        std::fs::read_to_string(foreign.join("thesis.tex")).unwrap(),
+        "precious"
+    );
+}
+
+#[test]
+fn a_smaller_sweep_replaces_an_older_one_whole() {
+    let dir = scratch("sweep_replace");
+    let out = dir.join("sweep");
+    let sweep = |values: &str| {
+        let o = tddob(&[
+            "sweep",
+            PLANT2,
+            "--grid",
+            values,
+            "--set",
+            "duration=1",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{:?}", text(&o));
+    };
+    sweep("controller.kp=10,20,30");
+    sweep("controller.kp=10");
+    let runs: Vec<_> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with("run"))
+        .collect();
+    assert_eq!(runs, ["run00000"]);
+}
+
+#[test]
+fn check_fails_without_a_baseline_and_stops_on_a_corrupt_one() {
+    let dir = scratch("check_missing");
+    let baselines = dir.join("baselines");
+    let args = |extra: &[&str]| {
+        let mut a = vec![
+            "check".to_string(),
+            "scenes/paper/plant1-double-integrator.toml".into(),
+            "--baselines".into(),
+            baselines.to_str().unwrap().into(),
+            "--out".into(),
+            dir.join("out").to_str().unwrap().into(),
+        ];
+        a.extend(extra.iter().map(|s| s.to_string()));
+        a
+    };
+    let run = |extra: &[&str]| {
+        let a = args(extra);
+        tddob(&a.iter().map(String::as_str).collect::<Vec<_>>())
+    };
+    let o = run(&[]);
+    assert_eq!(o.status.code(), Some(1), "{:?}", text(&o));
+    assert!(text(&o).0.contains("NO BASELINE") && text(&o).0.contains("0 passed, 1 failed"));
+    assert!(!baselines.join("plant1-double-integrator.json").exists());
+    assert!(run(&["--bless"]).status.success());
+    assert_eq!(run(&[]).status.code(), Some(0));
+    std::fs::write(
+        baselines.join("plant1-double-integrator.json"),
+        "{ not json",
+    )
+    .unwrap();
+    let o = run(&[]);
+    assert_eq!(o.status.code(), Some(2), "{:?}", text(&o));
+    assert!(text(&o).1.contains("malformed baseline"), "{:?}", text(&o));
+}
+
+#[test]
+fn merge_refuses_shards_of_other_sweeps_and_names_missing_ones() {
+    let dir = scratch("merge_foreign");
+    let shard = |name: &str, grid: &str, shard: &str| {
+        let out = dir.join(name);
+        let o = tddob(&[
+            "sweep",
+            PLANT2,
+            "--grid",
+            grid,
+            "--set",
+            "duration=1",
+            "--shard",
+            shard,
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{:?}", text(&o));
+        out
+    };
+    let a0 = shard("a0", "controller.kp=10,20,30", "0/3");
+    let a1 = shard("a1", "controller.kp=10,20,30", "1/3");
+    let a2 = shard("a2", "controller.kp=10,20,30", "2/3");
+    let b1 = shard("b1", "controller.kp=10,20,40", "1/3");
+    let merge = |parts: &[&Path]| {
+        let mut args = vec![
+            "merge".to_string(),
+            "--out".into(),
+            dir.join("merged").to_str().unwrap().into(),
+        ];
+        args.extend(parts.iter().map(|p| p.to_str().unwrap().to_string()));
+        tddob(&args.iter().map(String::as_str).collect::<Vec<_>>())
+    };
+    let o = merge(&[&a0, &b1, &a2]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(text(&o).1.contains("another sweep"), "{:?}", text(&o));
+    let o = merge(&[&a0, &a2]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(text(&o).1.contains("1/3"), "{:?}", text(&o));
+    let o = merge(&[&a0, &a0, &a1]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(merge(&[&a2, &a0, &a1]).status.success());
+}
+
+#[test]
+fn a_viewer_that_is_not_there_costs_a_warning_not_the_run() {
+    // A port nobody listens on: bind one, then free it.
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let dir = scratch("no_viewer");
+    let start = std::time::Instant::now();
+    let o = tddob(&[
+        "run",
+        PANDA,
+        "--set",
+        "duration=2.2",
+        "--out",
+        dir.to_str().unwrap(),
+        "--connect",
+        &format!("rerun+http://127.0.0.1:{port}/proxy"),
+    ]);
+    assert!(o.status.success(), "{:?}", text(&o));
+    assert!(start.elapsed().as_secs() < 30, "{:?}", start.elapsed());
+    assert!(text(&o).1.contains("no viewer answers"), "{:?}", text(&o));
+    let metrics: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("metrics.json")).unwrap()).unwrap();
+    assert!(metrics["warnings"]
+        .to_string()
+        .contains("no viewer answers"));
+    assert!(dir.join("recording.rrd").exists());
+}
+
+#[test]
+fn resource_bounds_hold_under_a_memory_limit() {
+    // Under a 2 GiB address-space limit, each input that used to allocate or loop without
+    // bound ends at once with exit code 2.
+    for set in [
+        "sensors.actuation_delay=1000000000000",
+        "duration=1000000000",
+        "plant.solver_iterations=1000000000",
+    ] {
+        let start = std::time::Instant::now();
+        let o = Command::new("sh")
+            .arg("-c")
+            .arg(format!(
+                "ulimit -v 2097152; exec \"$0\" run {PANDA} --set {set} --out /tmp/tddob-bounds"
+            ))
+            .arg(env!("CARGO_BIN_EXE_tddob"))
+            .current_dir(root())
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(2), "{set}: {:?}", text(&o));
+        assert!(
+            start.elapsed().as_secs() < 10,
+            "{set}: {:?}",
+            start.elapsed()
+        );
+    }
+}
+
+#[test]
+fn a_window_outside_the_run_is_null_with_no_samples_never_perfect() {
+    let dir = scratch("empty_window");
+    let o = tddob(&[
+        "run",
+        PLANT2,
+        "--set",
+        "duration=2",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{:?}", text(&o));
+    assert!(
+        text(&o).1.contains("metrics.windows.dob_on"),
+        "{:?}",
+        text(&o)
+    );
+    let metrics: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("metrics.json")).unwrap()).unwrap();
+    let window = &metrics["joints"]["y"]["windows"]["dob_on"];
+    assert_eq!(window["samples"], 0);
+    assert!(
+        window["rms_error"].is_null() && window["max_abs_error"].is_null(),
+        "{window}"
+    );
 }

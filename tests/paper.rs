@@ -219,6 +219,7 @@ impl HandTdDob {
             compensation: Compensation::None,
             switch_on_time: 0.0,
             switch_on_ramp: 0.0,
+            wraps_position: false,
         }
         .discretise(period)
         .unwrap();

@@ -79,6 +79,7 @@ fn joint_law_step(c: &mut Criterion) {
         },
         switch_on_time: 0.0,
         switch_on_ramp: 0.0,
+        wraps_position: false,
     }
     .discretise(PERIOD)
     .expect("valid law");

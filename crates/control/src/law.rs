@@ -45,6 +45,9 @@ pub struct JointLaw {
     pub switch_on_time: f64,
     /// Time over which the compensation ramps from 0 to full, s; 0 switches it on at once.
     pub switch_on_ramp: f64,
+    /// The position is an angle on the circle (a continuous joint): the tracking error wraps
+    /// to (−π, π], so 3.1 rad against −3.1 rad is 0.08 rad, not 6.2.
+    pub wraps_position: bool,
 }
 
 /// The desired motion of one joint at a sample.
@@ -163,12 +166,27 @@ impl JointModel {
         }
     }
 
-    /// The outer loop `ū = q̈_ref + K_d·(q̇_ref − q̇) + K_p·(q_ref − q)`, rad/s² (m/s²).
+    /// The tracking error `e = q_ref − q`, wrapped to (−π, π] on a continuous joint.
+    pub fn position_error(&self, reference: f64, position: f64) -> f64 {
+        let e = reference - position;
+        if self.law.wraps_position {
+            let wrapped = e.rem_euclid(std::f64::consts::TAU);
+            if wrapped > std::f64::consts::PI {
+                wrapped - std::f64::consts::TAU
+            } else {
+                wrapped
+            }
+        } else {
+            e
+        }
+    }
+
+    /// The outer loop `ū = q̈_ref + K_d·(q̇_ref − q̇) + K_p·e`, rad/s² (m/s²).
     pub fn outer_loop(&self, reference: &Reference, sample: &JointSample) -> f64 {
         let gains = &self.law.gains;
         reference.acceleration
             + gains.kd * (reference.velocity - sample.velocity)
-            + gains.kp * (reference.position - sample.position)
+            + gains.kp * self.position_error(reference.position, sample.position)
     }
 
     /// One control sample at time `t` (s): measures against the reference, updates the observer

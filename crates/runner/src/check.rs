@@ -60,9 +60,12 @@ pub enum Status {
     Pass,
     /// Metrics moved beyond their tolerances.
     Regressed(Vec<Moved>),
-    /// No baseline existed, or `--bless` wrote it.
+    /// `--bless` wrote the baseline.
     Blessed,
-    /// The scene could not run (bad input): the message.
+    /// No baseline exists and `--bless` was not given: a regression run must not pass by
+    /// accident (a mistyped `--baselines` would otherwise bless everything).
+    Missing(PathBuf),
+    /// The scene could not run, or its baseline is malformed (bad input): the message.
     Failed(String),
 }
 
@@ -80,7 +83,15 @@ pub struct Outcome {
 
 impl Outcome {
     pub fn is_failure(&self) -> bool {
-        matches!(self.status, Status::Regressed(_) | Status::Failed(_))
+        matches!(
+            self.status,
+            Status::Regressed(_) | Status::Failed(_) | Status::Missing(_)
+        )
+    }
+
+    /// True for bad input (exit code 2) rather than a regression (exit code 1).
+    pub fn is_bad_input(&self) -> bool {
+        matches!(self.status, Status::Failed(_))
     }
 }
 
@@ -239,6 +250,7 @@ fn check_one(scene_path: &Path, options: &CheckOptions) -> Outcome {
                     Status::Regressed(moved)
                 }
             }
+            None if !options.bless => Status::Missing(path.clone()),
             _ => {
                 let baseline = Baseline {
                     scene: scene_path.to_path_buf(),
@@ -251,7 +263,7 @@ fn check_one(scene_path: &Path, options: &CheckOptions) -> Outcome {
                 std::fs::create_dir_all(&options.baselines)
                     .map_err(|e| Error::io(&options.baselines, e))?;
                 let json = serde_json::to_string_pretty(&baseline).expect("baseline serialises");
-                std::fs::write(&path, json + "\n").map_err(|e| Error::io(&path, e))?;
+                crate::output::write_file(&path, (json + "\n").as_bytes())?;
                 Status::Blessed
             }
         };
@@ -290,6 +302,13 @@ pub fn table(outcomes: &[Outcome]) -> String {
         let (status, detail) = match &o.status {
             Status::Pass => ("pass", String::new()),
             Status::Blessed => ("blessed", String::new()),
+            Status::Missing(path) => (
+                "NO BASELINE",
+                format!(
+                    "{} does not exist; run with --bless to create it",
+                    path.display()
+                ),
+            ),
             Status::Failed(m) => ("FAILED", m.clone()),
             Status::Regressed(moved) => (
                 "REGRESSED",
@@ -343,7 +362,8 @@ pub fn junit(outcomes: &[Outcome]) -> String {
                     .join("\n"),
             ),
             Status::Failed(m) => Some(m.clone()),
-            _ => None,
+            Status::Missing(path) => Some(format!("no baseline {}", path.display())),
+            Status::Pass | Status::Blessed => None,
         };
         match message {
             Some(m) => xml.push_str(&format!(

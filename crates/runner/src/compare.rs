@@ -69,10 +69,10 @@ pub fn table(entries: &[Entry]) -> String {
         let peak_torque = m.joints.values().map(|j| j.peak_torque).fold(0.0, f64::max);
         for w in windows {
             out.push_str(&format!(
-                "| {} | {w} | {:.3e} | {:.3e} | {:.3e} | {:.1} |\n",
+                "| {} | {w} | {} | {} | {:.3e} | {:.1} |\n",
                 entry.controller,
-                m.worst_joint(w, |x| x.max_abs_error),
-                m.worst_joint(w, |x| x.rms_error),
+                number(m.worst_joint(w, |x| x.max_abs_error)),
+                number(m.worst_joint(w, |x| x.rms_error)),
                 peak_torque,
                 m.peak_contact_force
             ));
@@ -84,4 +84,9 @@ pub fn table(entries: &[Entry]) -> String {
 /// The default output folder of a comparison.
 pub fn default_out(scene_name: &str) -> PathBuf {
     PathBuf::from("out").join(format!("{scene_name}-compare"))
+}
+
+/// A figure as `1.234e-5`, or `–` for none.
+fn number(v: Option<f64>) -> String {
+    v.map_or_else(|| "–".to_string(), |v| format!("{v:.3e}"))
 }

@@ -76,6 +76,7 @@ pub fn inspect(
     package_paths: &[PathBuf],
     locked: &[String],
     q: &[f64],
+    inertia: robot::InertiaPolicy,
 ) -> Result<Report, Error> {
     let mut lock = BTreeMap::new();
     for entry in locked {
@@ -84,7 +85,11 @@ pub fn inspect(
             .ok_or_else(|| Error::Usage(format!("--lock {entry}: expected JOINT=VALUE")))?;
         let value: f64 = value
             .parse()
-            .map_err(|_| Error::Usage(format!("--lock {entry}: `{value}` is not a number")))?;
+            .ok()
+            .filter(|v: &f64| v.is_finite())
+            .ok_or_else(|| {
+                Error::Usage(format!("--lock {entry}: `{value}` is not a finite number"))
+            })?;
         lock.insert(name.to_string(), value);
     }
     let model = robot::load(
@@ -92,6 +97,8 @@ pub fn inspect(
         &LoadOptions {
             package_paths: package_paths.to_vec(),
             locked: lock,
+            initial: BTreeMap::new(),
+            inertia,
         },
     )?;
     let n = model.dofs().count();

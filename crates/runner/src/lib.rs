@@ -13,6 +13,7 @@ pub mod error;
 pub mod experiment;
 pub mod inspect;
 pub mod metrics;
+pub mod output;
 pub mod paper;
 pub mod recording;
 pub mod scene;
@@ -82,22 +83,30 @@ fn interrupted(path: &Path, outcome: &experiment::Outcome) -> Result<(), Error> 
     }
 }
 
-/// Runs the scene and writes all its outputs, however the run ended.
+/// Runs the scene and writes all its outputs, however the run ended. Everything is checked
+/// before the first byte is written; the outputs go into a staging folder that replaces
+/// `options.out` at the end (see [`output::Staged`]), so a failed start leaves an earlier run
+/// as it was.
 fn run_and_write(
     path: &Path,
     options: &RunOptions,
 ) -> Result<(Metrics, experiment::Outcome), Error> {
     let scene = scene::load(path, &options.overrides)?;
-    let (experiment, mut plant) = experiment::build(&scene)?;
-    std::fs::create_dir_all(&options.out)
-        .map_err(|e| Error::io(&options.out, format!("cannot create output folder: {e}")))?;
-    let mut csv = CsvSink::create(&options.out.join("trajectory.csv"), &experiment.joints)?;
+    let (mut experiment, mut plant) = experiment::build(&scene)?;
+    let viewer = if options.recording {
+        recording::reachable_viewer(&options.viewer, &mut experiment.warnings)?
+    } else {
+        Viewer::None
+    };
+    let staged = output::Staged::new(&options.out)?;
+    let dir = staged.path().to_path_buf();
+    let mut csv = CsvSink::create(&dir.join("trajectory.csv"), &experiment.joints)?;
     let mut rerun = if options.recording {
         Some(RerunSink::create(
-            &options.out.join("recording.rrd"),
+            &dir.join("recording.rrd"),
             &scene.name(),
             plant.as_ref(),
-            &options.viewer,
+            &viewer,
         )?)
     } else {
         None
@@ -117,8 +126,9 @@ fn run_and_write(
     csv_done?;
     rerun_done?;
     let metrics = metrics.metrics(&experiment, &outcome);
-    let metrics_path = options.out.join("metrics.json");
     let json = serde_json::to_string_pretty(&metrics).expect("metrics serialise to JSON");
+    let metrics_path = dir.join("metrics.json");
     std::fs::write(&metrics_path, json + "\n").map_err(|e| Error::io(&metrics_path, e))?;
+    staged.commit()?;
     Ok((metrics, outcome))
 }

@@ -124,6 +124,12 @@ enum Command {
         /// Print JSON (keys: joints, links, mass_matrix, gravity_torque, free_acceleration, ...).
         #[arg(long)]
         json: bool,
+        /// Which link inertias are repaired: off, degenerate or all (as plant.inertia_repair).
+        #[arg(long, value_enum, default_value_t = RepairArg::Degenerate)]
+        inertia_repair: RepairArg,
+        /// Relative floor of the principal moments (as plant.inertia_floor).
+        #[arg(long, default_value_t = tddob_sim::robot::inertia::DEFAULT_INERTIA_FLOOR)]
+        inertia_floor: f64,
     },
     /// The paper's Section 3: every plant scene under every DOB variant, as a table.
     Paper {
@@ -140,6 +146,14 @@ enum Command {
         #[arg(long)]
         no_recording: bool,
     },
+}
+
+/// `--inertia-repair`.
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+enum RepairArg {
+    Off,
+    Degenerate,
+    All,
 }
 
 /// `-j N`, or the number of cores.
@@ -190,6 +204,11 @@ fn run(cli: Cli) -> Result<Done, Error> {
             }
             let failed = outcomes.iter().filter(|o| o.is_failure()).count();
             println!("{} passed, {failed} failed", outcomes.len() - failed);
+            if let Some(bad) = outcomes.iter().find(|o| o.is_bad_input()) {
+                if let check::Status::Failed(message) = &bad.status {
+                    return Err(Error::Usage(message.clone()));
+                }
+            }
             Ok(if failed > 0 {
                 Done::Regressions
             } else {
@@ -222,10 +241,16 @@ fn run(cli: Cli) -> Result<Done, Error> {
                     viewer,
                 },
             )?;
+            for w in &report.metrics.warnings {
+                eprintln!("warning: {w}");
+            }
+            let figure = |v: Option<f64>| v.map_or_else(|| "–".to_string(), |v| format!("{v:.3e}"));
             for (joint, m) in &report.metrics.joints {
                 println!(
-                    "{joint}: rms|e| {:.3e}, steady-state e {:.3e}, peak |tau| {:.3e}",
-                    m.windows["all"].rms_error, m.steady_state_error, m.peak_torque
+                    "{joint}: rms|e| {}, steady-state e {}, peak |tau| {:.3e}",
+                    figure(m.windows.get("all").and_then(|w| w.rms_error)),
+                    figure(m.steady_state_error),
+                    m.peak_torque
                 );
             }
             println!("wrote {}", report.out.display());
@@ -283,8 +308,23 @@ fn run(cli: Cli) -> Result<Done, Error> {
             locked,
             q,
             json,
+            inertia_repair,
+            inertia_floor,
         } => {
-            let report = inspect::inspect(&urdf, &package_paths, &locked, &q)?;
+            if !(inertia_floor > 0.0 && inertia_floor < 1.0) {
+                return Err(Error::Usage(format!(
+                    "--inertia-floor {inertia_floor}: must be > 0 and < 1"
+                )));
+            }
+            let inertia = tddob_sim::robot::InertiaPolicy {
+                repair: match inertia_repair {
+                    RepairArg::Off => tddob_sim::robot::InertiaRepair::Off,
+                    RepairArg::Degenerate => tddob_sim::robot::InertiaRepair::Degenerate,
+                    RepairArg::All => tddob_sim::robot::InertiaRepair::All,
+                },
+                floor: inertia_floor,
+            };
+            let report = inspect::inspect(&urdf, &package_paths, &locked, &q, inertia)?;
             if json {
                 println!(
                     "{}",
@@ -321,12 +361,26 @@ fn main() -> ExitCode {
     }) {
         eprintln!("warning: no Ctrl-C handler ({e}); an interrupt will lose unflushed output");
     }
-    match run(cli) {
-        Ok(Done::Ok) => ExitCode::SUCCESS,
-        Ok(Done::Regressions) => ExitCode::from(1),
-        Err(e) => {
+    // A panic is a bug, but the user still gets one line and exit code 2, never a backtrace
+    // dump; the default hook would print "panicked at" first.
+    std::panic::set_hook(Box::new(|_| {}));
+    match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| run(cli))) {
+        Ok(Ok(Done::Ok)) => ExitCode::SUCCESS,
+        Ok(Ok(Done::Regressions)) => ExitCode::from(1),
+        Ok(Err(e)) => {
             eprintln!("error: {e}");
             ExitCode::from(e.exit_code())
+        }
+        Err(payload) => {
+            let what = payload
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| payload.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "unknown cause".into());
+            eprintln!(
+                "error: internal error ({what}); the input reached a case tddob does not check yet: please report it with the scene"
+            );
+            ExitCode::from(2)
         }
     }
 }

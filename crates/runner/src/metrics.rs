@@ -17,24 +17,25 @@ pub struct WindowMetrics {
     pub end: f64,
     /// Samples in the window.
     pub samples: usize,
-    /// RMS of e = q_ref − q, rad (m).
-    pub rms_error: f64,
-    /// max |e|, rad (m).
-    pub max_abs_error: f64,
+    /// RMS of e = q_ref − q, rad (m); `null` when the window holds no sample (a run that
+    /// ended before it), never 0.
+    pub rms_error: Option<f64>,
+    /// max |e|, rad (m); `null` likewise.
+    pub max_abs_error: Option<f64>,
 }
 
 /// The figures of one joint.
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 pub struct JointMetrics {
     pub windows: BTreeMap<String, WindowMetrics>,
-    /// Mean e over the last 10 % of the run, rad (m).
-    pub steady_state_error: f64,
+    /// Mean e over the last 10 % of the run, rad (m); `null` for a run that ended before.
+    pub steady_state_error: Option<f64>,
     /// max |τ| applied, N·m (N).
     pub peak_torque: f64,
     /// Fraction of samples at the torque limit.
     pub saturated_fraction: f64,
-    /// RMS of d̂ − d_lumped after switch-on, N·m (N).
-    pub rms_estimation_error: f64,
+    /// RMS of d̂ − d_lumped after switch-on, N·m (N); `null` when the run ended before.
+    pub rms_estimation_error: Option<f64>,
     /// max |q̇|, rad/s (m/s).
     pub peak_velocity: f64,
     /// The URDF velocity limit, if any, and the fraction of samples above it.
@@ -62,17 +63,20 @@ pub struct Metrics {
     pub peak_contact_force: f64,
     /// Warnings raised while building the experiment.
     pub warnings: Vec<String>,
+    /// The TD-DOB's predicted contraction `I − M⁻¹M̂` at q0 and at each payload attach.
+    #[serde(default)]
+    pub contraction: Vec<crate::experiment::contraction::Contraction>,
     pub joints: BTreeMap<String, JointMetrics>,
 }
 
 impl Metrics {
-    /// The largest `f` of window `window` over the joints (a joint without it counts as NaN,
-    /// which the maximum skips).
-    pub fn worst_joint(&self, window: &str, f: fn(&WindowMetrics) -> f64) -> f64 {
+    /// The largest `f` of window `window` over the joints that have a value there; `None`
+    /// when none has.
+    pub fn worst_joint(&self, window: &str, f: fn(&WindowMetrics) -> Option<f64>) -> Option<f64> {
         self.joints
             .values()
-            .map(|j| j.windows.get(window).map_or(f64::NAN, f))
-            .fold(0.0, f64::max)
+            .filter_map(|j| j.windows.get(window).and_then(f))
+            .reduce(f64::max)
     }
 }
 
@@ -99,13 +103,10 @@ impl RowSink for MetricsSink {
     }
 }
 
-fn rms(values: impl Iterator<Item = f64>) -> f64 {
+/// RMS of the values; `None` for none.
+fn rms(values: impl Iterator<Item = f64>) -> Option<f64> {
     let (sum, n) = values.fold((0.0, 0usize), |(s, n), v| (s + v * v, n + 1));
-    if n == 0 {
-        0.0
-    } else {
-        (sum / n as f64).sqrt()
-    }
+    (n > 0).then(|| (sum / n as f64).sqrt())
 }
 
 impl MetricsSink {
@@ -119,7 +120,7 @@ impl MetricsSink {
             .zip(&self.rows)
             .zip(&experiment.velocity_limits)
             .map(|((name, rows), velocity_limit)| {
-                let error = |r: &JointRow| r.q_ref - r.q;
+                let error = |r: &JointRow| r.e;
                 let in_window = |start: f64, end: f64| {
                     self.times
                         .iter()
@@ -137,7 +138,7 @@ impl MetricsSink {
                             end: *end,
                             samples: e.len(),
                             rms_error: rms(e.iter().copied()),
-                            max_abs_error: e.iter().fold(0.0, |m, v| m.max(v.abs())),
+                            max_abs_error: e.iter().map(|v| v.abs()).reduce(f64::max),
                         };
                         (w.clone(), m)
                     })
@@ -145,7 +146,8 @@ impl MetricsSink {
                 let tail: Vec<f64> = in_window(tail_start, f64::INFINITY).map(error).collect();
                 let metrics = JointMetrics {
                     windows,
-                    steady_state_error: tail.iter().sum::<f64>() / tail.len().max(1) as f64,
+                    steady_state_error: (!tail.is_empty())
+                        .then(|| tail.iter().sum::<f64>() / tail.len() as f64),
                     peak_torque: rows.iter().fold(0.0, |m, r| m.max(r.tau.abs())),
                     saturated_fraction: rows.iter().filter(|r| r.saturated).count() as f64
                         / rows.len().max(1) as f64,
@@ -176,6 +178,7 @@ impl MetricsSink {
             interrupted_at: outcome.interrupted,
             peak_contact_force: self.peak_contact_force,
             warnings: experiment.warnings.clone(),
+            contraction: experiment.contraction.clone(),
             joints,
         }
     }

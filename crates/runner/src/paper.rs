@@ -171,7 +171,7 @@ pub fn run(options: &PaperOptions) -> Result<Vec<PaperRow>, Error> {
                 joint
                     .windows
                     .get(name)
-                    .map(|w| w.max_abs_error)
+                    .and_then(|w| w.max_abs_error)
                     .ok_or_else(|| Error::Scene {
                         file: file.clone(),
                         field: format!("metrics.windows.{name}"),

@@ -42,7 +42,7 @@ type Signal = (&'static str, &'static str, fn(&JointRow) -> f64);
 pub const SIGNALS: [Signal; 7] = [
     ("tracking/q", "y", |r| r.q),
     ("tracking/q_ref", "r", |r| r.q_ref),
-    ("error/e", "e", |r| r.q_ref - r.q),
+    ("error/e", "e", |r| r.e),
     ("torque/tau", "u", |r| r.tau),
     ("disturbance/d_hat", "d_hat", |r| r.d_hat),
     ("disturbance/d_lumped", "d", |r| r.d_lumped),
@@ -199,6 +199,39 @@ impl RerunSink {
         self.rec
             .flush_blocking()
             .map_err(|e| recording_error(&self.path, e))
+    }
+}
+
+/// How long a live viewer has to accept a connection before the run goes on without it.
+const VIEWER_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(1);
+
+/// The viewer a run streams to. A malformed `--connect` URL is an error (before anything is
+/// written); a viewer that does not accept a connection within [`VIEWER_TIMEOUT`] is a
+/// warning and the run writes its files alone: the file outputs never depend on a viewer, and
+/// a stream to nobody would block the run once Rerun's buffer is full.
+pub fn reachable_viewer(viewer: &Viewer, warnings: &mut Vec<String>) -> Result<Viewer, Error> {
+    let Viewer::Connect(url) = viewer else {
+        return Ok(viewer.clone());
+    };
+    let uri: ProxyUri = url.parse().map_err(|e| {
+        Error::Usage(format!(
+            "--connect {url}: not a viewer URL ({e}); expected e.g. rerun+http://127.0.0.1:9876/proxy"
+        ))
+    })?;
+    let origin = &uri.origin;
+    let address = format!("{}:{}", origin.host, origin.port);
+    let reachable = std::net::ToSocketAddrs::to_socket_addrs(&address)
+        .map(|mut addresses| {
+            addresses.any(|a| std::net::TcpStream::connect_timeout(&a, VIEWER_TIMEOUT).is_ok())
+        })
+        .unwrap_or(false);
+    if reachable {
+        Ok(viewer.clone())
+    } else {
+        warnings.push(format!(
+            "--connect {url}: no viewer answers at {address}; the run writes its files without streaming"
+        ));
+        Ok(Viewer::None)
     }
 }
 

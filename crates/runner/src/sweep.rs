@@ -93,6 +93,30 @@ pub struct SweepRow {
     pub metrics: BTreeMap<String, f64>,
 }
 
+/// What a summary belongs to: `merge` joins only shards of one sweep.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+pub struct SweepHeader {
+    /// The scene file.
+    pub scene: PathBuf,
+    /// SHA-256 of the scene text and the fixed overrides.
+    pub scene_hash: String,
+    /// The fixed overrides of every run.
+    pub overrides: Vec<String>,
+    /// The grid: `(key, values)` per axis, first axis slowest.
+    pub grid: Vec<(String, Vec<String>)>,
+    /// `[i, n]` for a shard, `None` for the whole grid.
+    pub shard: Option<(usize, usize)>,
+    /// True when Ctrl-C stopped the sweep: `runs` holds the runs that finished.
+    pub interrupted: bool,
+}
+
+/// `summary.json`.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+pub struct Summary {
+    pub sweep: SweepHeader,
+    pub runs: Vec<SweepRow>,
+}
+
 /// Options of a sweep.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SweepOptions {
@@ -107,6 +131,7 @@ pub struct SweepOptions {
 
 fn run_one(
     options: &SweepOptions,
+    dir: &Path,
     run: usize,
     values: &[(String, String)],
 ) -> Result<SweepRow, Error> {
@@ -114,7 +139,7 @@ fn run_one(
     overrides.extend(values.iter().map(|(k, v)| format!("{k}={v}")));
     let run_options = RunOptions {
         overrides,
-        out: options.out.join(format!("run{run:05}")),
+        out: dir.join(format!("run{run:05}")),
         recording: false,
         viewer: Viewer::None,
     };
@@ -123,50 +148,103 @@ fn run_one(
         run,
         values: values.iter().cloned().collect(),
         diverged: metrics.diverged,
-        max_abs_error: (!metrics.diverged).then(|| metrics.worst_joint("all", |w| w.max_abs_error)),
-        rms_error: (!metrics.diverged).then(|| metrics.worst_joint("all", |w| w.rms_error)),
+        max_abs_error: (!metrics.diverged)
+            .then(|| metrics.worst_joint("all", |w| w.max_abs_error))
+            .flatten(),
+        rms_error: (!metrics.diverged)
+            .then(|| metrics.worst_joint("all", |w| w.rms_error))
+            .flatten(),
         metrics: flatten(&metrics),
     })
 }
 
-/// Runs the sweep (or its shard) and writes `summary.json` and `summary.csv` into `out`.
+/// Runs the sweep (or its shard) and writes `summary.json` and `summary.csv` into `out` (a
+/// staged folder: an older sweep there is replaced whole, never mixed with this one). Ctrl-C
+/// stops starting runs; the summary of those that finished is written, marked interrupted.
 pub fn run(options: &SweepOptions) -> Result<Vec<SweepRow>, Error> {
     if options.grid.is_empty() {
         return Err(Error::Usage(
             "--grid: give at least one key=v1,v2,... axis".into(),
         ));
     }
+    for (i, axis) in options.grid.iter().enumerate() {
+        if options.grid[..i].iter().any(|a| a.key == axis.key) {
+            return Err(Error::Usage(format!(
+                "--grid {}: the key is given twice; put every value in one --grid",
+                axis.key
+            )));
+        }
+    }
+    let text = tddob_sim::robot::read_text(&options.scene, crate::scene::MAX_SCENE_BYTES)
+        .map_err(|e| Error::io(&options.scene, format!("cannot read scene: {e}")))?;
+    let mut header = SweepHeader {
+        scene: options.scene.clone(),
+        scene_hash: crate::scene::hash(&text, &options.overrides),
+        overrides: options.overrides.clone(),
+        grid: options
+            .grid
+            .iter()
+            .map(|a| (a.key.clone(), a.values.clone()))
+            .collect(),
+        shard: options.shard,
+        interrupted: false,
+    };
     let mut runs = combinations(&options.grid);
     if let Some((i, n)) = options.shard {
         runs.retain(|(index, _)| index % n == i);
     }
-    std::fs::create_dir_all(&options.out)
-        .map_err(|e| Error::io(&options.out, format!("cannot create output folder: {e}")))?;
+    let staged = crate::output::Staged::new(&options.out)?;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(options.jobs.max(1))
         .build()
         .map_err(|e| Error::Usage(format!("-j: {e}")))?;
     // indicatif draws to stderr only when it is a terminal.
     let progress = ProgressBar::new(runs.len() as u64);
-    let rows: Result<Vec<SweepRow>, Error> = pool.install(|| {
+    let results: Vec<Result<SweepRow, Error>> = pool.install(|| {
         runs.par_iter()
             .map(|(run, values)| {
-                let row = run_one(options, *run, values);
+                if crate::experiment::INTERRUPT.load(std::sync::atomic::Ordering::Relaxed) {
+                    return Err(Error::Interrupted {
+                        scene: options.scene.clone(),
+                        time: 0.0,
+                    });
+                }
+                let row = run_one(options, staged.path(), *run, values);
                 progress.inc(1);
                 row
             })
             .collect()
     });
     progress.finish_and_clear();
-    let rows = rows?;
-    write_summary(&options.out, &rows)?;
-    Ok(rows)
+    let mut rows = Vec::new();
+    let mut interrupt = None;
+    for result in results {
+        match result {
+            Ok(row) => rows.push(row),
+            Err(e @ Error::Interrupted { .. }) => interrupt = Some(e),
+            Err(e) => return Err(e),
+        }
+    }
+    header.interrupted = interrupt.is_some();
+    write_summary(
+        staged.path(),
+        &Summary {
+            sweep: header,
+            runs: rows.clone(),
+        },
+    )?;
+    staged.commit()?;
+    match interrupt {
+        Some(e) => Err(e),
+        None => Ok(rows),
+    }
 }
 
 /// Writes `summary.json` and `summary.csv` (one row per run, grid values then figures).
-pub fn write_summary(out: &Path, rows: &[SweepRow]) -> Result<(), Error> {
+pub fn write_summary(out: &Path, summary: &Summary) -> Result<(), Error> {
+    let rows = &summary.runs;
     let json_path = out.join("summary.json");
-    let json = serde_json::to_string_pretty(rows).expect("rows serialise");
+    let json = serde_json::to_string_pretty(summary).expect("summary serialises");
     std::fs::write(&json_path, json + "\n").map_err(|e| Error::io(&json_path, e))?;
     let csv_path = out.join("summary.csv");
     let mut writer = csv::Writer::from_path(&csv_path).map_err(|e| Error::io(&csv_path, e))?;
@@ -199,28 +277,78 @@ pub fn write_summary(out: &Path, rows: &[SweepRow]) -> Result<(), Error> {
     writer.flush().map_err(|e| Error::io(&csv_path, e))
 }
 
-/// Joins the `summary.json` of shard folders into one summary in `out`, ordered by run.
+/// Joins the `summary.json` of the shards of one sweep into one summary in `out`, ordered by
+/// run. Shards of different sweeps (scene, overrides, grid or shard count), interrupted
+/// shards, a shard given twice and missing shards are errors.
 pub fn merge(shards: &[PathBuf], out: &Path) -> Result<Vec<SweepRow>, Error> {
     if shards.is_empty() {
         return Err(Error::Usage("merge: name the shard folders".into()));
     }
-    let mut rows = Vec::new();
+    let mut parts: Vec<(PathBuf, Summary)> = Vec::new();
     for dir in shards {
         let path = dir.join("summary.json");
         let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
-        let part: Vec<SweepRow> = serde_json::from_str(&text)
+        let part: Summary = serde_json::from_str(&text)
             .map_err(|e| Error::io(&path, format!("not a sweep summary: {e}")))?;
-        rows.extend(part);
+        parts.push((path, part));
     }
-    rows.sort_by_key(|r| r.run);
-    if let Some(w) = rows.windows(2).find(|w| w[0].run == w[1].run) {
+    let (first_path, first) = &parts[0];
+    let Some((_, count)) = first.sweep.shard else {
+        return Err(Error::io(
+            first_path,
+            "is a whole sweep, not a shard (--shard i/n)",
+        ));
+    };
+    let mut seen = vec![false; count];
+    let mut rows = Vec::new();
+    for (path, part) in &parts {
+        let h = &part.sweep;
+        let same = h.scene_hash == first.sweep.scene_hash
+            && h.overrides == first.sweep.overrides
+            && h.grid == first.sweep.grid
+            && h.shard.map(|s| s.1) == Some(count);
+        if !same {
+            return Err(Error::io(
+                path,
+                format!(
+                    "belongs to another sweep than {} (scene, overrides, grid or shard count differ)",
+                    first_path.display()
+                ),
+            ));
+        }
+        if h.interrupted {
+            return Err(Error::io(path, "is an interrupted shard: run it again"));
+        }
+        let i = h.shard.map_or(0, |s| s.0);
+        if std::mem::replace(&mut seen[i], true) {
+            return Err(Error::io(path, format!("shard {i}/{count} is given twice")));
+        }
+        rows.extend(part.runs.iter().cloned());
+    }
+    let missing: Vec<String> = (0..count)
+        .filter(|&i| !seen[i])
+        .map(|i| format!("{i}/{count}"))
+        .collect();
+    if !missing.is_empty() {
         return Err(Error::Usage(format!(
-            "merge: run {} appears in two shards",
-            w[0].run
+            "merge: shards {} are missing",
+            missing.join(", ")
         )));
     }
-    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
-    write_summary(out, &rows)?;
+    rows.sort_by_key(|r| r.run);
+    let staged = crate::output::Staged::new(out)?;
+    let header = SweepHeader {
+        shard: None,
+        ..first.sweep.clone()
+    };
+    write_summary(
+        staged.path(),
+        &Summary {
+            sweep: header,
+            runs: rows.clone(),
+        },
+    )?;
+    staged.commit()?;
     Ok(rows)
 }
 

@@ -16,6 +16,19 @@ pub use linear::{LinearPlantModel, LinearPlantState};
 pub use profile::TorqueProfile;
 pub use robot::{LoadOptions, RobotError, RobotModel};
 
+/// `t` moved onto the grid `k·step` when it lies within 1e-6 steps of a grid point, computed as
+/// `k as f64 * step` — the same product that gives a plant's clock after `k` steps — so an event
+/// set for 2.0 s happens at the sample 2.0 s, not one later because `2000 × 0.001` summed up is
+/// 1.99999999999989. Infinite and off-grid times are returned as they are.
+pub fn on_grid(t: f64, step: f64) -> f64 {
+    let k = (t / step).round();
+    if t.is_finite() && (t / step - k).abs() < 1e-6 {
+        k * step
+    } else {
+        t
+    }
+}
+
 /// What the sensors of one joint read at a sample. SI units: rad or m, N·m or N.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct JointState {
@@ -108,5 +121,27 @@ impl<P: Plant + ?Sized> Plant for Box<P> {
 
     fn arm_mut(&mut self) -> Option<&mut Arm> {
         (**self).arm_mut()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::on_grid;
+
+    #[test]
+    fn an_event_on_the_grid_is_the_clock_after_that_many_steps() {
+        for step in [1e-3, 1e-4, 0.01, 0.003, 0.1] {
+            let mut summed = 0.0;
+            for k in 1..=20_000u32 {
+                summed += step;
+                let clock = on_grid(summed, step);
+                assert_eq!(clock, f64::from(k) * step, "step {step}, k {k}");
+                // An event set at k·step, as a person writes it, falls on that same sample.
+                let written: f64 = format!("{:.6}", f64::from(k) * step).parse().unwrap();
+                assert_eq!(on_grid(written, step), clock, "step {step}, k {k}");
+            }
+        }
+        assert_eq!(on_grid(f64::INFINITY, 1e-3), f64::INFINITY);
+        assert_eq!(on_grid(0.0005, 1e-3), 0.0005);
     }
 }

@@ -81,7 +81,7 @@ impl LinearPlantModel {
             v += h / 6.0 * (k1.1 + 2.0 * k2.1 + 2.0 * k3.1 + k4.1);
         }
         *state = LinearPlantState {
-            time: t0 + duration,
+            time: crate::on_grid(t0 + duration, duration),
             position: q,
             velocity: v,
             torque,

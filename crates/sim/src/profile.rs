@@ -16,6 +16,29 @@ pub enum TorqueProfile {
 }
 
 impl TorqueProfile {
+    /// The profile with its start and end on the grid of `step` (see [`crate::on_grid`]).
+    pub fn on_grid(self, step: f64) -> Self {
+        let snap = |t| crate::on_grid(t, step);
+        match self {
+            TorqueProfile::Step { start, end, value } => TorqueProfile::Step {
+                start: snap(start),
+                end: snap(end),
+                value,
+            },
+            TorqueProfile::Sine {
+                start,
+                amplitude,
+                frequency,
+                phase,
+            } => TorqueProfile::Sine {
+                start: snap(start),
+                amplitude,
+                frequency,
+                phase,
+            },
+        }
+    }
+
     /// τ_ext of this term at time `t` (s).
     pub fn at(&self, t: f64) -> f64 {
         match *self {

@@ -1,259 +1,68 @@
-//! The robot model read from a URDF: links, joints and shapes, immutable once loaded.
-//!
-//! Built on `urdf-rs`, with what the stock Rapier loader gets wrong done right: `package://`
-//! URIs are resolved (a mesh that is not found is an error naming it), `<inertial><origin rpy>`
-//! is honoured, `<dynamics>` and effort/velocity limits are kept, and every field that is
-//! ignored or changed is listed in [`RobotModel::warnings`].
+//! The URDF loader: urdf-rs's document checked element by element into a [`RobotModel`].
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use nalgebra::{Isometry3, Matrix3, Translation3, Unit, UnitQuaternion, Vector3};
 
-/// Why a URDF could not be loaded. Each names the file and the element.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum RobotError {
-    #[error("{}: cannot read URDF: {message}", path.display())]
-    Io { path: PathBuf, message: String },
-    #[error("{}: malformed URDF: {message}", path.display())]
-    Parse { path: PathBuf, message: String },
-    #[error("{}: {element}: {message}", path.display())]
-    Invalid {
-        path: PathBuf,
-        /// e.g. `joint panda_joint1` or `link panda_link3 collision 0`.
-        element: String,
-        message: String,
-    },
-}
+use super::inertia;
+use super::{
+    Geometry, Inertial, JointKind, JointModel, LinkModel, LoadOptions, RobotError, RobotModel,
+    Shape,
+};
 
-/// How a joint moves.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum JointKind {
-    Revolute,
-    /// A revolute joint without limits.
-    Continuous,
-    Prismatic,
-    Fixed,
-}
-
-/// One URDF joint.
-#[derive(Clone, Debug, PartialEq)]
-pub struct JointModel {
-    pub name: String,
-    pub kind: JointKind,
-    /// Parent and child link indices into [`RobotModel::links`].
-    pub parent: usize,
-    pub child: usize,
-    /// Pose of the joint (= child link) frame in the parent link frame at q = 0.
-    pub origin: Isometry3<f64>,
-    /// Unit axis in the joint frame.
-    pub axis: Unit<Vector3<f64>>,
-    /// [lower, upper], rad or m; `None` for no limit.
-    pub limits: Option<[f64; 2]>,
-    /// |τ| limit, N·m or N; `None` for none.
-    pub effort_limit: Option<f64>,
-    /// |q̇| limit, rad/s or m/s; `None` for none.
-    pub velocity_limit: Option<f64>,
-    /// Viscous damping, N·m·s/rad (N·s/m).
-    pub damping: f64,
-    /// Coulomb friction, N·m (N).
-    pub friction: f64,
-    /// A movable joint held at this position by the load options.
-    pub locked_at: Option<f64>,
-}
-
-impl JointModel {
-    /// True for a joint that is a degree of freedom of the simulation.
-    pub fn is_dof(&self) -> bool {
-        self.kind != JointKind::Fixed && self.locked_at.is_none()
-    }
-
-    /// The child frame in the parent frame at joint position `q`.
-    pub fn transform(&self, q: f64) -> Isometry3<f64> {
-        let motion = match self.kind {
-            JointKind::Revolute | JointKind::Continuous => Isometry3::from_parts(
-                Translation3::identity(),
-                UnitQuaternion::from_axis_angle(&self.axis, q),
-            ),
-            JointKind::Prismatic => Isometry3::from_parts(
-                Translation3::from(self.axis.into_inner() * q),
-                UnitQuaternion::identity(),
-            ),
-            JointKind::Fixed => Isometry3::identity(),
-        };
-        self.origin * motion
-    }
-}
-
-/// Mass properties of a link, in the link frame.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Inertial {
-    /// kg.
-    pub mass: f64,
-    /// Centre of mass, m.
-    pub com: Vector3<f64>,
-    /// Inertia about the centre of mass, axes of the link frame, kg·m².
-    pub inertia: Matrix3<f64>,
-}
-
-/// A collision or visual geometry.
-#[derive(Clone, Debug, PartialEq)]
-pub enum Geometry {
-    /// Full edge lengths, m.
-    Box {
-        size: Vector3<f64>,
-    },
-    Sphere {
-        radius: f64,
-    },
-    /// Along local z.
-    Cylinder {
-        radius: f64,
-        length: f64,
-    },
-    Capsule {
-        radius: f64,
-        length: f64,
-    },
-    /// A resolved, existing mesh file and its scale.
-    Mesh {
-        path: PathBuf,
-        scale: Vector3<f64>,
-    },
-}
-
-/// A geometry placed in its link frame.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Shape {
-    pub origin: Isometry3<f64>,
-    pub geometry: Geometry,
-}
-
-/// One URDF link.
-#[derive(Clone, Debug, PartialEq)]
-pub struct LinkModel {
-    pub name: String,
-    pub inertial: Option<Inertial>,
-    pub visuals: Vec<Shape>,
-    pub collisions: Vec<Shape>,
-}
-
-/// A robot as loaded: links and joints in URDF order.
-#[derive(Clone, Debug, PartialEq)]
-pub struct RobotModel {
-    pub name: String,
-    /// The URDF file.
-    pub source: PathBuf,
-    pub links: Vec<LinkModel>,
-    pub joints: Vec<JointModel>,
-    /// Index of the root link (bolted to the world).
-    pub root: usize,
-    /// Fields that were ignored or changed while loading.
+pub(super) struct Loader<'a> {
+    pub path: &'a Path,
+    pub options: &'a LoadOptions,
     pub warnings: Vec<String>,
 }
 
-/// What the loader needs besides the URDF.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct LoadOptions {
-    /// Folders searched for `package://NAME/...`: `DIR/NAME/...`, or `DIR/...` when `DIR` is
-    /// named `NAME`. The URDF's ancestor folders and `ROS_PACKAGE_PATH` are searched after.
-    pub package_paths: Vec<PathBuf>,
-    /// Movable joints held fixed at a position (rad or m), e.g. a gripper's fingers.
-    pub locked: BTreeMap<String, f64>,
-}
-
-impl RobotModel {
-    /// The degrees of freedom: movable, unlocked joints in URDF order.
-    pub fn dofs(&self) -> impl Iterator<Item = &JointModel> {
-        self.joints.iter().filter(|j| j.is_dof())
-    }
-
-    /// Names of the degrees of freedom.
-    pub fn dof_names(&self) -> Vec<String> {
-        self.dofs().map(|j| j.name.clone()).collect()
-    }
-
-    /// Index of the link called `name`.
-    pub fn link_index(&self, name: &str) -> Option<usize> {
-        self.links.iter().position(|l| l.name == name)
-    }
-
-    /// Sum of link masses, kg.
-    pub fn total_mass(&self) -> f64 {
-        self.links
-            .iter()
-            .filter_map(|l| l.inertial)
-            .map(|i| i.mass)
-            .sum()
-    }
-
-    /// Link frames in the root frame at the DOF positions `q` (DOF order); locked joints at
-    /// their lock position.
-    pub fn forward_kinematics(&self, q: &[f64]) -> Vec<Isometry3<f64>> {
-        let mut poses = vec![Isometry3::identity(); self.links.len()];
-        let mut done = vec![false; self.links.len()];
-        done[self.root] = true;
-        let positions: BTreeMap<&str, f64> = self
-            .dofs()
-            .map(|j| j.name.as_str())
-            .zip(q.iter().copied())
-            .collect();
-        // Joints may come in any order: sweep until every reachable link is placed.
-        let mut progress = true;
-        while progress {
-            progress = false;
-            for j in &self.joints {
-                if done[j.parent] && !done[j.child] {
-                    let q = j
-                        .locked_at
-                        .or_else(|| positions.get(j.name.as_str()).copied())
-                        .unwrap_or(0.0);
-                    poses[j.child] = poses[j.parent] * j.transform(q);
-                    done[j.child] = true;
-                    progress = true;
-                }
-            }
-        }
-        poses
-    }
-}
-
-/// Reads and checks a URDF.
-pub fn load(path: &Path, options: &LoadOptions) -> Result<RobotModel, RobotError> {
-    let text = std::fs::read_to_string(path).map_err(|e| RobotError::Io {
-        path: path.to_path_buf(),
-        message: e.to_string(),
-    })?;
-    parse(&text, path, options)
-}
-
-/// Parses and checks URDF text; `path` names it in errors and anchors relative mesh paths.
-pub fn parse(text: &str, path: &Path, options: &LoadOptions) -> Result<RobotModel, RobotError> {
-    let urdf = urdf_rs::read_from_string(text).map_err(|e| RobotError::Parse {
-        path: path.to_path_buf(),
-        message: e.to_string(),
-    })?;
-    Loader {
-        path,
-        options,
-        warnings: Vec::new(),
-    }
-    .build(&urdf)
-}
-
-struct Loader<'a> {
-    path: &'a Path,
-    options: &'a LoadOptions,
-    warnings: Vec<String>,
-}
-
-fn isometry(pose: &urdf_rs::Pose) -> Isometry3<f64> {
+/// A pose with every number finite.
+fn isometry(pose: &urdf_rs::Pose) -> Result<Isometry3<f64>, String> {
     let [x, y, z] = pose.xyz.0;
     let [r, p, yaw] = pose.rpy.0;
-    Isometry3::from_parts(
+    if pose.xyz.0.iter().chain(&pose.rpy.0).any(|v| !v.is_finite()) {
+        return Err(format!(
+            "<origin xyz=\"{x} {y} {z}\" rpy=\"{r} {p} {yaw}\"> has a non-finite number"
+        ));
+    }
+    Ok(Isometry3::from_parts(
         Translation3::new(x, y, z),
         UnitQuaternion::from_euler_angles(r, p, yaw),
-    )
+    ))
+}
+
+/// Accepts a finite length > 0.
+fn length(name: &str, value: f64) -> Result<f64, String> {
+    if value.is_finite() && value > 0.0 {
+        Ok(value)
+    } else {
+        Err(format!("{name} must be finite and > 0, got {value}"))
+    }
+}
+
+/// True when a relative path climbs above its start with `..` (or is absolute).
+fn escapes(relative: &str) -> bool {
+    let mut depth = 0i32;
+    for c in Path::new(relative).components() {
+        match c {
+            std::path::Component::ParentDir => depth -= 1,
+            std::path::Component::Normal(_) => depth += 1,
+            std::path::Component::CurDir => {}
+            _ => return true,
+        }
+        if depth < 0 {
+            return true;
+        }
+    }
+    false
+}
+
+/// A mimic follower and its coupling `q = multiplier·q_leader + offset`.
+struct Mimic<'u> {
+    leader: &'u str,
+    multiplier: f64,
+    offset: f64,
 }
 
 impl Loader<'_> {
@@ -265,7 +74,7 @@ impl Loader<'_> {
         }
     }
 
-    fn build(mut self, urdf: &urdf_rs::Robot) -> Result<RobotModel, RobotError> {
+    pub fn build(mut self, urdf: &urdf_rs::Robot) -> Result<RobotModel, RobotError> {
         let index: BTreeMap<&str, usize> = urdf
             .links
             .iter()
@@ -274,6 +83,10 @@ impl Loader<'_> {
             .collect();
         if index.len() != urdf.links.len() {
             return Err(self.invalid("robot", "two links share a name"));
+        }
+        let mut names = std::collections::BTreeSet::new();
+        if let Some(j) = urdf.joints.iter().find(|j| !names.insert(j.name.as_str())) {
+            return Err(self.invalid(format!("joint {}", j.name), "two joints share this name"));
         }
         for name in self.options.locked.keys() {
             if !urdf.joints.iter().any(|j| &j.name == name) {
@@ -287,11 +100,12 @@ impl Loader<'_> {
             .iter()
             .map(|l| self.link(l))
             .collect::<Result<Vec<_>, _>>()?;
-        let joints = urdf
+        let mut joints = urdf
             .joints
             .iter()
             .map(|j| self.joint(j, &index))
             .collect::<Result<Vec<_>, _>>()?;
+        self.hold_mimic_joints(urdf, &mut joints)?;
         let root = self.root(&links, &joints)?;
         let model = RobotModel {
             name: urdf.name.clone(),
@@ -352,14 +166,23 @@ impl Loader<'_> {
         if local.iter().any(|v| !v.is_finite()) {
             return Err(self.invalid(element, "inertia has a non-finite entry"));
         }
-        let origin = isometry(&i.origin);
+        let origin =
+            isometry(&i.origin).map_err(|m| self.invalid(format!("{element} inertial"), m))?;
         // The tensor is given in the inertial frame (origin rpy): rotate it into the link frame.
         let r = origin.rotation.to_rotation_matrix();
-        let inertial = (mass > 0.0).then(|| Inertial {
-            mass,
-            com: origin.translation.vector,
-            inertia: r.matrix() * local * r.matrix().transpose(),
-        });
+        let com = origin.translation.vector;
+        let mut inertia = r.matrix() * local * r.matrix().transpose();
+        if mass > 0.0 {
+            match inertia::check(mass, &com, &inertia, &self.options.inertia) {
+                Ok(None) => {}
+                Ok(Some(repair)) => {
+                    self.warnings.push(format!("{element}: {}", repair.message));
+                    inertia = repair.inertia;
+                }
+                Err(message) => return Err(self.invalid(element, message)),
+            }
+        }
+        let inertial = (mass > 0.0).then_some(Inertial { mass, com, inertia });
         let visuals = link
             .visual
             .iter()
@@ -399,26 +222,47 @@ impl Loader<'_> {
         geometry: &urdf_rs::Geometry,
     ) -> Result<Shape, RobotError> {
         use urdf_rs::Geometry as G;
+        let checked = |name: &str, v: f64| length(name, v).map_err(|m| self.invalid(element, m));
         let geometry = match geometry {
-            G::Box { size } => Geometry::Box {
-                size: Vector3::from(size.0),
+            G::Box { size } => {
+                for (axis, v) in ["x", "y", "z"].iter().zip(size.0) {
+                    checked(&format!("box size {axis}"), v)?;
+                }
+                Geometry::Box {
+                    size: Vector3::from(size.0),
+                }
+            }
+            G::Sphere { radius } => Geometry::Sphere {
+                radius: checked("sphere radius", *radius)?,
             },
-            G::Sphere { radius } => Geometry::Sphere { radius: *radius },
             G::Cylinder { radius, length } => Geometry::Cylinder {
-                radius: *radius,
-                length: *length,
+                radius: checked("cylinder radius", *radius)?,
+                length: checked("cylinder length", *length)?,
             },
             G::Capsule { radius, length } => Geometry::Capsule {
-                radius: *radius,
-                length: *length,
+                radius: checked("capsule radius", *radius)?,
+                length: checked("capsule length", *length)?,
             },
-            G::Mesh { filename, scale } => Geometry::Mesh {
-                path: self.resolve(element, filename)?,
-                scale: scale.map_or_else(|| Vector3::new(1.0, 1.0, 1.0), |s| Vector3::from(s.0)),
-            },
+            G::Mesh { filename, scale } => {
+                let scale =
+                    scale.map_or_else(|| Vector3::new(1.0, 1.0, 1.0), |s| Vector3::from(s.0));
+                if scale.iter().any(|v| !v.is_finite() || *v == 0.0) {
+                    return Err(self.invalid(
+                        element,
+                        format!(
+                            "mesh scale must be finite and non-zero, got {scale:?}",
+                            scale = scale.as_slice()
+                        ),
+                    ));
+                }
+                Geometry::Mesh {
+                    path: self.resolve(element, filename)?,
+                    scale,
+                }
+            }
         };
         Ok(Shape {
-            origin: isometry(origin),
+            origin: isometry(origin).map_err(|m| self.invalid(element, m))?,
             geometry,
         })
     }
@@ -428,6 +272,12 @@ impl Loader<'_> {
         let base = self.path.parent().unwrap_or(Path::new("."));
         let candidates: Vec<PathBuf> = if let Some(rest) = uri.strip_prefix("package://") {
             let (package, relative) = rest.split_once('/').unwrap_or((rest, ""));
+            if escapes(relative) {
+                return Err(self.invalid(
+                    element,
+                    format!("mesh `{uri}` leaves its package folder: package:// paths stay inside the package"),
+                ));
+            }
             let ros: Vec<PathBuf> = std::env::var_os("ROS_PACKAGE_PATH")
                 .map(|p| std::env::split_paths(&p).collect())
                 .unwrap_or_default();
@@ -491,36 +341,34 @@ impl Loader<'_> {
             }
         };
         let locked_at = self.options.locked.get(&joint.name).copied();
-        if let Some(mimic) = &joint.mimic {
-            if locked_at.is_none() && kind != JointKind::Fixed {
+        // A fixed joint has no axis: exporters write `<axis xyz="0 0 0"/>` and ROS, Pinocchio
+        // and MuJoCo accept it.
+        let axis = if kind == JointKind::Fixed {
+            Vector3::x_axis()
+        } else {
+            let axis = Vector3::from(joint.axis.xyz.0);
+            if axis.iter().any(|v| !v.is_finite()) {
                 return Err(self.invalid(
                     element,
-                    format!(
-                        "<mimic joint=\"{}\"> is not supported; lock the joint (scene: robot.locked_joints, inspect: --lock)",
-                        mimic.joint
-                    ),
+                    format!("axis {:?} has a non-finite entry", axis.as_slice()),
+                ));
+            }
+            Unit::try_new(axis, 1e-12)
+                .ok_or_else(|| self.invalid(&element, "axis has zero length"))?
+        };
+        let l = &joint.limit;
+        let limits = match kind {
+            JointKind::Revolute | JointKind::Prismatic => self.limits(&element, l)?,
+            _ => None,
+        };
+        for (name, value) in [("effort", l.effort), ("velocity", l.velocity)] {
+            if kind != JointKind::Fixed && (value.is_nan() || value < 0.0) {
+                return Err(self.invalid(
+                    element,
+                    format!("limit {name} must be >= 0 (0 for none), got {value}"),
                 ));
             }
         }
-        let axis = Vector3::from(joint.axis.xyz.0);
-        let axis = Unit::try_new(axis, 1e-12)
-            .ok_or_else(|| self.invalid(&element, "axis has zero length"))?;
-        let l = &joint.limit;
-        let limits = match kind {
-            JointKind::Revolute | JointKind::Prismatic if l.lower == l.upper => {
-                self.warnings.push(format!(
-                    "{element}: limit lower == upper ({}) read as no limit",
-                    l.lower
-                ));
-                None
-            }
-            JointKind::Revolute | JointKind::Prismatic
-                if l.lower.is_finite() || l.upper.is_finite() =>
-            {
-                Some([l.lower, l.upper])
-            }
-            _ => None,
-        };
         let positive = |v: f64| (v.is_finite() && v > 0.0).then_some(v);
         let (effort_limit, velocity_limit) = if kind == JointKind::Fixed {
             (None, None)
@@ -541,7 +389,7 @@ impl Loader<'_> {
             self.warnings
                 .push(format!("{element}: <safety_controller> ignored"));
         }
-        if joint.mimic.is_some() {
+        if joint.mimic.is_some() && locked_at.is_some() {
             self.warnings
                 .push(format!("{element}: <mimic> ignored (joint locked)"));
         }
@@ -550,7 +398,7 @@ impl Loader<'_> {
             kind,
             parent,
             child,
-            origin: isometry(&joint.origin),
+            origin: isometry(&joint.origin).map_err(|m| self.invalid(&element, m))?,
             axis,
             limits,
             effort_limit,
@@ -559,6 +407,85 @@ impl Loader<'_> {
             friction,
             locked_at,
         })
+    }
+
+    /// A revolute or prismatic joint's `[lower, upper]`: `None` when both are infinite or equal
+    /// (read as no limit, with a warning); lower > upper or NaN is an error.
+    fn limits(
+        &mut self,
+        element: &str,
+        l: &urdf_rs::JointLimit,
+    ) -> Result<Option<[f64; 2]>, RobotError> {
+        if l.lower.is_nan() || l.upper.is_nan() || l.lower > l.upper {
+            return Err(self.invalid(
+                element,
+                format!(
+                    "limit needs lower <= upper, got lower = {}, upper = {}",
+                    l.lower, l.upper
+                ),
+            ));
+        }
+        if l.lower == l.upper {
+            self.warnings.push(format!(
+                "{element}: limit lower == upper ({}) read as no limit",
+                l.lower
+            ));
+            return Ok(None);
+        }
+        Ok((l.lower.is_finite() || l.upper.is_finite()).then_some([l.lower, l.upper]))
+    }
+
+    /// Holds every mimic joint the user did not lock, and its leader, at the leader's initial
+    /// position: Rapier 0.36 has no exact joint coupling in reduced coordinates, and a leader
+    /// that moved without its follower would not be the URDF's mechanism. `M(q)`, `g(q)` are
+    /// then exact for the held configuration (Pinocchio's `buildReducedModel` of the same locks).
+    fn hold_mimic_joints(
+        &mut self,
+        urdf: &urdf_rs::Robot,
+        joints: &mut [JointModel],
+    ) -> Result<(), RobotError> {
+        let position =
+            |joints: &[JointModel], name: &str| joints.iter().position(|j| j.name == name);
+        let mut held = Vec::new();
+        for (f, joint) in urdf.joints.iter().enumerate() {
+            let Some(m) = &joint.mimic else { continue };
+            if joints[f].kind == JointKind::Fixed || self.options.locked.contains_key(&joint.name) {
+                continue;
+            }
+            let mimic = Mimic {
+                leader: &m.joint,
+                multiplier: m.multiplier.unwrap_or(1.0),
+                offset: m.offset.unwrap_or(0.0),
+            };
+            let element = format!("joint {} <mimic>", joint.name);
+            if !(mimic.multiplier.is_finite() && mimic.offset.is_finite()) {
+                return Err(self.invalid(element, "multiplier and offset must be finite"));
+            }
+            let l = position(joints, mimic.leader).ok_or_else(|| {
+                self.invalid(&element, format!("unknown leader joint `{}`", mimic.leader))
+            })?;
+            let leader_at = joints[l].locked_at.unwrap_or_else(|| {
+                self.options
+                    .initial
+                    .get(mimic.leader)
+                    .copied()
+                    .unwrap_or_else(|| joints[l].default_position())
+            });
+            joints[l].locked_at = Some(leader_at);
+            let at = mimic.multiplier * leader_at + mimic.offset;
+            joints[f].locked_at = Some(at);
+            held.push(format!(
+                "{} at {at} (mimics {} at {leader_at})",
+                joint.name, mimic.leader
+            ));
+        }
+        if !held.is_empty() {
+            self.warnings.push(format!(
+                "mimic joints held with their leaders at the initial position (Rapier has no exact joint coupling; list them in plant.locked_joints to choose): {}",
+                held.join(", ")
+            ));
+        }
+        Ok(())
     }
 
     /// Every DOF must move some mass: its child and the links fixed to it.

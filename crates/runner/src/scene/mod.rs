@@ -4,11 +4,16 @@
 //! checked field by field, and never changes while the experiment runs.
 
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use serde::Deserialize;
 
 use crate::error::Error;
+
+pub mod check;
+mod parse;
+
+pub use parse::{hash, load, parse, MAX_SCENE_BYTES};
 
 /// One experiment.
 #[derive(Clone, Debug, Deserialize, PartialEq)]
@@ -48,26 +53,35 @@ pub struct Scene {
 
 /// The plant under control.
 #[derive(Clone, Debug, Deserialize, PartialEq)]
-#[serde(tag = "type", rename_all = "kebab-case", deny_unknown_fields)]
+#[serde(
+    tag = "type",
+    rename_all = "kebab-case",
+    expecting = "a plant table with type = \"linear\" or \"urdf\""
+)]
 pub enum PlantSpec {
     /// `1/(m s² + b s + k)`, one joint.
-    Linear {
-        /// Joint name used in outputs.
-        joint: String,
-        /// m, kg.
-        mass: f64,
-        /// b, N·s/m.
-        #[serde(default)]
-        damping: f64,
-        /// k, N/m.
-        #[serde(default)]
-        stiffness: f64,
-        /// Initial position, m.
-        #[serde(default)]
-        initial_position: f64,
-    },
+    Linear(LinearPlantSpec),
     /// A URDF arm simulated by Rapier.
     Urdf(Box<UrdfSpec>),
+}
+
+/// The paper's linear plant.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct LinearPlantSpec {
+    /// Joint name used in outputs.
+    pub joint: String,
+    /// m, kg.
+    pub mass: f64,
+    /// b, N·s/m.
+    #[serde(default)]
+    pub damping: f64,
+    /// k, N/m.
+    #[serde(default)]
+    pub stiffness: f64,
+    /// Initial position, m.
+    #[serde(default)]
+    pub initial_position: f64,
 }
 
 /// A URDF arm and its physics settings.
@@ -108,6 +122,29 @@ pub struct UrdfSpec {
     /// Turn a prismatic joint into the paper plant `m q̈ + b q̇ + k q = τ`.
     #[serde(default)]
     pub linear: Option<LinearJointSpec>,
+    /// Which link inertias the loader repairs (see the README, "Bring your own arm").
+    #[serde(default)]
+    pub inertia_repair: InertiaRepairSpec,
+    /// Relative floor of the principal moments of inertia.
+    #[serde(default = "default_inertia_floor")]
+    pub inertia_floor: f64,
+}
+
+/// `plant.inertia_repair`.
+#[derive(Clone, Copy, Debug, Default, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum InertiaRepairSpec {
+    /// Degenerate or impossible tensors are errors.
+    Off,
+    /// Degenerate tensors are raised to the floor; impossible ones are errors.
+    #[default]
+    Degenerate,
+    /// Impossible tensors are repaired too.
+    All,
+}
+
+fn default_inertia_floor() -> f64 {
+    tddob_sim::robot::inertia::DEFAULT_INERTIA_FLOOR
 }
 
 /// The paper plant on a prismatic joint of a URDF arm.
@@ -162,7 +199,12 @@ pub struct PayloadSpec {
 
 /// A static obstacle.
 #[derive(Clone, Debug, Deserialize, PartialEq)]
-#[serde(tag = "shape", rename_all = "kebab-case", deny_unknown_fields)]
+#[serde(
+    tag = "shape",
+    rename_all = "kebab-case",
+    deny_unknown_fields,
+    expecting = "an obstacle table with shape = \"box\", \"sphere\" or \"cylinder\""
+)]
 pub enum ObstacleSpec {
     Box {
         /// Half extents, m.
@@ -227,7 +269,12 @@ pub struct SensorSpec {
 
 /// A joint's reference trajectory; each gives q_ref, q̇_ref and q̈_ref.
 #[derive(Clone, Debug, Deserialize, PartialEq)]
-#[serde(tag = "type", rename_all = "kebab-case", deny_unknown_fields)]
+#[serde(
+    tag = "type",
+    rename_all = "kebab-case",
+    deny_unknown_fields,
+    expecting = "a reference table with type = \"hold\", \"step\", \"sine\" or \"min-jerk\""
+)]
 pub enum ReferenceSpec {
     /// Constant `value`.
     Hold { value: f64 },
@@ -303,6 +350,15 @@ impl Variant {
         }
     }
 
+    /// True for the variants with a disturbance observer (explicit or, for the high-gain form,
+    /// implicit).
+    pub fn has_observer(self) -> bool {
+        !matches!(
+            self,
+            Variant::Pd | Variant::PdGravity | Variant::ComputedTorque
+        )
+    }
+
     /// True for the references that use the simulator's model.
     pub fn is_model_based(self) -> bool {
         matches!(self, Variant::PdGravity | Variant::ComputedTorque)
@@ -311,7 +367,7 @@ impl Variant {
 
 /// A number for every joint, or a table of numbers by joint name.
 #[derive(Clone, Debug, Deserialize, PartialEq)]
-#[serde(untagged)]
+#[serde(untagged, expecting = "a number, or a table of numbers by joint name")]
 pub enum PerJoint {
     All(f64),
     Each(BTreeMap<String, f64>),
@@ -320,7 +376,10 @@ pub enum PerJoint {
 /// The nominal inertia m̂: numbers as [`PerJoint`], or `"mass-matrix"` for the diagonal of the
 /// arm's joint-space mass matrix at the initial configuration.
 #[derive(Clone, Debug, Deserialize, PartialEq)]
-#[serde(untagged)]
+#[serde(
+    untagged,
+    expecting = "a number, a table of numbers by joint name, or \"mass-matrix\""
+)]
 pub enum NominalInertia {
     Given(PerJoint),
     Derived(DerivedInertia),
@@ -361,7 +420,12 @@ pub struct ControllerSpec {
 
 /// The Q filter on the estimate.
 #[derive(Clone, Copy, Debug, Default, Deserialize, PartialEq)]
-#[serde(tag = "type", rename_all = "kebab-case", deny_unknown_fields)]
+#[serde(
+    tag = "type",
+    rename_all = "kebab-case",
+    deny_unknown_fields,
+    expecting = "a Q filter table with type = \"identity\" or \"low-pass\""
+)]
 pub enum QFilterSpec {
     #[default]
     Identity,
@@ -386,7 +450,12 @@ pub enum DiscretisationSpec {
 
 /// One external disturbance torque on a joint.
 #[derive(Clone, Debug, Deserialize, PartialEq)]
-#[serde(tag = "type", rename_all = "kebab-case", deny_unknown_fields)]
+#[serde(
+    tag = "type",
+    rename_all = "kebab-case",
+    deny_unknown_fields,
+    expecting = "a disturbance table with type = \"step\" or \"sine\""
+)]
 pub enum DisturbanceSpec {
     /// `value` N·m from `start` to `end` (s).
     Step {
@@ -448,198 +517,5 @@ impl LoadedScene {
             field: field.into(),
             message: message.into(),
         }
-    }
-}
-
-/// Reads, overrides and checks a scene file.
-pub fn load(path: &Path, overrides: &[String]) -> Result<LoadedScene, Error> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::Io {
-        path: path.to_path_buf(),
-        message: format!("cannot read scene: {e}"),
-    })?;
-    parse(path, &text, overrides)
-}
-
-/// Parses scene text (from `path`, named in errors) with `key=value` overrides.
-pub fn parse(path: &Path, text: &str, overrides: &[String]) -> Result<LoadedScene, Error> {
-    let scene_error = |field: String, message: String| Error::Scene {
-        file: path.to_path_buf(),
-        field,
-        message,
-    };
-    let mut table: toml::Table = text
-        .parse()
-        .map_err(|e: toml::de::Error| scene_error("(syntax)".into(), syntax_message(&e, text)))?;
-    for assignment in overrides {
-        apply_override(&mut table, assignment)
-            .map_err(|m| scene_error(format!("--set {assignment}"), m))?;
-    }
-    let scene: Scene =
-        serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(|e| {
-            let field = e.path().to_string();
-            // The TOML deserialiser appends "in `table`" lines; the path already says where.
-            let message = e.inner().to_string();
-            let first = message
-                .lines()
-                .next()
-                .unwrap_or_default()
-                .trim()
-                .to_string();
-            scene_error(field, with_suggestion(first))
-        })?;
-    Ok(LoadedScene {
-        path: path.to_path_buf(),
-        scene,
-        hash: hash(text, overrides),
-    })
-}
-
-fn hash(text: &str, overrides: &[String]) -> String {
-    use sha2::{Digest, Sha256};
-    let mut h = Sha256::new();
-    h.update(text.as_bytes());
-    for o in overrides {
-        h.update(b"\n--set ");
-        h.update(o.as_bytes());
-    }
-    h.finalize().iter().map(|b| format!("{b:02x}")).collect()
-}
-
-/// A TOML syntax error as `line L, column C: message`.
-fn syntax_message(e: &toml::de::Error, text: &str) -> String {
-    let message = e.message().to_string();
-    match e.span() {
-        Some(span) => {
-            let before = &text[..span.start.min(text.len())];
-            let line = before.matches('\n').count() + 1;
-            let column = before.len() - before.rfind('\n').map_or(0, |i| i + 1) + 1;
-            format!("line {line}, column {column}: {message}")
-        }
-        None => message,
-    }
-}
-
-/// Adds "did you mean `x`?" to serde's "unknown field `y`, expected one of ..." messages.
-fn with_suggestion(message: String) -> String {
-    let Some(rest) = message.strip_prefix("unknown field `") else {
-        return message;
-    };
-    let Some((unknown, expected)) = rest.split_once('`') else {
-        return message;
-    };
-    let best = expected
-        .split('`')
-        .skip(1)
-        .step_by(2)
-        .map(|candidate| (strsim::jaro_winkler(unknown, candidate), candidate))
-        .filter(|(score, _)| *score > 0.8)
-        .max_by(|a, b| a.0.total_cmp(&b.0));
-    match best {
-        Some((_, candidate)) => format!("{message}; did you mean `{candidate}`?"),
-        None => message,
-    }
-}
-
-/// Applies one `dotted.key=value` override; the value is read as TOML (a number, boolean,
-/// array, inline table or quoted string) and otherwise taken as a bare string.
-fn apply_override(table: &mut toml::Table, assignment: &str) -> Result<(), String> {
-    let (key, raw) = assignment
-        .split_once('=')
-        .ok_or_else(|| "expected key=value".to_string())?;
-    let value = format!("v = {raw}")
-        .parse::<toml::Table>()
-        .ok()
-        .and_then(|mut t| t.remove("v"))
-        .unwrap_or_else(|| toml::Value::String(raw.to_string()));
-    let parts: Vec<&str> = key.trim().split('.').collect();
-    if parts.iter().any(|p| p.is_empty()) {
-        return Err(format!("`{key}` is not a dotted key"));
-    }
-    let (last, parents) = parts.split_last().expect("split yields at least one part");
-    let mut node = table;
-    for part in parents {
-        let entry = node
-            .entry(part.to_string())
-            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
-        node = entry
-            .as_table_mut()
-            .ok_or_else(|| format!("`{part}` is not a table"))?;
-    }
-    node.insert(last.to_string(), value);
-    Ok(())
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    const MINIMAL: &str = r#"
-duration = 1.0
-control_period = 0.01
-[plant]
-type = "linear"
-joint = "x"
-mass = 1.0
-[controller]
-variant = "td-delayed"
-kp = 100.0
-kd = 20.0
-nominal_inertia = 1.0
-"#;
-
-    fn field_of(e: Error) -> String {
-        match e {
-            Error::Scene { field, .. } => field,
-            other => panic!("expected a scene error, got {other}"),
-        }
-    }
-
-    #[test]
-    fn minimal_scene_parses_with_defaults() {
-        let s = parse(Path::new("m.toml"), MINIMAL, &[]).unwrap();
-        assert_eq!(s.name(), "m");
-        assert_eq!(s.scene.controller.q_filter, QFilterSpec::Identity);
-        assert_eq!(s.scene.controller.switch_on_time, 0.0);
-    }
-
-    #[test]
-    fn overrides_replace_and_add_values() {
-        let set = [
-            "controller.kp=49".to_string(),
-            "controller.variant=pd".to_string(),
-            "controller.q_filter={type=\"low-pass\", order=2, bandwidth=30.0}".to_string(),
-        ];
-        let s = parse(Path::new("m.toml"), MINIMAL, &set).unwrap().scene;
-        assert_eq!(s.controller.kp, PerJoint::All(49.0));
-        assert_eq!(s.controller.variant, Variant::Pd);
-        assert!(matches!(
-            s.controller.q_filter,
-            QFilterSpec::LowPass { order: 2, .. }
-        ));
-    }
-
-    #[test]
-    fn unknown_field_is_named_with_a_suggestion() {
-        let e = parse(Path::new("m.toml"), MINIMAL, &["controller.kpp=1".into()]).unwrap_err();
-        let text = e.to_string();
-        assert!(text.contains("m.toml"), "{text}");
-        assert!(text.contains("did you mean `kp`"), "{text}");
-    }
-
-    #[test]
-    fn wrong_type_names_the_field() {
-        let e = parse(Path::new("m.toml"), MINIMAL, &["duration=\"long\"".into()]).unwrap_err();
-        assert_eq!(field_of(e), "duration");
-    }
-
-    #[test]
-    fn syntax_errors_carry_line_and_column() {
-        let e = parse(
-            Path::new("m.toml"),
-            "duration = 1.0\ncontrol_period = = 2\n",
-            &[],
-        )
-        .unwrap_err();
-        assert!(e.to_string().contains("line 2, column"), "{e}");
     }
 }

@@ -1,0 +1,169 @@
+//! The controller of a scene: m̂ (given or from the URDF's mass matrix), torque limits, and one
+//! discretised law per joint.
+
+use super::contraction::inertia_ratio_eigenvalues;
+use tddob_control::{
+    AccelerationSource, Compensation, Controller, Discretisation, JointLaw, PdGains, QFilter,
+};
+use tddob_sim::Plant;
+
+use super::build::known_joint;
+use crate::error::Error;
+use crate::scene::{
+    ControllerSpec, DerivedInertia, DiscretisationSpec, LoadedScene, NominalInertia, PerJoint,
+    QFilterSpec, Variant,
+};
+
+/// m̂ per joint: given, or `α·diag(M(q0))` with `α = 2/(λ_min + λ_max)` of `M⁻¹·diag(M)`, the
+/// scale that minimises the spectral radius of `I − M⁻¹M̂`, the per-period contraction of the
+/// multi-joint TD-DOB (the paper's `0 < m̂ < 2m` in matrix form; see [`super::contraction`]).
+/// The norm `‖I − M⁻¹M̂‖ < 1` is sufficient but, for a strongly coupled M, too strict to be met
+/// by any diagonal M̂.
+pub(super) fn nominal_inertia(
+    scene: &LoadedScene,
+    joints: &[String],
+    plant: &dyn Plant,
+) -> Result<Vec<f64>, Error> {
+    let field = "controller.nominal_inertia";
+    // The URDF's M(q0) and its inverse, for an arm.
+    let mass = plant.arm().map(|a| a.nominal_dynamics().0);
+    let m_inv = mass.clone().and_then(|m| m.try_inverse());
+    let m_hat = match (&scene.scene.controller.nominal_inertia, &mass, &m_inv) {
+        (NominalInertia::Given(v), _, _) => per_joint(scene, joints, field, v)?,
+        (NominalInertia::Derived(DerivedInertia::MassMatrix), Some(m), Some(m_inv)) => {
+            let diagonal: Vec<f64> = m.diagonal().iter().copied().collect();
+            let e = inertia_ratio_eigenvalues(m_inv, &diagonal);
+            let alpha = 2.0 / (e[0] + e[e.len() - 1]);
+            diagonal.iter().map(|d| alpha * d).collect()
+        }
+        (NominalInertia::Derived(_), _, _) => {
+            return Err(scene.error(
+                field,
+                "\"mass-matrix\" needs a URDF plant with an invertible M(q0); give numbers",
+            ))
+        }
+    };
+    let scale = scene.scene.controller.nominal_scale;
+    Ok(m_hat.iter().map(|m| m * scale).collect())
+}
+
+/// |τ| limits: the scene's, else the URDF effort limits, else none.
+pub(super) fn torque_limits(
+    scene: &LoadedScene,
+    joints: &[String],
+    plant: &dyn Plant,
+) -> Result<Vec<f64>, Error> {
+    match (&scene.scene.controller.torque_limit, plant.arm()) {
+        (Some(l), _) => per_joint(scene, joints, "controller.torque_limit", l),
+        (None, Some(arm)) => Ok(arm
+            .model
+            .dofs()
+            .map(|j| j.effort_limit.unwrap_or(f64::INFINITY))
+            .collect()),
+        (None, None) => Ok(vec![f64::INFINITY; joints.len()]),
+    }
+}
+
+/// One value per joint from a number or a table by joint name.
+fn per_joint(
+    scene: &LoadedScene,
+    joints: &[String],
+    field: &str,
+    value: &PerJoint,
+) -> Result<Vec<f64>, Error> {
+    match value {
+        PerJoint::All(v) => Ok(vec![*v; joints.len()]),
+        PerJoint::Each(table) => {
+            for name in table.keys() {
+                known_joint(scene, joints, &format!("{field}.{name}"), name)?;
+            }
+            joints
+                .iter()
+                .map(|j| {
+                    table
+                        .get(j)
+                        .copied()
+                        .ok_or_else(|| scene.error(field, format!("no value for joint `{j}`")))
+                })
+                .collect()
+        }
+    }
+}
+
+fn compensation(variant: Variant, q_filter: QFilter) -> Compensation {
+    let observer = |acceleration| Compensation::Observer {
+        q_filter,
+        acceleration,
+    };
+    match variant {
+        Variant::Pd => Compensation::None,
+        Variant::InverseModel => observer(AccelerationSource::FilteredVelocity),
+        Variant::TdIdeal => observer(AccelerationSource::MeasuredDisturbance),
+        Variant::TdDelayed => observer(AccelerationSource::DelayedAcceleration),
+        Variant::TdDirect => observer(AccelerationSource::MeasuredAcceleration),
+        Variant::TdHighGain => Compensation::HighGain,
+        Variant::PdGravity | Variant::ComputedTorque => Compensation::None,
+    }
+}
+
+fn q_filter(spec: &QFilterSpec) -> QFilter {
+    match *spec {
+        QFilterSpec::Identity => QFilter::Identity,
+        QFilterSpec::LowPass {
+            order,
+            bandwidth,
+            discretisation,
+        } => QFilter::LowPass {
+            order,
+            bandwidth,
+            discretisation: match discretisation {
+                DiscretisationSpec::Exact => Discretisation::Exact,
+                DiscretisationSpec::Tustin => Discretisation::Tustin,
+            },
+        },
+    }
+}
+
+pub(super) fn build_controller(
+    scene: &LoadedScene,
+    joints: &[String],
+    spec: &ControllerSpec,
+    m_hat: &[f64],
+    limit: &[f64],
+    wraps: &[bool],
+) -> Result<Controller, Error> {
+    let kp = per_joint(scene, joints, "controller.kp", &spec.kp)?;
+    let kd = per_joint(scene, joints, "controller.kd", &spec.kd)?;
+    if spec.variant == Variant::TdHighGain && spec.q_filter != QFilterSpec::Identity {
+        return Err(scene.error(
+            "controller.q_filter",
+            "the high-gain form is the TD-DOB with Q = 1; use type = \"identity\"",
+        ));
+    }
+    let q = q_filter(&spec.q_filter);
+    let mut models = Vec::with_capacity(joints.len());
+    for (i, joint) in joints.iter().enumerate() {
+        let law = JointLaw {
+            gains: PdGains {
+                kp: kp[i],
+                kd: kd[i],
+            },
+            nominal_inertia: m_hat[i],
+            torque_limit: limit[i],
+            compensation: compensation(spec.variant, q),
+            switch_on_time: tddob_sim::on_grid(spec.switch_on_time, scene.scene.control_period),
+            switch_on_ramp: spec.switch_on_ramp,
+            wraps_position: wraps[i],
+        };
+        let model = law.discretise(scene.scene.control_period).map_err(|e| {
+            let field = if e.parameter == "control_period" {
+                e.parameter.to_string()
+            } else {
+                format!("controller.{} (joint `{joint}`)", e.parameter)
+            };
+            scene.error(field, e.message)
+        })?;
+        models.push(model);
+    }
+    Ok(Controller { joints: models })
+}

@@ -1,0 +1,296 @@
+//! The plant of a scene: a linear plant or a Rapier arm, with its disturbances and instruments.
+
+use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3};
+use tddob_sim::robot::{InertiaPolicy, InertiaRepair, Inertial, LoadOptions};
+use tddob_sim::{
+    Arm, ArmOptions, Instrumented, LinearPlant, LinearPlantModel, LinearPlantState, Obstacle,
+    ObstacleShape, Plant, ScheduledPayload, SensorNoise, TorqueProfile, WrenchPulse,
+};
+
+use super::build::known_joint;
+use crate::error::Error;
+use crate::scene::{
+    DisturbanceSpec, InertiaRepairSpec, LinearPlantSpec, LoadedScene, ObstacleSpec, PlantSpec,
+    UrdfSpec,
+};
+
+pub(super) fn build_plant(scene: &LoadedScene) -> Result<Box<dyn Plant>, Error> {
+    let s = &scene.scene;
+    let plant: Box<dyn Plant> = match &s.plant {
+        PlantSpec::Linear(LinearPlantSpec {
+            joint,
+            mass,
+            damping,
+            stiffness,
+            initial_position,
+        }) => {
+            let disturbance = disturbances(scene, std::slice::from_ref(joint))?
+                .into_iter()
+                .map(|(_, profile)| profile.on_grid(s.control_period))
+                .collect();
+            for (section, empty) in [
+                ("payload", s.payload.is_empty()),
+                ("obstacle", s.obstacle.is_empty()),
+                ("wrench", s.wrench.is_empty()),
+            ] {
+                if !empty {
+                    return Err(scene.error(section, "needs a URDF plant"));
+                }
+            }
+            let model = LinearPlantModel {
+                joint: joint.clone(),
+                mass: *mass,
+                damping: *damping,
+                stiffness: *stiffness,
+                disturbance,
+            };
+            model.validate().map_err(|e| sim_error(scene, e))?;
+            Box::new(LinearPlant {
+                model,
+                state: LinearPlantState {
+                    position: *initial_position,
+                    ..LinearPlantState::default()
+                },
+            })
+        }
+        PlantSpec::Urdf(spec) => Box::new(build_arm(scene, spec)?),
+    };
+    let sensors = &s.sensors;
+    let noise = SensorNoise {
+        position: sensors.position_noise,
+        velocity: sensors.velocity_noise,
+        acceleration: sensors.acceleration_noise,
+    };
+    let instrumented = Instrumented::new(plant, noise, sensors.actuation_delay, sensors.seed)
+        .map_err(|e| match e {
+            tddob_sim::SimError::Parameter { field, message } => {
+                let field = field.replace("noise.", "").to_string() + "_noise";
+                scene.error(format!("sensors.{field}"), message)
+            }
+            other => sim_error(scene, other),
+        })?;
+    Ok(Box::new(instrumented))
+}
+
+fn isometry(position: &[f64; 3], rpy: &[f64; 3]) -> Isometry3<f64> {
+    Isometry3::from_parts(
+        Translation3::new(position[0], position[1], position[2]),
+        UnitQuaternion::from_euler_angles(rpy[0], rpy[1], rpy[2]),
+    )
+}
+
+/// Builds the Rapier arm of a scene with its disturbances.
+fn build_arm(scene: &LoadedScene, spec: &UrdfSpec) -> Result<Arm, Error> {
+    let s = &scene.scene;
+    let base = scene.path.parent().unwrap_or(std::path::Path::new("."));
+    let model = tddob_sim::robot::load(
+        &base.join(&spec.urdf),
+        &LoadOptions {
+            package_paths: spec.package_paths.iter().map(|p| base.join(p)).collect(),
+            locked: spec.locked_joints.clone(),
+            initial: spec.initial_position.clone(),
+            inertia: InertiaPolicy {
+                repair: match spec.inertia_repair {
+                    InertiaRepairSpec::Off => InertiaRepair::Off,
+                    InertiaRepairSpec::Degenerate => InertiaRepair::Degenerate,
+                    InertiaRepairSpec::All => InertiaRepair::All,
+                },
+                floor: spec.inertia_floor,
+            },
+        },
+    )?;
+    let ratio = s.control_period / spec.physics_dt;
+    if (ratio - ratio.round()).abs() > 1e-9 * ratio {
+        return Err(scene.error(
+            "control_period",
+            format!(
+                "{} s is not a whole multiple of plant.physics_dt = {} s",
+                s.control_period, spec.physics_dt
+            ),
+        ));
+    }
+    let options = ArmOptions {
+        dt: spec.physics_dt,
+        solver_iterations: spec.solver_iterations,
+        gravity: Vector3::from(spec.gravity),
+        ideal_joints: spec.ideal_joints,
+        base_pose: isometry(&spec.base_position, &spec.base_rpy),
+        colliders: spec.colliders,
+        mass_scale: spec.mass_scale,
+    };
+    let mut arm = Arm::new(model, options).map_err(|e| sim_error(scene, e))?;
+    let joints = arm.joint_names();
+    let mut q0: Vec<f64> = arm.model.dofs().map(|j| j.default_position()).collect();
+    for (name, value) in &spec.initial_position {
+        // A mimic joint or its leader is held where the loader put it: from this very value.
+        let held = arm
+            .model
+            .joints
+            .iter()
+            .any(|j| &j.name == name && j.locked_at.is_some());
+        if held {
+            continue;
+        }
+        known_joint(
+            scene,
+            &joints,
+            &format!("plant.initial_position.{name}"),
+            name,
+        )?;
+        q0[arm.dof_index(name).expect("known joint")] = *value;
+    }
+    arm.set_state(&q0, &vec![0.0; joints.len()]);
+    if let Some(linear) = &spec.linear {
+        known_joint(scene, &joints, "plant.linear.joint", &linear.joint)?;
+        let dof = arm.dof_index(&linear.joint).expect("known joint");
+        arm.set_linear_plant(dof, linear.mass, linear.damping, linear.stiffness)
+            .map_err(|e| sim_error(scene, e))?;
+    }
+    for (dof, profile) in disturbances(scene, &joints)? {
+        arm.add_torque_profile(dof, profile);
+    }
+    let link = |field: String, name: &str, arm: &Arm| {
+        arm.model.link_index(name).ok_or_else(|| {
+            let names: Vec<&str> = arm.model.links.iter().map(|l| l.name.as_str()).collect();
+            scene.error(
+                field,
+                format!("unknown link `{name}`; the links are {}", names.join(", ")),
+            )
+        })
+    };
+    for (i, p) in s.payload.iter().enumerate() {
+        let field = format!("payload[{i}]");
+        let l = link(format!("{field}.link"), &p.link, &arm)?;
+        arm.schedule_payload(ScheduledPayload {
+            link: l,
+            inertial: Inertial {
+                mass: p.mass,
+                com: Vector3::from(p.com),
+                inertia: Matrix3::from_diagonal(&Vector3::from(p.inertia)),
+            },
+            attach: p.attach,
+            detach: p.detach,
+        });
+    }
+    for o in &s.obstacle {
+        arm.add_obstacle(&obstacle(o));
+    }
+    for (i, w) in s.wrench.iter().enumerate() {
+        let l = link(format!("wrench[{i}].link"), &w.link, &arm)?;
+        arm.add_wrench(WrenchPulse {
+            link: l,
+            force: Vector3::from(w.force),
+            torque: Vector3::from(w.torque),
+            start: w.start,
+            end: w.end,
+        });
+    }
+    Ok(arm)
+}
+
+fn obstacle(spec: &ObstacleSpec) -> Obstacle {
+    match spec {
+        ObstacleSpec::Box {
+            half_extents,
+            position,
+            rpy,
+            friction,
+        } => Obstacle {
+            shape: ObstacleShape::Box {
+                half_extents: Vector3::from(*half_extents),
+            },
+            pose: isometry(position, rpy),
+            friction: *friction,
+        },
+        ObstacleSpec::Sphere {
+            radius,
+            position,
+            friction,
+        } => Obstacle {
+            shape: ObstacleShape::Sphere { radius: *radius },
+            pose: isometry(position, &[0.0; 3]),
+            friction: *friction,
+        },
+        ObstacleSpec::Cylinder {
+            radius,
+            length,
+            position,
+            rpy,
+            friction,
+        } => Obstacle {
+            shape: ObstacleShape::Cylinder {
+                radius: *radius,
+                length: *length,
+            },
+            pose: isometry(position, rpy),
+            friction: *friction,
+        },
+    }
+}
+
+/// A plant error as a scene error on the `plant` table (or the URDF's own error).
+fn sim_error(scene: &LoadedScene, e: tddob_sim::SimError) -> Error {
+    match e {
+        tddob_sim::SimError::Parameter { field, message } => {
+            scene.error(format!("plant.{field}"), message)
+        }
+        tddob_sim::SimError::Robot(e) => Error::Robot(e),
+    }
+}
+
+/// The scene's disturbance torques as (joint index in `joints`, profile); unknown joints are
+/// errors naming the entry.
+fn disturbances(
+    scene: &LoadedScene,
+    joints: &[String],
+) -> Result<Vec<(usize, TorqueProfile)>, Error> {
+    scene
+        .scene
+        .disturbance
+        .iter()
+        .enumerate()
+        .map(|(i, d)| {
+            let (target, profile) = torque_profile(d);
+            known_joint(scene, joints, &format!("disturbance[{i}].joint"), target)?;
+            let index = joints
+                .iter()
+                .position(|j| j == target)
+                .expect("known joint");
+            Ok((index, profile))
+        })
+        .collect()
+}
+
+/// The joint a disturbance acts on and its time profile.
+fn torque_profile(d: &DisturbanceSpec) -> (&str, TorqueProfile) {
+    match d {
+        DisturbanceSpec::Step {
+            joint,
+            start,
+            end,
+            value,
+        } => (
+            joint,
+            TorqueProfile::Step {
+                start: *start,
+                end: *end,
+                value: *value,
+            },
+        ),
+        DisturbanceSpec::Sine {
+            joint,
+            start,
+            amplitude,
+            frequency,
+            phase,
+        } => (
+            joint,
+            TorqueProfile::Sine {
+                start: *start,
+                amplitude: *amplitude,
+                frequency: *frequency,
+                phase: *phase,
+            },
+        ),
+    }
+}

@@ -1,0 +1,266 @@
+//! Reading a scene: TOML text, `--set` overrides on the tree, then the typed scene, with the
+//! failing field's path and "did you mean" suggestions in every error.
+
+use std::path::Path;
+
+use super::{check, LoadedScene, Scene};
+use crate::error::Error;
+
+/// Reads, overrides and checks a scene file.
+pub fn load(path: &Path, overrides: &[String]) -> Result<LoadedScene, Error> {
+    let text = tddob_sim::robot::read_text(path, MAX_SCENE_BYTES).map_err(|e| Error::Io {
+        path: path.to_path_buf(),
+        message: format!("cannot read scene: {e}"),
+    })?;
+    parse(path, &text, overrides)
+}
+
+/// Largest scene file read, bytes.
+pub const MAX_SCENE_BYTES: u64 = 1 << 20;
+
+/// Parses scene text (from `path`, named in errors) with `key=value` overrides.
+pub fn parse(path: &Path, text: &str, overrides: &[String]) -> Result<LoadedScene, Error> {
+    let scene_error = |field: String, message: String| Error::Scene {
+        file: path.to_path_buf(),
+        field,
+        message,
+    };
+    let mut table: toml::Table = text
+        .parse()
+        .map_err(|e: toml::de::Error| scene_error("(syntax)".into(), syntax_message(&e, text)))?;
+    for assignment in overrides {
+        apply_override(&mut table, assignment)
+            .map_err(|m| scene_error(format!("--set {assignment}"), m))?;
+    }
+    // Before the typed read, so a NaN is named by the field the user wrote (an untagged enum
+    // would otherwise report the last variant it tried).
+    check::finite_numbers(&table).map_err(|(field, message)| scene_error(field, message))?;
+    let plant = table.get("plant").cloned();
+    let scene: Scene =
+        serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(|e| {
+            let (field, message) = match (e.path().to_string().as_str(), plant) {
+                // Inside the tagged `plant` table serde loses the path: read the variant again.
+                ("plant", Some(plant)) => {
+                    plant_error(plant).unwrap_or(("plant".into(), e.inner().to_string()))
+                }
+                (path, _) => (path.to_string(), e.inner().to_string()),
+            };
+            scene_error(field, with_suggestion(first_line(&message)))
+        })?;
+    let loaded = LoadedScene {
+        path: path.to_path_buf(),
+        scene,
+        hash: hash(text, overrides),
+    };
+    check::ranges(&loaded)?;
+    Ok(loaded)
+}
+
+/// SHA-256 (hex) of a scene's text and its overrides.
+pub fn hash(text: &str, overrides: &[String]) -> String {
+    use sha2::{Digest, Sha256};
+    let mut h = Sha256::new();
+    h.update(text.as_bytes());
+    for o in overrides {
+        h.update(b"\n--set ");
+        h.update(o.as_bytes());
+    }
+    h.finalize().iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// The TOML deserialiser appends "in `table`" lines; the path already says where.
+fn first_line(message: &str) -> String {
+    message
+        .lines()
+        .next()
+        .unwrap_or_default()
+        .trim()
+        .to_string()
+}
+
+/// The failing field inside a `plant` table, read as the variant its `type` names.
+fn plant_error(plant: toml::Value) -> Option<(String, String)> {
+    fn inner<T: serde::de::DeserializeOwned>(value: toml::Value) -> Option<(String, String)> {
+        serde_path_to_error::deserialize::<_, T>(value)
+            .err()
+            .map(|e| (format!("plant.{}", e.path()), e.inner().to_string()))
+    }
+    let mut table = plant.as_table()?.clone();
+    let kind = table.remove("type")?;
+    match kind.as_str()? {
+        "linear" => inner::<super::LinearPlantSpec>(toml::Value::Table(table)),
+        "urdf" => inner::<super::UrdfSpec>(toml::Value::Table(table)),
+        _ => None,
+    }
+}
+
+/// A TOML syntax error as `line L, column C: message`.
+fn syntax_message(e: &toml::de::Error, text: &str) -> String {
+    let message = e.message().to_string();
+    match e.span() {
+        Some(span) => {
+            let before = &text[..span.start.min(text.len())];
+            let line = before.matches('\n').count() + 1;
+            let column = before.len() - before.rfind('\n').map_or(0, |i| i + 1) + 1;
+            format!("line {line}, column {column}: {message}")
+        }
+        None => message,
+    }
+}
+
+/// Adds "did you mean `x`?" to serde's "unknown field `y`, expected one of ..." messages.
+fn with_suggestion(message: String) -> String {
+    let Some(rest) = message.strip_prefix("unknown field `") else {
+        return message;
+    };
+    let Some((unknown, expected)) = rest.split_once('`') else {
+        return message;
+    };
+    let best = expected
+        .split('`')
+        .skip(1)
+        .step_by(2)
+        .map(|candidate| (strsim::jaro_winkler(unknown, candidate), candidate))
+        .filter(|(score, _)| *score > 0.8)
+        .max_by(|a, b| a.0.total_cmp(&b.0));
+    match best {
+        Some((_, candidate)) => format!("{message}; did you mean `{candidate}`?"),
+        None => message,
+    }
+}
+
+/// Applies one `dotted.key=value` override; the value is read as TOML (a number, boolean,
+/// array, inline table or quoted string) and otherwise taken as a bare string.
+fn apply_override(table: &mut toml::Table, assignment: &str) -> Result<(), String> {
+    let (key, raw) = assignment
+        .split_once('=')
+        .ok_or_else(|| "expected key=value".to_string())?;
+    let value = format!("v = {raw}")
+        .parse::<toml::Table>()
+        .ok()
+        .and_then(|mut t| t.remove("v"))
+        .unwrap_or_else(|| toml::Value::String(raw.to_string()));
+    let parts: Vec<&str> = key.trim().split('.').collect();
+    if parts.iter().any(|p| p.is_empty()) {
+        return Err(format!("`{key}` is not a dotted key"));
+    }
+    let (last, parents) = parts.split_last().expect("split yields at least one part");
+    // Walk to the parent: tables by key (created when missing), arrays of tables by index,
+    // so `payload.0.attach=2` reaches the first [[payload]].
+    let mut node = toml::Value::Table(std::mem::take(table));
+    let result = (|| {
+        let mut cursor = &mut node;
+        for part in parents {
+            cursor = match cursor {
+                toml::Value::Table(t) => t
+                    .entry(part.to_string())
+                    .or_insert_with(|| toml::Value::Table(toml::Table::new())),
+                toml::Value::Array(a) => {
+                    let len = a.len();
+                    part.parse::<usize>()
+                        .ok()
+                        .and_then(|i| a.get_mut(i))
+                        .ok_or_else(|| format!("`{part}` is not an index of a list of {len}"))?
+                }
+                _ => return Err(format!("`{part}` is not a table or list")),
+            };
+        }
+        match cursor {
+            toml::Value::Table(t) => {
+                t.insert(last.to_string(), value);
+                Ok(())
+            }
+            toml::Value::Array(a) => {
+                let len = a.len();
+                let slot = last
+                    .parse::<usize>()
+                    .ok()
+                    .and_then(|i| a.get_mut(i))
+                    .ok_or_else(|| format!("`{last}` is not an index of a list of {len}"))?;
+                *slot = value;
+                Ok(())
+            }
+            _ => Err(format!("`{key}` does not name a table entry")),
+        }
+    })();
+    if let toml::Value::Table(t) = node {
+        *table = t;
+    }
+    result
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::{PerJoint, QFilterSpec, Variant};
+
+    const MINIMAL: &str = r#"
+duration = 1.0
+control_period = 0.01
+[plant]
+type = "linear"
+joint = "x"
+mass = 1.0
+[controller]
+variant = "td-delayed"
+kp = 100.0
+kd = 20.0
+nominal_inertia = 1.0
+"#;
+
+    fn field_of(e: Error) -> String {
+        match e {
+            Error::Scene { field, .. } => field,
+            other => panic!("expected a scene error, got {other}"),
+        }
+    }
+
+    #[test]
+    fn minimal_scene_parses_with_defaults() {
+        let s = parse(Path::new("m.toml"), MINIMAL, &[]).unwrap();
+        assert_eq!(s.name(), "m");
+        assert_eq!(s.scene.controller.q_filter, QFilterSpec::Identity);
+        assert_eq!(s.scene.controller.switch_on_time, 0.0);
+    }
+
+    #[test]
+    fn overrides_replace_and_add_values() {
+        let set = [
+            "controller.kp=49".to_string(),
+            "controller.variant=pd".to_string(),
+            "controller.q_filter={type=\"low-pass\", order=2, bandwidth=30.0}".to_string(),
+        ];
+        let s = parse(Path::new("m.toml"), MINIMAL, &set).unwrap().scene;
+        assert_eq!(s.controller.kp, PerJoint::All(49.0));
+        assert_eq!(s.controller.variant, Variant::Pd);
+        assert!(matches!(
+            s.controller.q_filter,
+            QFilterSpec::LowPass { order: 2, .. }
+        ));
+    }
+
+    #[test]
+    fn unknown_field_is_named_with_a_suggestion() {
+        let e = parse(Path::new("m.toml"), MINIMAL, &["controller.kpp=1".into()]).unwrap_err();
+        let text = e.to_string();
+        assert!(text.contains("m.toml"), "{text}");
+        assert!(text.contains("did you mean `kp`"), "{text}");
+    }
+
+    #[test]
+    fn wrong_type_names_the_field() {
+        let e = parse(Path::new("m.toml"), MINIMAL, &["duration=\"long\"".into()]).unwrap_err();
+        assert_eq!(field_of(e), "duration");
+    }
+
+    #[test]
+    fn syntax_errors_carry_line_and_column() {
+        let e = parse(
+            Path::new("m.toml"),
+            "duration = 1.0\ncontrol_period = = 2\n",
+            &[],
+        )
+        .unwrap_err();
+        assert!(e.to_string().contains("line 2, column"), "{e}");
+    }
+}

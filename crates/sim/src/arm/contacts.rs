@@ -1,0 +1,88 @@
+//! The true external joint torque: contacts mapped to joint space, payload gravity, wrenches
+//! and injected profiles.
+
+use nalgebra::{DVector, Vector3};
+
+use super::{Arm, Contact};
+use crate::profile::total_torque;
+
+impl Arm {
+    /// The true external joint torque at the current state, DOF order: injected profiles,
+    /// the gravity of payloads, wrench pulses and the contacts of the last physics step.
+    pub fn external_torque(&self) -> Vec<f64> {
+        let mut tau = DVector::from_vec(self.contact_torque.clone());
+        for (i, profile) in self.profiles.iter().enumerate() {
+            tau[i] += total_torque(profile, self.time);
+        }
+        for (link, p) in self.payloads.iter().enumerate() {
+            let (Some(p), Some(at)) = (p, self.payload_position(link)) else {
+                continue;
+            };
+            if let Some(j) = self.point_jacobian(link, &at) {
+                tau += j.transpose() * (self.options.gravity * p.mass);
+            }
+        }
+        for w in self.active_wrenches() {
+            let Some(id) = self.link_ids[w.link] else {
+                continue;
+            };
+            let (jv, jw) = self.dof_columns(self.multibody().body_jacobian(id));
+            tau += jv.transpose() * w.force + jw.transpose() * w.torque;
+        }
+        tau.as_slice().to_vec()
+    }
+
+    /// Sum of contact normal force magnitudes of the last physics step, N.
+    pub fn contact_force(&self) -> f64 {
+        self.contact_force
+    }
+
+    /// Contacts of the last physics step on the arm.
+    pub fn contacts(&self) -> Vec<Contact> {
+        let mut out = Vec::new();
+        let dt = self.options.dt;
+        for pair in self.world.contact_pairs() {
+            for m in pair.manifolds() {
+                let n = m.data.normal;
+                for pt in &m.points {
+                    let impulse = pt.data.impulse;
+                    if impulse == 0.0 {
+                        continue;
+                    }
+                    // The manifold normal points from collider 1 to collider 2.
+                    let sides = [
+                        (m.data.rigid_body1, pt.data.solver_dp1, -1.0),
+                        (m.data.rigid_body2, pt.data.solver_dp2, 1.0),
+                    ];
+                    for (body, dp, sign) in sides {
+                        let Some(body) = body else { continue };
+                        if let Some(link) = self.bodies.iter().position(|b| *b == body) {
+                            let c = self.world.bodies[body].center_of_mass() + dp;
+                            let f = n * (impulse / dt * sign);
+                            out.push(Contact {
+                                link,
+                                point: Vector3::new(c.x, c.y, c.z),
+                                force: Vector3::new(f.x, f.y, f.z),
+                            });
+                        }
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    /// Maps the last step's contacts to joint space, `Σ J(p)ᵀ F`.
+    pub(super) fn update_contact_torque(&mut self) {
+        let mut tau = DVector::zeros(self.dofs.len());
+        let mut total = 0.0;
+        for c in self.contacts() {
+            total += c.force.norm();
+            if let Some(j) = self.point_jacobian(c.link, &c.point) {
+                tau += j.transpose() * c.force;
+            }
+        }
+        self.contact_torque = tau.as_slice().to_vec();
+        self.contact_force = total;
+    }
+}

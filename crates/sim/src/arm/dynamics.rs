@@ -1,0 +1,160 @@
+//! Dynamics queries from Rapier's body Jacobians: `M(q)`, `g(q)` of the simulated arm and of
+//! the nominal model, point Jacobians, energy.
+
+use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
+
+use super::Arm;
+use crate::robot::Inertial;
+
+/// Inertial of two bodies rigidly joined, about their common centre of mass.
+pub fn combine(a: &Inertial, b: &Inertial) -> Inertial {
+    let mass = a.mass + b.mass;
+    let com = (a.com * a.mass + b.com * b.mass) / mass;
+    let shifted = |i: &Inertial| {
+        let d = i.com - com;
+        i.inertia + i.mass * (Matrix3::identity() * d.norm_squared() - d * d.transpose())
+    };
+    Inertial {
+        mass,
+        com,
+        inertia: shifted(a) + shifted(b),
+    }
+}
+
+/// A link inertial with mass and inertia multiplied by `scale`.
+pub(super) fn scaled(inertial: Option<Inertial>, scale: f64) -> Option<Inertial> {
+    inertial.map(|i| Inertial {
+        mass: i.mass * scale,
+        inertia: i.inertia * scale,
+        ..i
+    })
+}
+
+fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
+    Matrix3::new(0.0, -v.z, v.y, v.z, 0.0, -v.x, -v.y, v.x, 0.0)
+}
+
+impl Arm {
+    /// Linear Jacobian (3×n, DOF columns) of a world point fixed to model link `link`.
+    pub fn point_jacobian(&self, link: usize, point: &Vector3<f64>) -> Option<DMatrix<f64>> {
+        let id = self.link_ids[link]?;
+        let mb = self.multibody();
+        let (jv, jw) = self.dof_columns(mb.body_jacobian(id));
+        let c = self.world.bodies[self.bodies[link]].center_of_mass();
+        let r = point - Vector3::new(c.x, c.y, c.z);
+        let rotate = DMatrix::from_column_slice(3, 3, skew(&r).as_slice());
+        Some(jv - rotate * jw)
+    }
+
+    /// A link's mass properties as simulated: the URDF inertial times `mass_scale`, plus the
+    /// payload it carries.
+    pub(super) fn simulated_inertial(&self, link: usize) -> Option<Inertial> {
+        let own = scaled(self.model.links[link].inertial, self.options.mass_scale);
+        match (own, self.payloads[link]) {
+            (Some(a), Some(b)) => Some(combine(&a, &b)),
+            (a, b) => a.or(b),
+        }
+    }
+
+    /// `M(q) = Σ m·J_vᵀJ_v + J_ωᵀ·I·J_ω` and `g(q) = −Σ m·J_vᵀ·g` at the current state, from
+    /// Rapier's body Jacobians and the given link inertials.
+    pub(super) fn dynamics_with(
+        &self,
+        inertial: impl Fn(usize) -> Option<Inertial>,
+    ) -> (DMatrix<f64>, DVector<f64>) {
+        let n = self.dofs.len();
+        let (mut m, mut g) = (DMatrix::zeros(n, n), DVector::zeros(n));
+        let poses = self.link_poses();
+        let mb = self.multibody();
+        for (link, pose) in poses.iter().enumerate() {
+            let (Some(i), Some(id)) = (inertial(link), self.link_ids[link]) else {
+                continue;
+            };
+            let com = pose * nalgebra::Point3::from(i.com);
+            let Some(jv) = self.point_jacobian(link, &com.coords) else {
+                continue;
+            };
+            let (_, jw) = self.dof_columns(mb.body_jacobian(id));
+            let r = pose.rotation.to_rotation_matrix();
+            let inertia = r.matrix() * i.inertia * r.matrix().transpose();
+            m += i.mass * jv.transpose() * &jv + jw.transpose() * inertia * &jw;
+            g -= jv.transpose() * (self.options.gravity * i.mass);
+        }
+        (m, g)
+    }
+
+    /// The joint-space mass matrix `M(q)` of the arm as simulated (mass scale and payloads
+    /// included). Rapier's own LU is of its augmented mass (M + dt·damping + armature).
+    pub fn mass_matrix(&self) -> DMatrix<f64> {
+        self.dynamics_with(|l| self.simulated_inertial(l)).0
+    }
+
+    /// `M(q)` of the arm as simulated with `extra` (link, inertial in the link frame) carried
+    /// on top: what a payload about to attach will make of it.
+    pub fn mass_matrix_with(&self, extra: &[(usize, Inertial)]) -> DMatrix<f64> {
+        self.dynamics_with(|l| {
+            extra
+                .iter()
+                .filter(|(link, _)| *link == l)
+                .fold(self.simulated_inertial(l), |acc, (_, p)| {
+                    Some(acc.map_or(*p, |a| combine(&a, p)))
+                })
+        })
+        .0
+    }
+
+    /// The joint torques `g(q)` that hold the simulated arm still against gravity, N·m (N).
+    pub fn gravity_torque(&self) -> DVector<f64> {
+        self.dynamics_with(|l| self.simulated_inertial(l)).1
+    }
+
+    /// `M(q)` and `g(q)` of the URDF model alone, what a model-based controller knows: no
+    /// mass scale, no payload.
+    pub fn nominal_dynamics(&self) -> (DMatrix<f64>, DVector<f64>) {
+        self.dynamics_with(|l| self.model.links[l].inertial)
+    }
+
+    /// Linear and angular Jacobian rows restricted to the DOF columns (3×n each).
+    pub(super) fn dof_columns(
+        &self,
+        jac: &nalgebra::OMatrix<f64, nalgebra::U6, nalgebra::Dyn>,
+    ) -> (DMatrix<f64>, DMatrix<f64>) {
+        let n = self.dofs.len();
+        let mut jv = DMatrix::zeros(3, n);
+        let mut jw = DMatrix::zeros(3, n);
+        for (c, d) in self.dofs.iter().enumerate() {
+            for r in 0..3 {
+                jv[(r, c)] = jac[(r, d.index)];
+                jw[(r, c)] = jac[(r + 3, d.index)];
+            }
+        }
+        (jv, jw)
+    }
+
+    /// Rapier's free acceleration of the last substep (before constraints), DOF order.
+    pub fn free_acceleration(&self) -> Vec<f64> {
+        let a = self.multibody().generalized_acceleration();
+        self.dofs.iter().map(|d| a[d.index]).collect()
+    }
+
+    /// Kinetic plus gravitational potential energy, J.
+    pub fn energy(&self) -> f64 {
+        let qd = DVector::from_vec(self.velocities());
+        let kinetic = 0.5 * (qd.transpose() * self.mass_matrix() * &qd)[(0, 0)];
+        let g = &self.options.gravity;
+        let potential: f64 = self
+            .bodies
+            .iter()
+            .map(|h| {
+                let b = &self.world.bodies[*h];
+                let props = &b.mass_properties().local_mprops;
+                if props.inv_mass == 0.0 {
+                    return 0.0;
+                }
+                let c = b.center_of_mass();
+                -(c.x * g.x + c.y * g.y + c.z * g.z) / props.inv_mass
+            })
+            .sum();
+        kinetic + potential
+    }
+}

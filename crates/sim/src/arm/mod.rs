@@ -1,0 +1,390 @@
+//! A URDF arm simulated by Rapier (f64) in reduced coordinates (one multibody), with the
+//! joint-space interface a controller needs.
+//!
+//! Rapier has no generalized-force API: a joint torque τ is applied as `+τ·axis` on the child
+//! body and `−τ·axis` on the parent (a prismatic force as an equal and opposite pair at one
+//! point), where the world axis is the DOF's column of `body_jacobian`. The pair cancels on
+//! every ancestor DOF, so it is exactly τ on its own DOF. User forces persist in Rapier, so
+//! they are reset and re-applied every physics step.
+
+use nalgebra::{Isometry3, Vector3};
+use rapier3d_f64::prelude::*;
+
+mod build;
+mod contacts;
+mod disturbances;
+mod dynamics;
+
+pub use build::mass_properties;
+pub use dynamics::combine;
+use dynamics::scaled;
+
+use crate::profile::{total_torque, TorqueProfile};
+use crate::robot::{Inertial, RobotModel};
+use crate::{JointState, Plant, SimError};
+
+/// Physics settings of an arm world.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ArmOptions {
+    /// Physics step, s; it divides the control period.
+    pub dt: f64,
+    /// Rapier solver iterations (substeps) per physics step.
+    pub solver_iterations: usize,
+    /// Gravity in the world frame, m/s².
+    pub gravity: Vector3<f64>,
+    /// Ignore the URDF's `<dynamics damping friction>` ("ideal joints").
+    pub ideal_joints: bool,
+    /// Pose of the root link in the world.
+    pub base_pose: Isometry3<f64>,
+    /// Build colliders from the URDF's collision geometry.
+    pub colliders: bool,
+    /// Every link's mass and inertia are multiplied by this (model mismatch: the simulated
+    /// arm differs from the URDF a controller's nominal model is taken from).
+    pub mass_scale: f64,
+}
+
+impl Default for ArmOptions {
+    fn default() -> Self {
+        ArmOptions {
+            dt: 1e-3,
+            solver_iterations: 1,
+            gravity: Vector3::new(0.0, 0.0, -9.81),
+            ideal_joints: false,
+            base_pose: Isometry3::identity(),
+            colliders: true,
+            mass_scale: 1.0,
+        }
+    }
+}
+
+/// Arm colliders touch obstacles only: self-collision is off (links fixed to each other
+/// through empty links, like the Panda's link7 and hand, would otherwise collide).
+const ARM_GROUPS: InteractionGroups =
+    InteractionGroups::new(Group::GROUP_1, Group::GROUP_2, InteractionTestMode::And);
+const OBSTACLE_GROUPS: InteractionGroups =
+    InteractionGroups::new(Group::GROUP_2, Group::GROUP_1, InteractionTestMode::And);
+
+/// One degree of freedom as Rapier indexes it.
+#[derive(Clone, Debug, PartialEq)]
+struct Dof {
+    /// Index into the model's joints.
+    joint: usize,
+    /// Multibody link of the child body.
+    link_id: usize,
+    /// Index into the multibody's generalized vectors.
+    index: usize,
+    prismatic: bool,
+    child: RigidBodyHandle,
+    parent: RigidBodyHandle,
+}
+
+/// A URDF arm in a Rapier world: the model plus everything that changes.
+pub struct Arm {
+    pub model: RobotModel,
+    pub options: ArmOptions,
+    world: PhysicsWorld,
+    /// Rigid body of each link, in model order.
+    bodies: Vec<RigidBodyHandle>,
+    /// Any multibody joint handle, to reach the multibody.
+    handle: MultibodyJointHandle,
+    dofs: Vec<Dof>,
+    /// Torque held by each DOF, N·m (N).
+    torques: Vec<f64>,
+    /// External torque profiles per DOF.
+    profiles: Vec<Vec<TorqueProfile>>,
+    /// Velocity before the last physics step, for the measured acceleration.
+    previous_velocity: Vec<f64>,
+    time: f64,
+    /// Multibody link id of each model link (`None` for a link outside the multibody).
+    link_ids: Vec<Option<usize>>,
+    /// A payload carried by each link.
+    payloads: Vec<Option<Inertial>>,
+    /// Payloads to attach and detach at given times.
+    payload_schedule: Vec<ScheduledPayload>,
+    /// Wrench pulses on links.
+    wrenches: Vec<WrenchPulse>,
+    /// The static obstacles as added.
+    obstacles: Vec<Obstacle>,
+    /// Joint-space torque of the contacts of the last physics step, N·m (N), DOF order.
+    contact_torque: Vec<f64>,
+    /// Sum of contact normal force magnitudes of the last physics step, N.
+    contact_force: f64,
+}
+
+/// A payload carried by a link over a time window.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ScheduledPayload {
+    /// Model link index.
+    pub link: usize,
+    /// Mass properties in the link frame.
+    pub inertial: Inertial,
+    /// Attach and detach times, s (`f64::INFINITY` to keep it).
+    pub attach: f64,
+    pub detach: f64,
+}
+
+/// A force and torque on a link over a time window (world frame, at the link's COM).
+#[derive(Clone, Debug, PartialEq)]
+pub struct WrenchPulse {
+    /// Model link index.
+    pub link: usize,
+    /// N.
+    pub force: Vector3<f64>,
+    /// N·m.
+    pub torque: Vector3<f64>,
+    /// Window [start, end), s.
+    pub start: f64,
+    pub end: f64,
+}
+
+/// One contact point on the arm.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Contact {
+    /// Model link index.
+    pub link: usize,
+    /// World point where the solver applied the force, m.
+    pub point: Vector3<f64>,
+    /// Normal force on the arm, N.
+    pub force: Vector3<f64>,
+}
+
+/// A static obstacle's shape.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ObstacleShape {
+    /// Half extents, m.
+    Box {
+        half_extents: Vector3<f64>,
+    },
+    Sphere {
+        radius: f64,
+    },
+    /// Along the obstacle's z, full length.
+    Cylinder {
+        radius: f64,
+        length: f64,
+    },
+}
+
+/// A static obstacle in the world.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Obstacle {
+    pub shape: ObstacleShape,
+    pub pose: Isometry3<f64>,
+    /// Coulomb friction coefficient; 0 makes the contact force purely normal.
+    pub friction: f64,
+}
+
+fn vector(v: &Vector3<f64>) -> Vector {
+    Vector::new(v.x, v.y, v.z)
+}
+
+fn pose(iso: &Isometry3<f64>) -> Pose {
+    let q = iso.rotation.coords;
+    Pose::from_parts(
+        vector(&iso.translation.vector),
+        Rotation::from_xyzw(q.x, q.y, q.z, q.w),
+    )
+}
+
+fn isometry(p: &Pose) -> Isometry3<f64> {
+    let t = p.translation;
+    let r = p.rotation;
+    Isometry3::from_parts(
+        nalgebra::Translation3::new(t.x, t.y, t.z),
+        nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(r.w, r.x, r.y, r.z)),
+    )
+}
+
+impl Arm {
+    fn multibody(&self) -> &Multibody {
+        self.world
+            .multibody_joints
+            .get(self.handle)
+            .expect("live multibody")
+            .0
+    }
+
+    /// Number of DOFs.
+    pub fn dof_count(&self) -> usize {
+        self.dofs.len()
+    }
+
+    /// Index of the DOF called `name`.
+    pub fn dof_index(&self, name: &str) -> Option<usize> {
+        self.dofs
+            .iter()
+            .position(|d| self.model.joints[d.joint].name == name)
+    }
+
+    /// Joint positions, rad (m), in DOF order.
+    pub fn positions(&self) -> Vec<f64> {
+        let mb = self.multibody();
+        self.dofs
+            .iter()
+            .map(|d| {
+                let coords = mb.link(d.link_id).expect("live link").joint().coords();
+                coords[if d.prismatic { 0 } else { 3 }]
+            })
+            .collect()
+    }
+
+    /// Joint velocities, rad/s (m/s), in DOF order.
+    pub fn velocities(&self) -> Vec<f64> {
+        let v = self.multibody().generalized_velocity();
+        self.dofs.iter().map(|d| v[d.index]).collect()
+    }
+
+    /// Sets q and q̇ (DOF order) and updates link poses.
+    pub fn set_state(&mut self, q: &[f64], qd: &[f64]) {
+        let current = self.positions();
+        let (mb, _) = self
+            .world
+            .multibody_joints
+            .get_mut(self.handle)
+            .expect("live multibody");
+        let mut displacement = vec![0.0; mb.ndofs()];
+        for (i, d) in self.dofs.iter().enumerate() {
+            displacement[d.index] = q[i] - current[i];
+        }
+        mb.apply_displacements(&displacement);
+        let mut v = mb.generalized_velocity_mut();
+        v.fill(0.0);
+        for (i, d) in self.dofs.iter().enumerate() {
+            v[d.index] = qd[i];
+        }
+        mb.forward_kinematics(&self.world.bodies, false);
+        mb.update_rigid_bodies(&mut self.world.bodies, true);
+        self.previous_velocity = qd.to_vec();
+    }
+
+    /// World axis of a DOF: its column of the child's body Jacobian (angular rows for a
+    /// revolute DOF, linear rows for a prismatic one).
+    fn world_axis(&self, mb: &Multibody, d: &Dof) -> Vector {
+        let j = mb.body_jacobian(d.link_id);
+        let r = if d.prismatic { 0 } else { 3 };
+        Vector::new(j[(r, d.index)], j[(r + 1, d.index)], j[(r + 2, d.index)])
+    }
+
+    /// Resets user forces and applies every DOF's torque (held plus external profiles).
+    fn apply_torques(&mut self) {
+        for h in &self.bodies {
+            let b = &mut self.world.bodies[*h];
+            b.reset_forces(false);
+            b.reset_torques(false);
+        }
+        let mb = self
+            .world
+            .multibody_joints
+            .get(self.handle)
+            .expect("live multibody")
+            .0;
+        let pairs: Vec<(Dof, Vector, f64)> = self
+            .dofs
+            .iter()
+            .enumerate()
+            .map(|(i, d)| {
+                let tau = self.torques[i] + total_torque(&self.profiles[i], self.time);
+                (d.clone(), self.world_axis(mb, d), tau)
+            })
+            .collect();
+        let wrenches: Vec<WrenchPulse> = self.active_wrenches().cloned().collect();
+        for w in wrenches {
+            let body = &mut self.world.bodies[self.bodies[w.link]];
+            body.add_force(vector(&w.force), true);
+            body.add_torque(vector(&w.torque), true);
+        }
+        for (d, axis, tau) in pairs {
+            if d.prismatic {
+                let point = self.world.bodies[d.child].center_of_mass();
+                self.world.bodies[d.child].add_force_at_point(axis * tau, point, true);
+                self.world.bodies[d.parent].add_force_at_point(-axis * tau, point, true);
+            } else {
+                self.world.bodies[d.child].add_torque(axis * tau, true);
+                self.world.bodies[d.parent].add_torque(-axis * tau, true);
+            }
+        }
+    }
+
+    /// One bare `PhysicsWorld::step`, without the joint-space layer (for benchmarks).
+    pub fn bare_step(&mut self) {
+        self.world.step();
+    }
+
+    /// One physics step of `options.dt` with the held torques.
+    pub fn physics_step(&mut self) {
+        self.previous_velocity = self.velocities();
+        self.apply_torques();
+        self.world.step();
+        self.time = crate::on_grid(self.time + self.options.dt, self.options.dt);
+        self.update_contact_torque();
+        // Payloads due at the new time are attached now, so the state read at t carries what
+        // acts over [t, t + dt) (a row's tau_ext includes a payload from its first sample on).
+        self.update_payloads();
+    }
+
+    /// Holds `torques` (DOF order) and advances by `duration` s in physics steps.
+    pub fn advance(&mut self, torques: &[f64], duration: f64) -> Result<(), SimError> {
+        let steps = (duration / self.options.dt).round();
+        if steps < 1.0 || (steps * self.options.dt - duration).abs() > 1e-9 * duration {
+            return Err(SimError::Parameter {
+                field: "control_period".into(),
+                message: format!(
+                    "{duration} s is not a whole multiple of the physics step {} s",
+                    self.options.dt
+                ),
+            });
+        }
+        self.torques.copy_from_slice(torques);
+        for _ in 0..steps as usize {
+            self.physics_step();
+        }
+        Ok(())
+    }
+
+    /// World pose of every link, model order.
+    pub fn link_poses(&self) -> Vec<Isometry3<f64>> {
+        self.bodies
+            .iter()
+            .map(|h| isometry(self.world.bodies[*h].position()))
+            .collect()
+    }
+}
+
+impl Plant for Arm {
+    fn joint_names(&self) -> Vec<String> {
+        self.dofs
+            .iter()
+            .map(|d| self.model.joints[d.joint].name.clone())
+            .collect()
+    }
+
+    fn time(&self) -> f64 {
+        self.time
+    }
+
+    fn read(&self, out: &mut [JointState]) {
+        let q = self.positions();
+        let v = self.velocities();
+        let external = self.external_torque();
+        for (i, s) in out.iter_mut().enumerate() {
+            *s = JointState {
+                position: q[i],
+                velocity: v[i],
+                acceleration: (v[i] - self.previous_velocity[i]) / self.options.dt,
+                external_torque: external[i],
+            };
+        }
+    }
+
+    fn step(&mut self, torques: &[f64], duration: f64) -> Result<(), SimError> {
+        self.advance(torques, duration)
+    }
+
+    fn arm(&self) -> Option<&Arm> {
+        Some(self)
+    }
+
+    fn arm_mut(&mut self) -> Option<&mut Arm> {
+        Some(self)
+    }
+}

@@ -1,0 +1,186 @@
+//! Link inertias as the simulator needs them. A physically impossible tensor (not positive
+//! semi-definite, or principal moments that break the triangle inequality) is an error unless
+//! the scene opts into repairing it; a degenerate but legal one (a zero principal moment, a rod
+//! or point mass) is raised to a floor that keeps the Rapier arm stable. MuJoCo's compiler does
+//! the same job with `boundinertia` and `balanceinertia`.
+
+use nalgebra::{Matrix3, SymmetricEigen, Vector3};
+
+/// The default floor: every principal moment is at least this fraction of the link's inertia
+/// scale (its largest principal moment, or `m·|c|²` for a point mass). Measured on a wrist that
+/// rolls a rod about its zero-moment axis (`tests/urdfs/roll_arm.urdf`, 1 kHz, PD, PD + g(q)
+/// and TD-DOB): with the moment at 0 every run diverges within 2 ms; from a floor of 1e-14 up
+/// every run holds, and the roll joint's round-off-driven error under PD falls as the floor
+/// rises (RMS 2.3e-6 rad at 1e-14, 1.4e-10 at 1e-10, 2.5e-14 at 1e-6). 1e-6 is the largest
+/// floor that still moves `M(q)` by less than 1e-6 relative.
+pub const DEFAULT_INERTIA_FLOOR: f64 = 1e-6;
+
+/// Which link inertias the loader changes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum InertiaRepair {
+    /// None: a degenerate or impossible tensor is an error naming the link.
+    Off,
+    /// Degenerate tensors are raised to the floor; impossible ones are errors.
+    #[default]
+    Degenerate,
+    /// Impossible tensors too: negative moments clamped, the triangle inequality restored by
+    /// raising the two smaller moments equally, then the floor.
+    All,
+}
+
+/// How the loader treats link inertias.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct InertiaPolicy {
+    pub repair: InertiaRepair,
+    /// Relative floor of the principal moments (see [`DEFAULT_INERTIA_FLOOR`]).
+    pub floor: f64,
+}
+
+impl Default for InertiaPolicy {
+    fn default() -> Self {
+        InertiaPolicy {
+            repair: InertiaRepair::default(),
+            floor: DEFAULT_INERTIA_FLOOR,
+        }
+    }
+}
+
+/// A tensor the policy changed: the new tensor and a sentence saying what changed.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Repair {
+    pub inertia: Matrix3<f64>,
+    pub message: String,
+}
+
+fn moments(v: &Vector3<f64>) -> String {
+    format!("[{:e}, {:e}, {:e}]", v[0], v[1], v[2])
+}
+
+/// Principal moments (ascending) and axes, computed on a copy scaled to O(1).
+fn principal(inertia: &Matrix3<f64>) -> (Vector3<f64>, Matrix3<f64>) {
+    let scale = inertia.amax();
+    if scale == 0.0 {
+        return (Vector3::zeros(), Matrix3::identity());
+    }
+    let eig = SymmetricEigen::new(inertia / scale);
+    let mut order = [0usize, 1, 2];
+    order.sort_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b]));
+    let values = Vector3::from_fn(|i, _| eig.eigenvalues[order[i]] * scale);
+    let axes = Matrix3::from_fn(|r, c| eig.eigenvectors[(r, order[c])]);
+    (values, axes)
+}
+
+/// Checks a link's inertia about its COM (`mass` kg, `com` m from the link origin) and returns
+/// the tensor the simulator should use when the policy changes it; `Err` says what is wrong.
+pub fn check(
+    mass: f64,
+    com: &Vector3<f64>,
+    inertia: &Matrix3<f64>,
+    policy: &InertiaPolicy,
+) -> Result<Option<Repair>, String> {
+    let (old, axes) = principal(inertia);
+    let largest = old[2].abs();
+    // Round-off of the decomposition, relative to the largest moment.
+    let tolerance = 1e-9 * largest;
+    let negative = old[0] < -tolerance;
+    let triangle = old[0] + old[1] < old[2] - tolerance;
+    let mut new = old;
+    if negative || triangle {
+        let why = if negative {
+            "is not positive semi-definite"
+        } else {
+            "breaks the triangle inequality of the principal moments (I1 + I2 >= I3)"
+        };
+        if policy.repair != InertiaRepair::All {
+            return Err(format!(
+                "inertia {why}: principal moments {} kg·m²; fix the URDF, or set plant.inertia_repair = \"all\"",
+                moments(&old)
+            ));
+        }
+        new = new.map(|v| v.max(0.0));
+        let deficit = new[2] - new[0] - new[1];
+        if deficit > 0.0 {
+            new[0] += deficit / 2.0;
+            new[1] += deficit / 2.0;
+        }
+    }
+    let scale = if new[2] > 0.0 {
+        new[2]
+    } else {
+        mass * com.norm_squared()
+    };
+    let floor = policy.floor * scale;
+    if new[0] < floor {
+        if policy.repair == InertiaRepair::Off {
+            return Err(format!(
+                "inertia is degenerate: principal moments {} kg·m², the smallest below the floor {floor:e} that keeps the simulation stable; set plant.inertia_repair = \"degenerate\"",
+                moments(&old)
+            ));
+        }
+        new = new.map(|v| v.max(floor));
+    }
+    if new == old {
+        return Ok(None);
+    }
+    let repaired = axes * Matrix3::from_diagonal(&new) * axes.transpose();
+    Ok(Some(Repair {
+        inertia: repaired,
+        message: format!(
+            "inertia principal moments {} kg·m² raised to {}",
+            moments(&old),
+            moments(&new)
+        ),
+    }))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_legal_tensor_is_kept_as_it_is() {
+        let i = Matrix3::from_diagonal(&Vector3::new(1.0, 2.0, 2.5));
+        assert_eq!(
+            check(1.0, &Vector3::zeros(), &i, &InertiaPolicy::default()),
+            Ok(None)
+        );
+    }
+
+    #[test]
+    fn a_rod_gets_the_floor_on_its_axis_only() {
+        let i = Matrix3::from_diagonal(&Vector3::new(0.1, 0.1, 0.0));
+        let r = check(1.0, &Vector3::zeros(), &i, &InertiaPolicy::default())
+            .unwrap()
+            .unwrap();
+        assert!((r.inertia[(2, 2)] - 0.1 * DEFAULT_INERTIA_FLOOR).abs() < 1e-18);
+        assert!((r.inertia[(0, 0)] - 0.1).abs() < 1e-15);
+    }
+
+    #[test]
+    fn impossible_tensors_are_errors_unless_repair_is_all() {
+        let i = Matrix3::from_diagonal(&Vector3::new(0.1, 0.1, 0.5));
+        let com = Vector3::zeros();
+        assert!(check(1.0, &com, &i, &InertiaPolicy::default()).is_err());
+        let all = InertiaPolicy {
+            repair: InertiaRepair::All,
+            ..InertiaPolicy::default()
+        };
+        let r = check(1.0, &com, &i, &all).unwrap().unwrap();
+        let (m, _) = principal(&r.inertia);
+        assert!(m[0] + m[1] >= m[2] - 1e-12, "{m}");
+        let negative = Matrix3::from_diagonal(&Vector3::new(-0.48, 1.0, 1.0));
+        assert!(check(1.0, &com, &negative, &InertiaPolicy::default())
+            .unwrap_err()
+            .contains("positive semi-definite"));
+    }
+
+    #[test]
+    fn repair_off_makes_a_degenerate_tensor_an_error() {
+        let i = Matrix3::from_diagonal(&Vector3::new(0.1, 0.1, 0.0));
+        let off = InertiaPolicy {
+            repair: InertiaRepair::Off,
+            ..InertiaPolicy::default()
+        };
+        assert!(check(1.0, &Vector3::zeros(), &i, &off).is_err());
+    }
+}

@@ -1,0 +1,289 @@
+//! The robot model read from a URDF: links, joints and shapes, immutable once loaded.
+//!
+//! Built on `urdf-rs`, with what the stock Rapier loader gets wrong done right: `package://`
+//! URIs are resolved (a mesh that is not found is an error naming it), `<inertial><origin rpy>`
+//! is honoured, `<dynamics>` and effort/velocity limits are kept, and every field that is
+//! ignored or changed is listed in [`RobotModel::warnings`].
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use nalgebra::{Isometry3, Matrix3, Translation3, Unit, UnitQuaternion, Vector3};
+
+pub mod inertia;
+mod loader;
+
+pub use inertia::{InertiaPolicy, InertiaRepair};
+use loader::Loader;
+
+/// Largest URDF file read, bytes: a URDF is text, and a bound keeps `/dev/zero` or a wrong
+/// path from exhausting memory.
+pub const MAX_URDF_BYTES: u64 = 64 << 20;
+
+/// Why a URDF could not be loaded. Each names the file and the element.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum RobotError {
+    #[error("{}: cannot read URDF: {message}", path.display())]
+    Io { path: PathBuf, message: String },
+    #[error("{}: malformed URDF: {message}", path.display())]
+    Parse { path: PathBuf, message: String },
+    #[error("{}: {element}: {message}", path.display())]
+    Invalid {
+        path: PathBuf,
+        /// e.g. `joint panda_joint1` or `link panda_link3 collision 0`.
+        element: String,
+        message: String,
+    },
+}
+
+/// How a joint moves.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum JointKind {
+    Revolute,
+    /// A revolute joint without limits.
+    Continuous,
+    Prismatic,
+    Fixed,
+}
+
+/// One URDF joint.
+#[derive(Clone, Debug, PartialEq)]
+pub struct JointModel {
+    pub name: String,
+    pub kind: JointKind,
+    /// Parent and child link indices into [`RobotModel::links`].
+    pub parent: usize,
+    pub child: usize,
+    /// Pose of the joint (= child link) frame in the parent link frame at q = 0.
+    pub origin: Isometry3<f64>,
+    /// Unit axis in the joint frame.
+    pub axis: Unit<Vector3<f64>>,
+    /// [lower, upper], rad or m; `None` for no limit.
+    pub limits: Option<[f64; 2]>,
+    /// |τ| limit, N·m or N; `None` for none.
+    pub effort_limit: Option<f64>,
+    /// |q̇| limit, rad/s or m/s; `None` for none.
+    pub velocity_limit: Option<f64>,
+    /// Viscous damping, N·m·s/rad (N·s/m).
+    pub damping: f64,
+    /// Coulomb friction, N·m (N).
+    pub friction: f64,
+    /// A movable joint held at this position by the load options.
+    pub locked_at: Option<f64>,
+}
+
+impl JointModel {
+    /// True for a joint that is a degree of freedom of the simulation.
+    pub fn is_dof(&self) -> bool {
+        self.kind != JointKind::Fixed && self.locked_at.is_none()
+    }
+
+    /// True for a joint whose position is an angle on the circle (no limits): its tracking
+    /// error wraps to (−π, π].
+    pub fn wraps(&self) -> bool {
+        self.kind == JointKind::Continuous
+    }
+
+    /// Where the joint starts unless told: 0, or mid-range when 0 is outside its limits.
+    pub fn default_position(&self) -> f64 {
+        match self.limits {
+            Some([lo, hi]) if !(lo..=hi).contains(&0.0) => match (lo.is_finite(), hi.is_finite()) {
+                (true, true) => 0.5 * (lo + hi),
+                (true, false) => lo,
+                _ => hi,
+            },
+            _ => 0.0,
+        }
+    }
+
+    /// The child frame in the parent frame at joint position `q`.
+    pub fn transform(&self, q: f64) -> Isometry3<f64> {
+        let motion = match self.kind {
+            JointKind::Revolute | JointKind::Continuous => Isometry3::from_parts(
+                Translation3::identity(),
+                UnitQuaternion::from_axis_angle(&self.axis, q),
+            ),
+            JointKind::Prismatic => Isometry3::from_parts(
+                Translation3::from(self.axis.into_inner() * q),
+                UnitQuaternion::identity(),
+            ),
+            JointKind::Fixed => Isometry3::identity(),
+        };
+        self.origin * motion
+    }
+}
+
+/// Mass properties of a link, in the link frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Inertial {
+    /// kg.
+    pub mass: f64,
+    /// Centre of mass, m.
+    pub com: Vector3<f64>,
+    /// Inertia about the centre of mass, axes of the link frame, kg·m².
+    pub inertia: Matrix3<f64>,
+}
+
+/// A collision or visual geometry.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Geometry {
+    /// Full edge lengths, m.
+    Box {
+        size: Vector3<f64>,
+    },
+    Sphere {
+        radius: f64,
+    },
+    /// Along local z.
+    Cylinder {
+        radius: f64,
+        length: f64,
+    },
+    Capsule {
+        radius: f64,
+        length: f64,
+    },
+    /// A resolved, existing mesh file and its scale.
+    Mesh {
+        path: PathBuf,
+        scale: Vector3<f64>,
+    },
+}
+
+/// A geometry placed in its link frame.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Shape {
+    pub origin: Isometry3<f64>,
+    pub geometry: Geometry,
+}
+
+/// One URDF link.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LinkModel {
+    pub name: String,
+    pub inertial: Option<Inertial>,
+    pub visuals: Vec<Shape>,
+    pub collisions: Vec<Shape>,
+}
+
+/// A robot as loaded: links and joints in URDF order.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RobotModel {
+    pub name: String,
+    /// The URDF file.
+    pub source: PathBuf,
+    pub links: Vec<LinkModel>,
+    pub joints: Vec<JointModel>,
+    /// Index of the root link (bolted to the world).
+    pub root: usize,
+    /// Fields that were ignored or changed while loading.
+    pub warnings: Vec<String>,
+}
+
+/// What the loader needs besides the URDF.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct LoadOptions {
+    /// Folders searched for `package://NAME/...`: `DIR/NAME/...`, or `DIR/...` when `DIR` is
+    /// named `NAME`. The URDF's ancestor folders and `ROS_PACKAGE_PATH` are searched after.
+    pub package_paths: Vec<PathBuf>,
+    /// Movable joints held fixed at a position (rad or m), e.g. a gripper's fingers.
+    pub locked: BTreeMap<String, f64>,
+    /// Initial positions (rad or m) by joint name: where mimic joints and their leaders are
+    /// held unless `locked` says otherwise.
+    pub initial: BTreeMap<String, f64>,
+    /// What is checked and repaired in link inertias.
+    pub inertia: InertiaPolicy,
+}
+
+impl RobotModel {
+    /// The degrees of freedom: movable, unlocked joints in URDF order.
+    pub fn dofs(&self) -> impl Iterator<Item = &JointModel> {
+        self.joints.iter().filter(|j| j.is_dof())
+    }
+
+    /// Names of the degrees of freedom.
+    pub fn dof_names(&self) -> Vec<String> {
+        self.dofs().map(|j| j.name.clone()).collect()
+    }
+
+    /// Index of the link called `name`.
+    pub fn link_index(&self, name: &str) -> Option<usize> {
+        self.links.iter().position(|l| l.name == name)
+    }
+
+    /// Sum of link masses, kg.
+    pub fn total_mass(&self) -> f64 {
+        self.links
+            .iter()
+            .filter_map(|l| l.inertial)
+            .map(|i| i.mass)
+            .sum()
+    }
+
+    /// Link frames in the root frame at the DOF positions `q` (DOF order); locked joints at
+    /// their lock position.
+    pub fn forward_kinematics(&self, q: &[f64]) -> Vec<Isometry3<f64>> {
+        let mut poses = vec![Isometry3::identity(); self.links.len()];
+        let mut done = vec![false; self.links.len()];
+        done[self.root] = true;
+        let positions: BTreeMap<&str, f64> = self
+            .dofs()
+            .map(|j| j.name.as_str())
+            .zip(q.iter().copied())
+            .collect();
+        // Joints may come in any order: sweep until every reachable link is placed.
+        let mut progress = true;
+        while progress {
+            progress = false;
+            for j in &self.joints {
+                if done[j.parent] && !done[j.child] {
+                    let q = j
+                        .locked_at
+                        .or_else(|| positions.get(j.name.as_str()).copied())
+                        .unwrap_or(0.0);
+                    poses[j.child] = poses[j.parent] * j.transform(q);
+                    done[j.child] = true;
+                    progress = true;
+                }
+            }
+        }
+        poses
+    }
+}
+
+/// Reads and checks a URDF.
+pub fn load(path: &Path, options: &LoadOptions) -> Result<RobotModel, RobotError> {
+    let text = read_text(path, MAX_URDF_BYTES).map_err(|message| RobotError::Io {
+        path: path.to_path_buf(),
+        message,
+    })?;
+    parse(&text, path, options)
+}
+
+/// Reads a UTF-8 text file of at most `limit` bytes; the error says what went wrong.
+pub fn read_text(path: &Path, limit: u64) -> Result<String, String> {
+    use std::io::Read;
+    let file = std::fs::File::open(path).map_err(|e| e.to_string())?;
+    let mut bytes = Vec::new();
+    file.take(limit + 1)
+        .read_to_end(&mut bytes)
+        .map_err(|e| e.to_string())?;
+    if bytes.len() as u64 > limit {
+        return Err(format!("larger than the limit of {} MiB", limit >> 20));
+    }
+    String::from_utf8(bytes).map_err(|_| "not UTF-8 text".to_string())
+}
+
+/// Parses and checks URDF text; `path` names it in errors and anchors relative mesh paths.
+pub fn parse(text: &str, path: &Path, options: &LoadOptions) -> Result<RobotModel, RobotError> {
+    let urdf = urdf_rs::read_from_string(text).map_err(|e| RobotError::Parse {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    })?;
+    Loader {
+        path,
+        options,
+        warnings: Vec::new(),
+    }
+    .build(&urdf)
+}

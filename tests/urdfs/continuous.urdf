@@ -1,0 +1,19 @@
+<?xml version="1.0"?>
+<!-- One continuous joint about the vertical (no gravity torque): a turntable carrying an
+     off-centre mass. Test fixture. -->
+<robot name="turntable">
+  <link name="base"/>
+  <link name="table">
+    <inertial>
+      <origin xyz="0.1 0 0" rpy="0 0 0"/>
+      <mass value="1.0"/>
+      <inertia ixx="0.002" ixy="0" ixz="0" iyy="0.002" iyz="0" izz="0.004"/>
+    </inertial>
+  </link>
+  <joint name="spin" type="continuous">
+    <parent link="base"/>
+    <child link="table"/>
+    <axis xyz="0 0 1"/>
+    <limit effort="50" velocity="20"/>
+  </joint>
+</robot>
