@@ -731,6 +731,31 @@ const URDF_CASES: &[UrdfCase] = &[
         expect: &["joint elbow", "axis"],
     },
     UrdfCase {
+        name: "negative joint damping",
+        edit: ("<limit lower=\"-3.2\" upper=\"3.2\" effort=\"30\" velocity=\"10\"/>", "<limit lower=\"-3.2\" upper=\"3.2\" effort=\"30\" velocity=\"10\"/><dynamics damping=\"-1\"/>"),
+        expect: &["joint elbow", "damping"],
+    },
+    UrdfCase {
+        name: "mimic with a nan multiplier",
+        edit: ("<limit lower=\"-3.2\" upper=\"3.2\" effort=\"30\" velocity=\"10\"/>", "<limit lower=\"-3.2\" upper=\"3.2\" effort=\"30\" velocity=\"10\"/><mimic joint=\"shoulder\" multiplier=\"nan\"/>"),
+        expect: &["joint elbow <mimic>", "finite"],
+    },
+    UrdfCase {
+        name: "mimic of an unknown joint",
+        edit: ("<limit lower=\"-3.2\" upper=\"3.2\" effort=\"30\" velocity=\"10\"/>", "<limit lower=\"-3.2\" upper=\"3.2\" effort=\"30\" velocity=\"10\"/><mimic joint=\"wrist\"/>"),
+        expect: &["joint elbow <mimic>", "wrist"],
+    },
+    UrdfCase {
+        name: "mesh scaled to nothing",
+        edit: ("<geometry><cylinder radius=\"0.02\" length=\"0.4\"/></geometry>", "<geometry><mesh filename=\"x.stl\" scale=\"0 1 1\"/></geometry>"),
+        expect: &["link link2 collision 0", "scale"],
+    },
+    UrdfCase {
+        name: "missing mesh",
+        edit: ("<geometry><cylinder radius=\"0.02\" length=\"0.4\"/></geometry>", "<geometry><mesh filename=\"meshes/none.stl\"/></geometry>"),
+        expect: &["link link2 collision 0", "meshes/none.stl", "not found"],
+    },
+    UrdfCase {
         name: "mesh outside its package",
         edit: (
             "<geometry><cylinder radius=\"0.02\" length=\"0.4\"/></geometry>",
@@ -1177,4 +1202,48 @@ fn a_window_outside_the_run_is_null_with_no_samples_never_perfect() {
         window["rms_error"].is_null() && window["max_abs_error"].is_null(),
         "{window}"
     );
+}
+
+#[test]
+fn ctrl_c_in_a_sweep_writes_the_summary_of_the_runs_that_finished() {
+    let dir = scratch("sweep_interrupt");
+    let child = Command::new(env!("CARGO_BIN_EXE_tddob"))
+        .args([
+            "sweep",
+            "scenes/paper-rapier/plant2-damped.toml",
+            "--grid",
+            "controller.kp=10,20,30,40,50,60,70,80",
+            "--set",
+            "duration=10",
+            "-j",
+            "1",
+            "--out",
+            dir.join("sweep").to_str().unwrap(),
+        ])
+        .current_dir(root())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(1200));
+    let killed = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(killed.success());
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(130),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("sweep/summary.json")).unwrap())
+            .unwrap();
+    assert_eq!(summary["sweep"]["interrupted"], true);
+    let runs = summary["runs"].as_array().unwrap().len();
+    assert!(runs < 8, "{runs} runs finished");
+    let csv = std::fs::read_to_string(dir.join("sweep/summary.csv")).unwrap();
+    assert_eq!(csv.lines().count(), runs + 1);
 }

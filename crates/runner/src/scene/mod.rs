@@ -367,7 +367,10 @@ impl Variant {
 
 /// A number for every joint, or a table of numbers by joint name.
 #[derive(Clone, Debug, Deserialize, PartialEq)]
-#[serde(untagged, expecting = "a number, or a table of numbers by joint name")]
+#[serde(
+    untagged,
+    expecting = "must be a number, or a table of numbers by joint name"
+)]
 pub enum PerJoint {
     All(f64),
     Each(BTreeMap<String, f64>),
@@ -378,7 +381,7 @@ pub enum PerJoint {
 #[derive(Clone, Debug, Deserialize, PartialEq)]
 #[serde(
     untagged,
-    expecting = "a number, a table of numbers by joint name, or \"mass-matrix\""
+    expecting = "must be a number, a table of numbers by joint name, or \"mass-matrix\""
 )]
 pub enum NominalInertia {
     Given(PerJoint),
