@@ -756,6 +756,16 @@ const URDF_CASES: &[UrdfCase] = &[
         expect: &["link link2 collision 0", "meshes/none.stl", "not found"],
     },
     UrdfCase {
+        name: "a joint that is its own parent (found by fuzzing: it hung)",
+        edit: ("<child link=\"link2\"/>", "<child link=\"link1\"/>"),
+        expect: &["link link1", "two joints"],
+    },
+    UrdfCase {
+        name: "a loop beside the tree",
+        edit: ("<parent link=\"link1\"/>\n    <child link=\"link2\"/>", "<parent link=\"link2\"/>\n    <child link=\"link2\"/>"),
+        expect: &["link link2", "loop"],
+    },
+    UrdfCase {
         name: "mesh outside its package",
         edit: (
             "<geometry><cylinder radius=\"0.02\" length=\"0.4\"/></geometry>",

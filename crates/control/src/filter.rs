@@ -79,6 +79,7 @@ struct LowPassRealisation {
     c_a: Vec2,
     c_b: f64,
     discretisation: Discretisation,
+    order: u8,
 }
 
 /// The state of one discrete Q filter.
@@ -141,8 +142,22 @@ impl DiscreteQ {
                 c_a: a[0],
                 c_b: b[0],
                 discretisation,
+                order,
             }),
         })
+    }
+
+    /// The state of the filter after a constant input `v` forever: its output is `v`.
+    pub fn steady_state(&self, v: f64) -> FilterState {
+        let x = match &self.low_pass {
+            Some(lp) if lp.order == 2 => [v, v],
+            Some(_) => [v, 0.0],
+            None => [0.0; 2],
+        };
+        FilterState {
+            x,
+            previous_input: v,
+        }
     }
 
     /// True for `Q(s) = 1`.
@@ -207,6 +222,22 @@ fn zoh_exact(order: u8, w: f64, period: f64) -> (Mat2, Vec2) {
 }
 
 impl FilterState {
+    /// Number of values in [`FilterState::to_array`].
+    pub const LEN: usize = 3;
+
+    /// The state as plain numbers: the realisation's two states, then the last input.
+    pub fn to_array(&self) -> [f64; 3] {
+        [self.x[0], self.x[1], self.previous_input]
+    }
+
+    /// The inverse of [`FilterState::to_array`].
+    pub fn from_array(a: [f64; 3]) -> Self {
+        FilterState {
+            x: [a[0], a[1]],
+            previous_input: a[2],
+        }
+    }
+
     /// A filter at rest whose last input was `v` (so an identity derivative starts at zero).
     pub fn at_rest(v: f64) -> Self {
         FilterState {

@@ -181,6 +181,23 @@ impl JointModel {
         }
     }
 
+    /// A state for a joint at rest at the first sample that has been held by `torque` (N·m)
+    /// for ever, e.g. the torque that holds q0 against gravity: the observer's estimate starts
+    /// there instead of at 0, so switching on at t = 0 does not drop the joint (a bumpless
+    /// start).
+    pub fn initial_state_holding(&self, sample: &JointSample, torque: f64) -> JointLawState {
+        JointLawState {
+            applied_torque: torque,
+            observer: self
+                .observer
+                .as_ref()
+                .map_or_else(ObserverState::default, |o| {
+                    o.initial_state_holding(sample, torque)
+                }),
+            previous_velocity: sample.velocity,
+        }
+    }
+
     /// The outer loop `ū = q̈_ref + K_d·(q̇_ref − q̇) + K_p·e`, rad/s² (m/s²).
     pub fn outer_loop(&self, reference: &Reference, sample: &JointSample) -> f64 {
         let gains = &self.law.gains;
@@ -234,6 +251,32 @@ impl JointModel {
     }
 }
 
+impl JointLawState {
+    /// Number of values in [`JointLawState::to_array`].
+    pub const LEN: usize = ObserverState::LEN + 2;
+
+    /// The state as plain numbers — τ_{k−1}, the observer's state, q̇_{k−1} — so a linear
+    /// analysis can probe the very law that runs (see `tddob-analysis`).
+    pub fn to_array(&self) -> [f64; Self::LEN] {
+        let mut out = [0.0; Self::LEN];
+        out[0] = self.applied_torque;
+        out[1..=ObserverState::LEN].copy_from_slice(&self.observer.to_array());
+        out[Self::LEN - 1] = self.previous_velocity;
+        out
+    }
+
+    /// The inverse of [`JointLawState::to_array`].
+    pub fn from_array(a: [f64; Self::LEN]) -> Self {
+        let mut observer = [0.0; ObserverState::LEN];
+        observer.copy_from_slice(&a[1..=ObserverState::LEN]);
+        JointLawState {
+            applied_torque: a[0],
+            observer: ObserverState::from_array(observer),
+            previous_velocity: a[Self::LEN - 1],
+        }
+    }
+}
+
 /// The control laws of all joints of a plant, in joint order.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Controller {
@@ -254,6 +297,22 @@ impl Controller {
                 .iter()
                 .zip(samples)
                 .map(|(j, s)| j.initial_state(s))
+                .collect(),
+        }
+    }
+
+    /// As [`Controller::initial_state`], each joint held by `torques` (N·m) at the start.
+    pub fn initial_state_holding(
+        &self,
+        samples: &[JointSample],
+        torques: &[f64],
+    ) -> ControllerState {
+        ControllerState {
+            joints: self
+                .joints
+                .iter()
+                .zip(samples.iter().zip(torques))
+                .map(|(j, (s, t))| j.initial_state_holding(s, *t))
                 .collect(),
         }
     }

@@ -70,6 +70,40 @@ pub struct ObserverState {
     pub disturbance_estimate: f64,
 }
 
+impl ObserverState {
+    /// Number of values in [`ObserverState::to_array`].
+    pub const LEN: usize = 2 * FilterState::LEN + 2;
+
+    /// The state as plain numbers, for linear analysis of the loop it closes: the estimate
+    /// filter, the velocity filter, q̇_{k−1} and d̂_k.
+    pub fn to_array(&self) -> [f64; Self::LEN] {
+        let (e, v) = (
+            self.estimate_filter.to_array(),
+            self.velocity_filter.to_array(),
+        );
+        [
+            e[0],
+            e[1],
+            e[2],
+            v[0],
+            v[1],
+            v[2],
+            self.previous_velocity,
+            self.disturbance_estimate,
+        ]
+    }
+
+    /// The inverse of [`ObserverState::to_array`].
+    pub fn from_array(a: [f64; Self::LEN]) -> Self {
+        ObserverState {
+            estimate_filter: FilterState::from_array([a[0], a[1], a[2]]),
+            velocity_filter: FilterState::from_array([a[3], a[4], a[5]]),
+            previous_velocity: a[6],
+            disturbance_estimate: a[7],
+        }
+    }
+}
+
 impl Observer {
     /// Discretises the observer at the control period `period` (s).
     pub fn discretise(&self, period: f64) -> Result<ObserverModel, ParamError> {
@@ -90,6 +124,16 @@ impl ObserverModel {
             velocity_filter: FilterState::at_rest(sample.velocity),
             previous_velocity: sample.velocity,
             ..ObserverState::default()
+        }
+    }
+
+    /// A state for a joint at rest at the first sample that has held `estimate` (N·m) for
+    /// ever: the estimate starts at it (a bumpless start when it is the torque that holds q0).
+    pub fn initial_state_holding(&self, sample: &JointSample, estimate: f64) -> ObserverState {
+        ObserverState {
+            estimate_filter: self.q.steady_state(estimate),
+            disturbance_estimate: estimate,
+            ..self.initial_state(sample)
         }
     }
 

@@ -6,6 +6,7 @@
 //! - `metrics.json` ([`metrics::Metrics`]),
 //! - `recording.rrd`, a Rerun recording ([`recording`]).
 
+pub mod analyze;
 pub mod check;
 pub mod compare;
 pub mod drawing;

@@ -131,6 +131,25 @@ enum Command {
         #[arg(long, default_value_t = tddob_sim::robot::inertia::DEFAULT_INERTIA_FLOOR)]
         inertia_floor: f64,
     },
+    /// Predict a scene's closed loop from the paper's analysis: poles, stable m̂ interval,
+    /// frequency responses (linear plants), modes of M⁻¹M̂ (arms).
+    Analyze {
+        /// Scene file (TOML).
+        scene: PathBuf,
+        /// Override a scene value (repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        overrides: Vec<String>,
+        /// Print JSON (keys: stable, spectral_radius, nominal_scale_range, frequency_response,
+        /// configurations, ...).
+        #[arg(long)]
+        json: bool,
+        /// Also write report.json into this folder.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Configurations sampled along an arm's reference (besides q0 and the payloads).
+        #[arg(long, default_value_t = 20)]
+        samples: usize,
+    },
     /// The paper's Section 3: every plant scene under every DOB variant, as a table.
     Paper {
         /// Folder of the plant scenes.
@@ -332,6 +351,33 @@ fn run(cli: Cli) -> Result<Done, Error> {
                 );
             } else {
                 print!("{}", inspect::text(&report));
+            }
+            Ok(Done::Ok)
+        }
+        Command::Analyze {
+            scene: path,
+            overrides,
+            json,
+            out,
+            samples,
+        } => {
+            let scene = scene::load(&path, &overrides)?;
+            let (experiment, mut plant) = tddob::experiment::build(&scene)?;
+            let report = tddob::analyze::analyze(&experiment, plant.as_mut(), samples.max(1));
+            let text = serde_json::to_string_pretty(&report).expect("report serialises");
+            if let Some(dir) = out {
+                let staged = tddob::output::Staged::new(&dir)?;
+                let file = staged.path().join("report.json");
+                std::fs::write(&file, format!("{text}\n")).map_err(|e| Error::Io {
+                    path: file.clone(),
+                    message: e.to_string(),
+                })?;
+                staged.commit()?;
+            }
+            if json {
+                println!("{text}");
+            } else {
+                print!("{}", tddob::analyze::text(&report));
             }
             Ok(Done::Ok)
         }

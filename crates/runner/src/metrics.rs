@@ -66,6 +66,9 @@ pub struct Metrics {
     /// The TD-DOB's predicted contraction `I − M⁻¹M̂` at q0 and at each payload attach.
     #[serde(default)]
     pub contraction: Vec<crate::experiment::contraction::Contraction>,
+    /// What `tddob analyze` predicts for the run.
+    #[serde(default)]
+    pub prediction: Option<crate::analyze::Prediction>,
     pub joints: BTreeMap<String, JointMetrics>,
 }
 
@@ -179,6 +182,7 @@ impl MetricsSink {
             peak_contact_force: self.peak_contact_force,
             warnings: experiment.warnings.clone(),
             contraction: experiment.contraction.clone(),
+            prediction: experiment.prediction.clone(),
             joints,
         }
     }

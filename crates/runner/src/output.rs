@@ -8,7 +8,8 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use crate::error::Error;
 
 /// Names a tddob output folder may hold; a folder with anything else is not replaced.
-const OUTPUT_FILES: [&str; 6] = [
+const OUTPUT_FILES: [&str; 7] = [
+    "report.json",
     "trajectory.csv",
     "metrics.json",
     "recording.rrd",

@@ -1,7 +1,7 @@
 //! `trajectory.csv`: one row per control sample, `t` then eight columns per joint.
 
 use std::fs::File;
-use std::io::BufWriter;
+use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
 use crate::error::Error;
@@ -15,30 +15,36 @@ pub const JOINT_COLUMNS: [&str; 8] = [
 ];
 
 /// Streams rows to a CSV file. Numbers are written in their shortest round-trip form (ryu),
-/// so equal files mean bit-identical runs.
+/// so equal files mean bit-identical runs. The header goes through the csv crate (a joint name
+/// may need quoting); the rows are numbers only and are written straight into the buffer.
 pub struct CsvSink {
     path: PathBuf,
-    writer: csv::Writer<BufWriter<File>>,
+    writer: BufWriter<File>,
     number: ryu::Buffer,
+    /// One row, reused.
+    line: Vec<u8>,
 }
 
 impl CsvSink {
     pub fn create(path: &Path, joints: &[String]) -> Result<Self, Error> {
         let file =
             File::create(path).map_err(|e| Error::io(path, format!("cannot create: {e}")))?;
-        let mut writer = csv::Writer::from_writer(BufWriter::new(file));
+        let mut writer = BufWriter::with_capacity(1 << 16, file);
         let header = std::iter::once("t".to_string()).chain(
             joints
                 .iter()
                 .flat_map(|j| JOINT_COLUMNS.iter().map(move |c| format!("{c}.{j}"))),
         );
-        writer
-            .write_record(header)
-            .map_err(|e| Error::io(path, e))?;
+        {
+            let mut csv = csv::Writer::from_writer(&mut writer);
+            csv.write_record(header).map_err(|e| Error::io(path, e))?;
+            csv.flush().map_err(|e| Error::io(path, e))?;
+        }
         Ok(CsvSink {
             path: path.to_path_buf(),
             writer,
             number: ryu::Buffer::new(),
+            line: Vec::with_capacity(64 * (1 + JOINT_COLUMNS.len() * joints.len())),
         })
     }
 
@@ -55,13 +61,17 @@ impl RowSink for CsvSink {
                 r.q, r.qd, r.qdd, r.q_ref, r.tau, r.d_hat, r.d_lumped, r.tau_ext,
             ]
         });
-        for v in std::iter::once(time).chain(values) {
-            self.writer
-                .write_field(self.number.format(v))
-                .map_err(|e| Error::io(&self.path, e))?;
+        self.line.clear();
+        for (i, v) in std::iter::once(time).chain(values).enumerate() {
+            if i > 0 {
+                self.line.push(b',');
+            }
+            self.line
+                .extend_from_slice(self.number.format(v).as_bytes());
         }
+        self.line.push(b'\n');
         self.writer
-            .write_record(None::<&[u8]>)
+            .write_all(&self.line)
             .map_err(|e| Error::io(&self.path, e))
     }
 }

@@ -5,9 +5,10 @@ use tddob_sim::{JointState, Plant};
 use super::controller::{build_controller, nominal_inertia, torque_limits};
 use super::plant::build_plant;
 use super::{Event, Experiment, Window};
+use crate::analyze;
 use crate::error::Error;
 use crate::scene::check::has_sample;
-use crate::scene::{LoadedScene, ReferenceSpec, Scene};
+use crate::scene::{InitialEstimate, LoadedScene, PlantSpec, ReferenceSpec, Scene};
 use tddob_sim::on_grid;
 
 /// Builds the experiment and its plant from a scene, checking every field.
@@ -73,7 +74,7 @@ pub fn build(scene: &LoadedScene) -> Result<(Experiment, Box<dyn Plant>), Error>
         Some(arm) => arm.model.dofs().map(|j| j.velocity_limit).collect(),
         None => vec![None; joints.len()],
     };
-    let experiment = Experiment {
+    let mut experiment = Experiment {
         scene: scene.clone(),
         joints,
         period: s.control_period,
@@ -88,8 +89,36 @@ pub fn build(scene: &LoadedScene) -> Result<(Experiment, Box<dyn Plant>), Error>
         warnings,
         events,
         contraction,
+        hold_torque: hold_torque(s, plant.as_ref(), &initial),
+        prediction: None,
     };
+    if experiment.variant.has_observer() || analyze::linear_plant(&experiment).is_some() {
+        let prediction = analyze::predict(&experiment, plant.as_mut());
+        if !prediction.stable {
+            experiment.warnings.push(format!(
+                "controller: the analysis predicts an unstable loop (spectral radius {:.4} ≥ 1); see `tddob analyze`",
+                prediction.spectral_radius
+            ));
+        }
+        experiment.prediction = Some(prediction);
+    }
     Ok((experiment, plant))
+}
+
+/// The torque that holds the initial state, when the scene asks the estimate to start there.
+fn hold_torque(s: &Scene, plant: &dyn Plant, initial: &[JointState]) -> Option<Vec<f64>> {
+    if s.controller.initial_estimate != InitialEstimate::Hold {
+        return None;
+    }
+    let stiffness = match &s.plant {
+        PlantSpec::Linear(l) => Some(l.stiffness),
+        PlantSpec::Urdf(u) => u.linear.as_ref().map(|l| l.stiffness),
+    };
+    match (stiffness, plant.arm()) {
+        (Some(k), _) => Some(initial.iter().map(|st| k * st.position).collect()),
+        (None, Some(arm)) => Some(arm.nominal_dynamics().1.as_slice().to_vec()),
+        (None, None) => None,
+    }
 }
 
 /// Metric windows `(name, start, end)` and the events known in advance `(time, text)`, every

@@ -6,7 +6,7 @@
 //! the loop oscillates. Evaluated at `q0` and at each payload attach (at the reference
 //! configuration of that moment, with the payload), recorded in the metrics.
 
-use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
+use nalgebra::{DMatrix, Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 use tddob_sim::robot::Inertial;
 use tddob_sim::Plant;
@@ -14,20 +14,11 @@ use tddob_sim::Plant;
 use super::reference_at;
 use crate::scene::{LoadedScene, ReferenceSpec};
 
-/// Eigenvalues of `M⁻¹M̂` for a diagonal M̂ > 0, ascending: real and positive, as those of the
-/// SPD matrix `M̂^½·M⁻¹·M̂^½`.
-pub fn inertia_ratio_eigenvalues(m_inv: &DMatrix<f64>, m_hat: &[f64]) -> Vec<f64> {
-    let root = DMatrix::from_diagonal(&DVector::from_iterator(
-        m_hat.len(),
-        m_hat.iter().map(|v| v.max(0.0).sqrt()),
-    ));
-    let mut e: Vec<f64> = nalgebra::SymmetricEigen::new(&root * m_inv * &root)
-        .eigenvalues
-        .iter()
-        .copied()
-        .collect();
-    e.sort_by(f64::total_cmp);
-    e
+/// Eigenvalues of `M⁻¹M̂` for a diagonal M̂ > 0, ascending (see [`tddob_analysis::modes`]);
+/// empty for a singular `M`.
+pub fn inertia_ratio_eigenvalues(mass_matrix: &DMatrix<f64>, m_hat: &[f64]) -> Vec<f64> {
+    tddob_analysis::modes::modes(mass_matrix, m_hat)
+        .map_or_else(Vec::new, |modes| modes.iter().map(|m| m.lambda).collect())
 }
 
 /// The multi-joint TD-DOB's contraction at one moment of the run.
@@ -95,10 +86,10 @@ pub fn evaluate(
     let mut out = Vec::new();
     for (at, time, q, extra) in moments {
         arm.set_state(&q, &zero);
-        let Some(m_inv) = arm.mass_matrix_with(&extra).try_inverse() else {
+        let e = inertia_ratio_eigenvalues(&arm.mass_matrix_with(&extra), m_hat);
+        if e.is_empty() {
             continue;
-        };
-        let e = inertia_ratio_eigenvalues(&m_inv, m_hat);
+        }
         let (lambda_min, lambda_max) = (e[0], e[e.len() - 1]);
         let c = Contraction {
             at,

@@ -25,18 +25,23 @@ pub(super) fn nominal_inertia(
     plant: &dyn Plant,
 ) -> Result<Vec<f64>, Error> {
     let field = "controller.nominal_inertia";
-    // The URDF's M(q0) and its inverse, for an arm.
+    // The URDF's M(q0), for an arm.
     let mass = plant.arm().map(|a| a.nominal_dynamics().0);
-    let m_inv = mass.clone().and_then(|m| m.try_inverse());
-    let m_hat = match (&scene.scene.controller.nominal_inertia, &mass, &m_inv) {
-        (NominalInertia::Given(v), _, _) => per_joint(scene, joints, field, v)?,
-        (NominalInertia::Derived(DerivedInertia::MassMatrix), Some(m), Some(m_inv)) => {
+    let m_hat = match (&scene.scene.controller.nominal_inertia, &mass) {
+        (NominalInertia::Given(v), _) => per_joint(scene, joints, field, v)?,
+        (NominalInertia::Derived(DerivedInertia::MassMatrix), Some(m)) => {
             let diagonal: Vec<f64> = m.diagonal().iter().copied().collect();
-            let e = inertia_ratio_eigenvalues(m_inv, &diagonal);
-            let alpha = 2.0 / (e[0] + e[e.len() - 1]);
+            let e = inertia_ratio_eigenvalues(m, &diagonal);
+            let (Some(low), Some(high)) = (e.first(), e.last()) else {
+                return Err(scene.error(
+                    field,
+                    "\"mass-matrix\" needs an invertible M(q0); give numbers",
+                ));
+            };
+            let alpha = 2.0 / (low + high);
             diagonal.iter().map(|d| alpha * d).collect()
         }
-        (NominalInertia::Derived(_), _, _) => {
+        (NominalInertia::Derived(_), None) => {
             return Err(scene.error(
                 field,
                 "\"mass-matrix\" needs a URDF plant with an invertible M(q0); give numbers",
@@ -90,7 +95,7 @@ fn per_joint(
     }
 }
 
-fn compensation(variant: Variant, q_filter: QFilter) -> Compensation {
+pub(crate) fn compensation(variant: Variant, q_filter: QFilter) -> Compensation {
     let observer = |acceleration| Compensation::Observer {
         q_filter,
         acceleration,

@@ -10,7 +10,7 @@ use crate::scene::{LoadedScene, ReferenceSpec, Variant};
 
 mod build;
 pub mod contraction;
-mod controller;
+pub(crate) mod controller;
 mod plant;
 mod reference;
 
@@ -50,6 +50,11 @@ pub struct Experiment {
     pub events: Vec<Event>,
     /// The TD-DOB's predicted contraction at q0 and at each payload attach (arms).
     pub contraction: Vec<contraction::Contraction>,
+    /// What the analysis predicts for this run (see [`crate::analyze::predict`]).
+    pub prediction: Option<crate::analyze::Prediction>,
+    /// The torque that holds q0 (N·m), where the estimate starts with
+    /// `initial_estimate = "hold"`.
+    pub hold_torque: Option<Vec<f64>>,
 }
 
 /// One joint at one control sample, as every output sees it.
@@ -171,7 +176,10 @@ impl Experiment {
         let mut next = states.clone();
         plant.read(&mut states);
         let samples: Vec<JointSample> = states.iter().map(sample).collect();
-        let mut control: ControllerState = self.controller.initial_state(&samples);
+        let mut control: ControllerState = match &self.hold_torque {
+            Some(torque) => self.controller.initial_state_holding(&samples, torque),
+            None => self.controller.initial_state(&samples),
+        };
         let mut refs = vec![Reference::default(); n];
         let mut commands = vec![JointCommand::default(); n];
         let mut samples = samples;

@@ -115,7 +115,9 @@ fn build_arm(scene: &LoadedScene, spec: &UrdfSpec) -> Result<Arm, Error> {
         gravity: Vector3::from(spec.gravity),
         ideal_joints: spec.ideal_joints,
         base_pose: isometry(&spec.base_position, &spec.base_rpy),
-        colliders: spec.colliders,
+        // Self-collision is off, so without an obstacle nothing can touch: the arm's colliders
+        // would only cost their bounding boxes every step (11 % of a Panda run).
+        colliders: spec.colliders && !s.obstacle.is_empty(),
         mass_scale: spec.mass_scale,
     };
     let mut arm = Arm::new(model, options).map_err(|e| sim_error(scene, e))?;

@@ -419,6 +419,21 @@ pub struct ControllerSpec {
     /// Ramp of the DOB from 0 to full after switch-on, s.
     #[serde(default)]
     pub switch_on_ramp: f64,
+    /// Where the estimate starts: 0, or the torque that holds q0 (bumpless).
+    #[serde(default)]
+    pub initial_estimate: InitialEstimate,
+}
+
+/// `controller.initial_estimate`.
+#[derive(Clone, Copy, Debug, Default, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum InitialEstimate {
+    /// d̂ = 0 and τ_{−1} = 0: the joint first sags by what the estimate must learn.
+    #[default]
+    Zero,
+    /// d̂ = τ_{−1} = the torque that holds q0: `g(q0)` of the URDF model for an arm, `k·q0` of
+    /// the plant's static equation for a linear plant.
+    Hold,
 }
 
 /// The Q filter on the estimate.

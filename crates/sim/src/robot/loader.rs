@@ -15,6 +15,10 @@ pub(super) struct Loader<'a> {
     pub path: &'a Path,
     pub options: &'a LoadOptions,
     pub warnings: Vec<String>,
+    /// Links whose collision meshes become convex hulls, and joints whose
+    /// `<safety_controller>` is ignored: one warning each, not one per element.
+    pub hulls: Vec<String>,
+    pub safety: Vec<String>,
 }
 
 /// A pose with every number finite.
@@ -116,6 +120,18 @@ impl Loader<'_> {
             warnings: Vec::new(),
         };
         self.check_moving_masses(&model)?;
+        if !self.hulls.is_empty() {
+            self.warnings.push(format!(
+                "collision meshes are simulated by their convex hulls (when the scene has obstacles): {}",
+                self.hulls.join(", ")
+            ));
+        }
+        if !self.safety.is_empty() {
+            self.warnings.push(format!(
+                "<safety_controller> ignored on {}",
+                self.safety.join(", ")
+            ));
+        }
         Ok(RobotModel {
             warnings: self.warnings,
             ..model
@@ -136,7 +152,7 @@ impl Loader<'_> {
         }
         let roots: Vec<usize> = (0..links.len()).filter(|&i| parents[i] == 0).collect();
         match roots.as_slice() {
-            [root] => Ok(*root),
+            [root] => self.reaches_every_link(*root, links, joints),
             [] => Err(self.invalid("robot", "no root link: the joints form a loop")),
             many => Err(self.invalid(
                 "robot",
@@ -147,6 +163,36 @@ impl Loader<'_> {
                         .map(|&i| links[i].name.as_str())
                         .collect::<Vec<_>>()
                         .join(", ")
+                ),
+            )),
+        }
+    }
+
+    /// With one root and one parent per link, a link the root does not reach sits on a loop
+    /// (a joint that is its own parent, or a cycle beside the tree).
+    fn reaches_every_link(
+        &self,
+        root: usize,
+        links: &[LinkModel],
+        joints: &[JointModel],
+    ) -> Result<usize, RobotError> {
+        let mut reached = vec![false; links.len()];
+        reached[root] = true;
+        let mut stack = vec![root];
+        while let Some(l) = stack.pop() {
+            for j in joints.iter().filter(|j| j.parent == l) {
+                if !std::mem::replace(&mut reached[j.child], true) {
+                    stack.push(j.child);
+                }
+            }
+        }
+        match (0..links.len()).find(|&i| !reached[i]) {
+            None => Ok(root),
+            Some(i) => Err(self.invalid(
+                format!("link {}", links[i].name),
+                format!(
+                    "is not reached from the root link {}: its joints form a loop",
+                    links[root].name
                 ),
             )),
         }
@@ -195,12 +241,10 @@ impl Loader<'_> {
             .enumerate()
             .map(|(k, c)| self.shape(&format!("{element} collision {k}"), &c.origin, &c.geometry))
             .collect::<Result<Vec<_>, _>>()?;
-        for (k, c) in collisions.iter().enumerate() {
+        for c in &collisions {
             if let Geometry::Mesh { path, .. } = &c.geometry {
-                self.warnings.push(format!(
-                    "{element} collision {k}: mesh {} is simulated by its convex hull",
-                    path.display()
-                ));
+                let file = path.file_name().unwrap_or_default().to_string_lossy();
+                self.hulls.push(format!("{} ({file})", link.name));
             }
         }
         if mass == 0.0 && (t.ixx, t.iyy, t.izz) != (0.0, 0.0, 0.0) {
@@ -386,8 +430,7 @@ impl Loader<'_> {
             ));
         }
         if joint.safety_controller.is_some() {
-            self.warnings
-                .push(format!("{element}: <safety_controller> ignored"));
+            self.safety.push(joint.name.clone());
         }
         if joint.mimic.is_some() && locked_at.is_some() {
             self.warnings

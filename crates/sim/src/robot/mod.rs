@@ -284,6 +284,8 @@ pub fn parse(text: &str, path: &Path, options: &LoadOptions) -> Result<RobotMode
         path,
         options,
         warnings: Vec::new(),
+        hulls: Vec::new(),
+        safety: Vec::new(),
     }
     .build(&urdf)
 }

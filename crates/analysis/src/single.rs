@@ -1,0 +1,445 @@
+//! One joint's exact discrete-time closed loop.
+//!
+//! The loop state is `X = [q, q̇, τ_held, law state, delayed commands]`: the plant sampled with
+//! a zero-order hold at the control period, the torque it held over the last period (what an
+//! accelerometer at the sample sees), the control law's plain state
+//! ([`tddob_control::JointLawState::to_array`]) and the actuation delay line. One period maps
+//! `X_k ↦ X_{k+1} = Φ X_k + Γ u_k`. Φ and Γ are read off the law that runs by probing its step
+//! with unit vectors, so the analysis and the simulation cannot disagree about the controller.
+
+use nalgebra::{Complex, DMatrix, DVector, Matrix2, Vector2};
+use tddob_control::{JointLaw, JointLawState, JointModel, JointSample, ParamError, Reference};
+
+use crate::{LinearPlant, Response};
+
+/// Inputs of one period, in this order in Γ's columns.
+const INPUTS: usize = 4;
+const REFERENCE: usize = 0;
+const DISTURBANCE: usize = 1;
+const NOISE: usize = 2;
+const REFERENCE_VELOCITY: usize = 3;
+
+/// The sampled closed loop of one joint after switch-on, without torque limits.
+#[derive(Clone, Debug)]
+pub struct ClosedLoop {
+    /// T, s.
+    pub period: f64,
+    /// One period of the loop.
+    pub phi: DMatrix<f64>,
+    /// Input columns: reference position, τ_ext as the sensors see it (accelerometer, torque
+    /// sensor; the plant's own response to it is [`ClosedLoop::disturbance_input`]), position
+    /// noise, reference velocity.
+    gamma: DMatrix<f64>,
+    /// The commanded torque τ_k = `torque_state`·X_k + `torque_input`·u_k.
+    torque_state: DVector<f64>,
+    torque_input: DVector<f64>,
+    /// The continuous plant `ẋ = A x + B (τ + τ_ext)` and its ZOH sampling.
+    a: Matrix2<f64>,
+    b: Vector2<f64>,
+    a_d: Matrix2<f64>,
+}
+
+/// How the plant is advanced over one control period.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Integrator {
+    /// Exactly (zero-order hold): the linear plants, integrated by RK4 to 1e-11.
+    Exact,
+    /// `substeps` steps of semi-implicit Euler (`v ← (v + h(u − k q)/m)/(1 + h b/m)`,
+    /// `q ← q + h v`), as Rapier advances a multibody: its position update uses the new
+    /// velocity, which moves a stability boundary that lies at the Nyquist rate.
+    SemiImplicitEuler { substeps: usize },
+}
+
+/// One period of semi-implicit Euler as `x ↦ A_d x + B_d u`.
+fn semi_implicit(
+    plant: &LinearPlant,
+    period: f64,
+    substeps: usize,
+) -> (Matrix2<f64>, Vector2<f64>) {
+    let n = substeps.max(1);
+    let h = period / n as f64;
+    let damp = 1.0 / (1.0 + h * plant.damping / plant.mass);
+    // v' = damp·(v − h·k/m·q + h/m·u), q' = q + h·v'
+    let step_a = Matrix2::new(
+        1.0 - h * h * damp * plant.stiffness / plant.mass,
+        h * damp,
+        -h * damp * plant.stiffness / plant.mass,
+        damp,
+    );
+    let step_b = Vector2::new(h * h * damp / plant.mass, h * damp / plant.mass);
+    let (mut a, mut b) = (Matrix2::identity(), Vector2::zeros());
+    for _ in 0..n {
+        a = step_a * a;
+        b = step_a * b + step_b;
+    }
+    (a, b)
+}
+
+/// `e^{AT}` and `∫₀ᵀ e^{Aτ}dτ·B` from the exponential of the augmented matrix.
+fn zoh(a: &Matrix2<f64>, b: &Vector2<f64>, period: f64) -> (Matrix2<f64>, Vector2<f64>) {
+    let mut m = nalgebra::Matrix3::zeros();
+    m.fixed_view_mut::<2, 2>(0, 0).copy_from(&(a * period));
+    m.fixed_view_mut::<2, 1>(0, 2).copy_from(&(b * period));
+    let e = m.exp();
+    (
+        e.fixed_view::<2, 2>(0, 0).into_owned(),
+        e.fixed_view::<2, 1>(0, 2).into_owned(),
+    )
+}
+
+impl ClosedLoop {
+    /// The loop of `plant` under `law` at period `period` (s), with the command applied
+    /// `actuation_delay` periods late.
+    pub fn new(
+        plant: &LinearPlant,
+        law: &JointLaw,
+        period: f64,
+        actuation_delay: usize,
+    ) -> Result<Self, ParamError> {
+        Self::with_integrator(plant, law, period, actuation_delay, Integrator::Exact)
+    }
+
+    /// As [`ClosedLoop::new`], the plant advanced by `integrator`.
+    pub fn with_integrator(
+        plant: &LinearPlant,
+        law: &JointLaw,
+        period: f64,
+        actuation_delay: usize,
+        integrator: Integrator,
+    ) -> Result<Self, ParamError> {
+        let law = JointLaw {
+            torque_limit: f64::INFINITY,
+            ..*law
+        };
+        let model = law.discretise(period)?;
+        let a = Matrix2::new(
+            0.0,
+            1.0,
+            -plant.stiffness / plant.mass,
+            -plant.damping / plant.mass,
+        );
+        let b = Vector2::new(0.0, 1.0 / plant.mass);
+        let (a_d, b_d) = match integrator {
+            Integrator::Exact => zoh(&a, &b, period),
+            Integrator::SemiImplicitEuler { substeps } => semi_implicit(plant, period, substeps),
+        };
+        let n = 3 + JointLawState::LEN + actuation_delay;
+        let probe = Probe {
+            plant,
+            model: &model,
+            a_d,
+            b_d,
+            delay: actuation_delay,
+            // Long after switch-on: the compensation at full weight.
+            time: law.switch_on_time + law.switch_on_ramp + 1.0,
+        };
+        let zero_x = DVector::zeros(n);
+        let zero_u = [0.0; INPUTS];
+        let mut phi = DMatrix::zeros(n, n);
+        let mut torque_state = DVector::zeros(n);
+        for i in 0..n {
+            let mut x = zero_x.clone();
+            x[i] = 1.0;
+            let (next, torque) = probe.step(&x, &zero_u);
+            phi.set_column(i, &next);
+            torque_state[i] = torque;
+        }
+        let mut gamma = DMatrix::zeros(n, INPUTS);
+        let mut torque_input = DVector::zeros(INPUTS);
+        for j in 0..INPUTS {
+            let mut u = zero_u;
+            u[j] = 1.0;
+            let (next, torque) = probe.step(&zero_x, &u);
+            gamma.set_column(j, &next);
+            torque_input[j] = torque;
+        }
+        let keep = live_states(&phi, &torque_state);
+        let pick = |m: &DMatrix<f64>, rows: bool| {
+            if rows {
+                m.select_rows(keep.iter())
+            } else {
+                m.select_columns(keep.iter())
+            }
+        };
+        Ok(ClosedLoop {
+            period,
+            phi: pick(&pick(&phi, true), false),
+            gamma: pick(&gamma, true),
+            torque_state: torque_state.select_rows(keep.iter()),
+            torque_input,
+            a,
+            b,
+            a_d,
+        })
+    }
+
+    /// Eigenvalues of Φ (the loop's poles in z); NaN when the Schur iteration does not
+    /// converge, which the radius then reports as unstable.
+    pub fn eigenvalues(&self) -> Vec<Complex<f64>> {
+        match nalgebra::linalg::Schur::try_new(self.phi.clone(), 1e-15, 10_000) {
+            Some(schur) => schur.complex_eigenvalues().iter().copied().collect(),
+            None => vec![Complex::new(f64::NAN, 0.0)],
+        }
+    }
+
+    /// The largest |z| of the poles: < 1 for a stable loop.
+    pub fn spectral_radius(&self) -> f64 {
+        self.eigenvalues()
+            .iter()
+            .map(|z| z.norm())
+            .fold(
+                0.0,
+                |a: f64, b| if b.is_nan() { f64::NAN } else { a.max(b) },
+            )
+    }
+
+    /// The pole of largest modulus (the slowest or the most unstable mode).
+    pub fn dominant_pole(&self) -> Complex<f64> {
+        self.eigenvalues()
+            .into_iter()
+            .max_by(|a, b| a.norm().total_cmp(&b.norm()))
+            .unwrap_or_default()
+    }
+
+    /// How a continuous sinusoid `τ_ext = e^{jωt}` acting between the samples moves the
+    /// plant over one period: `(jωI − A)⁻¹(e^{jωT}I − e^{AT})B`, exact.
+    fn disturbance_input(&self, omega: f64) -> DVector<Complex<f64>> {
+        let c = |v: f64| Complex::new(v, 0.0);
+        let jw = Complex::new(0.0, omega);
+        let a = self.a.map(c);
+        let eye = Matrix2::<Complex<f64>>::identity();
+        let ejwt = (jw * self.period).exp();
+        let lhs = eye * jw - a;
+        let rhs = (eye * ejwt - self.a_d.map(c)) * self.b.map(c);
+        let x = lhs.lu().solve(&rhs).unwrap_or_default();
+        let n = self.phi.nrows();
+        let mut out = self.gamma.column(DISTURBANCE).map(c);
+        out[0] += x[0];
+        out[1] += x[1];
+        debug_assert_eq!(out.len(), n);
+        out
+    }
+
+    /// The response at `frequency` Hz, sampled at the control instants.
+    pub fn response(&self, response: Response, frequency: f64) -> Complex<f64> {
+        let c = |v: f64| Complex::new(v, 0.0);
+        let omega = std::f64::consts::TAU * frequency;
+        let z = Complex::new(0.0, omega * self.period).exp();
+        let n = self.phi.nrows();
+        let resolvent = DMatrix::<Complex<f64>>::identity(n, n) * z - self.phi.map(c);
+        let input = match response {
+            Response::DisturbanceToError => self.disturbance_input(omega),
+            // r = e^{jωt} with ṙ = jω·r, no acceleration feed-forward: the PD acts on the
+            // error as in eq (24).
+            Response::ReferenceToOutput => {
+                self.gamma.column(REFERENCE).map(c)
+                    + self.gamma.column(REFERENCE_VELOCITY).map(c) * Complex::new(0.0, omega)
+            }
+            Response::NoiseToTorque => self.gamma.column(NOISE).map(c),
+        };
+        let x = resolvent
+            .lu()
+            .solve(&input)
+            .unwrap_or_else(|| DVector::zeros(n));
+        match response {
+            // e = −q with no reference.
+            Response::DisturbanceToError => -x[0],
+            Response::ReferenceToOutput => x[0],
+            Response::NoiseToTorque => {
+                self.torque_state.map(c).dot(&x) + c(self.torque_input[NOISE])
+            }
+        }
+    }
+}
+
+/// The states that act on the loop. A variant leaves parts of the law's state unused (the PD
+/// has no observer, the TD-DOB no velocity filter); such a state keeps its value for ever
+/// (a pole at z = 1) or is written and never read, and acts on nothing. It is removed, and so
+/// is anything that then acts on nothing. q and q̇ always stay.
+fn live_states(phi: &DMatrix<f64>, torque: &DVector<f64>) -> Vec<usize> {
+    let mut keep: Vec<usize> = (0..phi.nrows()).collect();
+    loop {
+        let dead = keep.iter().copied().find(|&i| {
+            i > 1 && torque[i] == 0.0 && keep.iter().all(|&r| r == i || phi[(r, i)] == 0.0)
+        });
+        match dead {
+            Some(i) => keep.retain(|&k| k != i),
+            None => return keep,
+        }
+    }
+}
+
+/// One period of the loop as real inputs and a real state, through the law that runs.
+struct Probe<'a> {
+    plant: &'a LinearPlant,
+    model: &'a JointModel,
+    a_d: Matrix2<f64>,
+    b_d: Vector2<f64>,
+    delay: usize,
+    time: f64,
+}
+
+impl Probe<'_> {
+    /// `(X_{k+1}, τ_k)` from `X_k` and `u_k = [r, τ_ext, n_q, ṙ]`; the plant's own response to
+    /// τ_ext is left out (see [`ClosedLoop::disturbance_input`]).
+    fn step(&self, x: &DVector<f64>, u: &[f64; INPUTS]) -> (DVector<f64>, f64) {
+        let p = self.plant;
+        let (q, v, held) = (x[0], x[1], x[2]);
+        let mut law = [0.0; JointLawState::LEN];
+        law.copy_from_slice(&x.as_slice()[3..3 + JointLawState::LEN]);
+        let mut state = JointLawState::from_array(law);
+        let disturbance = u[DISTURBANCE];
+        let sample = JointSample {
+            position: q + u[NOISE],
+            velocity: v,
+            acceleration: (held + disturbance - p.damping * v - p.stiffness * q) / p.mass,
+            external_torque: disturbance,
+        };
+        let reference = Reference {
+            position: u[REFERENCE],
+            velocity: u[REFERENCE_VELOCITY],
+            acceleration: 0.0,
+        };
+        let command = self
+            .model
+            .step(&mut state, self.time, &reference, &sample, 0.0)
+            .torque;
+        let line = &x.as_slice()[3 + JointLawState::LEN..];
+        let applied = if self.delay == 0 {
+            command
+        } else {
+            line[self.delay - 1]
+        };
+        let plant = self.a_d * Vector2::new(q, v) + self.b_d * applied;
+        let mut next = DVector::zeros(x.len());
+        next[0] = plant[0];
+        next[1] = plant[1];
+        next[2] = applied;
+        next.as_mut_slice()[3..3 + JointLawState::LEN].copy_from_slice(&state.to_array());
+        if self.delay > 0 {
+            let out = &mut next.as_mut_slice()[3 + JointLawState::LEN..];
+            out[0] = command;
+            out[1..].copy_from_slice(&line[..self.delay - 1]);
+        }
+        (next, command)
+    }
+}
+
+/// The interval of `scale` (multiplying m̂) over which the loop's spectral radius stays below
+/// 1, found on a log grid from 1e-3 to 1e2 and refined by bisection to 1e-6 relative; `None`
+/// when no scale on the grid is stable. `build` makes the loop for a scale.
+pub fn stable_interval(build: impl Fn(f64) -> Option<ClosedLoop>, around: f64) -> Option<[f64; 2]> {
+    let stable = |s: f64| build(s).is_some_and(|l| l.spectral_radius() < 1.0);
+    let grid = crate::log_grid(1e-3, 1e2, 251);
+    // The stable run of grid points nearest to `around`.
+    let start = grid
+        .iter()
+        .enumerate()
+        .filter(|(_, s)| stable(**s))
+        .min_by(|a, b| {
+            (a.1.ln() - around.ln())
+                .abs()
+                .total_cmp(&(b.1.ln() - around.ln()).abs())
+        })?
+        .0;
+    let mut lo = start;
+    while lo > 0 && stable(grid[lo - 1]) {
+        lo -= 1;
+    }
+    let mut hi = start;
+    while hi + 1 < grid.len() && stable(grid[hi + 1]) {
+        hi += 1;
+    }
+    let edge = |inside: f64, outside: f64| {
+        let (mut a, mut b) = (inside, outside);
+        while (b - a).abs() > 1e-6 * a.abs() {
+            let mid = 0.5 * (a + b);
+            if stable(mid) {
+                a = mid;
+            } else {
+                b = mid;
+            }
+        }
+        a
+    };
+    let low = if lo == 0 {
+        grid[0]
+    } else {
+        edge(grid[lo], grid[lo - 1])
+    };
+    let high = if hi + 1 == grid.len() {
+        grid[hi]
+    } else {
+        edge(grid[hi], grid[hi + 1])
+    };
+    Some([low, high])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tddob_control::{AccelerationSource, Compensation, PdGains, QFilter};
+
+    fn law(compensation: Compensation, m_hat: f64) -> JointLaw {
+        JointLaw {
+            gains: PdGains {
+                kp: 100.0,
+                kd: 20.0,
+            },
+            nominal_inertia: m_hat,
+            torque_limit: f64::INFINITY,
+            compensation,
+            switch_on_time: 0.0,
+            switch_on_ramp: 0.0,
+            wraps_position: false,
+        }
+    }
+
+    fn delayed() -> Compensation {
+        Compensation::Observer {
+            q_filter: QFilter::Identity,
+            acceleration: AccelerationSource::DelayedAcceleration,
+        }
+    }
+
+    #[test]
+    fn pd_on_a_double_integrator_has_the_poles_of_its_exact_discretisation() {
+        // m q̈ = m̂ (−K_p q − K_d q̇) sampled: the characteristic polynomial of the 2×2 map.
+        let plant = LinearPlant {
+            mass: 1.0,
+            damping: 0.0,
+            stiffness: 0.0,
+        };
+        let l = ClosedLoop::new(&plant, &law(Compensation::None, 1.0), 0.01, 0).unwrap();
+        let (t, kp, kd) = (0.01, 100.0, 20.0);
+        let a = nalgebra::Matrix2::new(
+            1.0 - kp * t * t / 2.0,
+            t - kd * t * t / 2.0,
+            -kp * t,
+            1.0 - kd * t,
+        );
+        let expected = a.complex_eigenvalues();
+        let radius = expected.iter().map(|z| z.norm()).fold(0.0, f64::max);
+        assert!(
+            (l.spectral_radius() - radius).abs() < 1e-12,
+            "{} vs {radius}",
+            l.spectral_radius()
+        );
+    }
+
+    #[test]
+    fn the_td_dob_bound_is_two_times_the_mass_for_a_fast_loop() {
+        let plant = LinearPlant {
+            mass: 1.0,
+            damping: 2.0,
+            stiffness: 10.0,
+        };
+        let build = |s: f64| ClosedLoop::new(&plant, &law(delayed(), s), 1e-3, 0).ok();
+        // Below the interval the observer is too slow for the outer loop (T·m/m̂ ≫ 1/ω).
+        let [lo, hi] = stable_interval(build, 1.0).unwrap();
+        assert!(lo < 0.01, "{lo}");
+        // The sampled bound sits just below the paper's 2 (the plant's own b, k over one
+        // period); simulated: 1.975 holds, 1.985 diverges.
+        assert!(hi > 1.97 && hi < 2.0, "{hi}");
+    }
+}

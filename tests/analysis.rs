@@ -1,0 +1,292 @@
+//! The simulation checks the analysis: what `tddob analyze` predicts from the paper's structure
+//! (stability boundaries, frequency responses, eq 24, arm modes) is what the simulated plants do.
+
+use tddob::analyze::{analyze, Report};
+use tddob::experiment;
+use tddob::scene;
+use tddob_analysis::single::ClosedLoop;
+use tddob_analysis::{continuous, LinearPlant, Response};
+use tddob_tests::{run_file, scene_path, Rows};
+
+const PLANTS: [&str; 4] = [
+    "plant1-double-integrator",
+    "plant2-damped",
+    "plant3-undamped",
+    "plant4-heavy",
+];
+
+/// Overrides that make a variant of the family on a paper plant.
+fn variant(name: &str) -> Vec<String> {
+    match name {
+        "inverse-model+Q" => vec![
+            "controller.variant=inverse-model".into(),
+            "controller.q_filter={type=\"low-pass\", order=2, bandwidth=40.0}".into(),
+        ],
+        v => vec![format!("controller.variant={v}")],
+    }
+}
+
+fn report_of(relative: &str, overrides: &[String]) -> Report {
+    let path = scene_path(relative);
+    let loaded = scene::load(&path, overrides).unwrap_or_else(|e| panic!("{e}"));
+    let (experiment, mut plant) = experiment::build(&loaded).unwrap_or_else(|e| panic!("{e}"));
+    analyze(&experiment, plant.as_mut(), 1)
+}
+
+fn strs(v: &[String]) -> Vec<&str> {
+    v.iter().map(String::as_str).collect()
+}
+
+/// Simulated instability: a divergence, or an error that grows by 10× from the middle of the
+/// run to its end (a radius of 1.002 grows by e^4 over 2000 samples).
+fn grows(rows: &Rows, diverged: bool) -> bool {
+    if diverged {
+        return true;
+    }
+    let n = rows.joint.len();
+    let max = |a: usize, b: usize| {
+        rows.joint[a..b]
+            .iter()
+            .map(|r| r.e.abs())
+            .fold(0.0, f64::max)
+    };
+    max(n * 4 / 5, n) > 10.0 * max(n * 2 / 5, n * 3 / 5)
+}
+
+/// Runs a paper plant from rest with the observer on from t = 0 at `scale`, long enough (6000
+/// samples) for a radius of 1.002 to grow visibly.
+fn simulated_unstable(relative: &str, base: &[String], period: f64, scale: f64) -> bool {
+    let mut o = base.to_vec();
+    o.extend([
+        format!("control_period={period}"),
+        format!("duration={}", 6000.0 * period),
+        "controller.switch_on_time=0".into(),
+        "metrics.windows={}".into(),
+        format!("controller.nominal_scale={scale}"),
+    ]);
+    let (rows, outcome) = run_file(relative, &strs(&o));
+    grows(&rows, outcome.divergence.is_some())
+}
+
+#[test]
+fn predicted_stability_boundaries_are_where_the_simulation_diverges() {
+    // Every paper plant, three variants, two periods: the predicted upper end of the stable
+    // interval of m̂/m holds 0.005 below it and diverges 0.005 above it.
+    for plant in PLANTS {
+        let relative = format!("scenes/paper/{plant}.toml");
+        for v in ["td-delayed", "td-direct", "inverse-model+Q"] {
+            for period in [0.01, 0.001] {
+                let mut o = variant(v);
+                o.push(format!("control_period={period}"));
+                let report = report_of(&relative, &o);
+                let [_, high] = report.nominal_scale_range.unwrap();
+                if !high.is_finite() || high > 50.0 {
+                    continue; // no upper bound on the grid (a low-pass Q at this period)
+                }
+                let base = variant(v);
+                assert!(
+                    !simulated_unstable(&relative, &base, period, high - 0.005),
+                    "{plant} {v} T={period}: predicted bound {high}, unstable below it"
+                );
+                assert!(
+                    simulated_unstable(&relative, &base, period, high + 0.005),
+                    "{plant} {v} T={period}: predicted bound {high}, stable above it"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn the_discrete_bound_falls_below_two_as_the_period_grows() {
+    let highs: Vec<f64> = [1e-4, 1e-3, 1e-2]
+        .iter()
+        .map(|t| {
+            let o = vec![
+                format!("control_period={t}"),
+                "controller.variant=td-delayed".into(),
+            ];
+            report_of("scenes/paper/plant2-damped.toml", &o)
+                .nominal_scale_range
+                .unwrap()[1]
+        })
+        .collect();
+    assert!(highs[0] > highs[1] && highs[1] > highs[2], "{highs:?}");
+    assert!((highs[0] - 2.0).abs() < 0.005, "{highs:?}");
+    // The paper's continuous formula (eq 16) gives 2 exactly as T → 0.
+    let o = vec!["controller.variant=td-delayed".to_string()];
+    let c = report_of("scenes/paper/plant2-damped.toml", &o).nominal_scale_range_continuous;
+    assert!((c.unwrap()[1] - 2.0).abs() < 1e-6, "{c:?}");
+}
+
+/// Steady-state amplitude of the sampled error at `frequency` Hz over the last `periods` of
+/// the sinusoid (least squares on sin and cos).
+fn amplitude(rows: &Rows, frequency: f64, periods: f64) -> f64 {
+    let w = std::f64::consts::TAU * frequency;
+    let end = *rows.t.last().unwrap();
+    let start = end - periods / frequency;
+    let (mut ss, mut cc, mut sc, mut ys, mut yc) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    for (t, r) in rows.t.iter().zip(&rows.joint) {
+        if *t < start {
+            continue;
+        }
+        let (s, c) = (w * t).sin_cos();
+        ss += s * s;
+        cc += c * c;
+        sc += s * c;
+        ys += r.e * s;
+        yc += r.e * c;
+    }
+    let det = ss * cc - sc * sc;
+    let a = (ys * cc - yc * sc) / det;
+    let b = (yc * ss - ys * sc) / det;
+    a.hypot(b)
+}
+
+#[test]
+fn predicted_disturbance_to_error_gain_is_the_simulated_one() {
+    // Plant 2 at T = 0.01 under a 1 N sine disturbance: the steady-state amplitude of e agrees
+    // with |e/τ_ext| of the sampled loop within 5 % at 0.1 … 10 Hz, for four variants.
+    let relative = "scenes/paper/plant2-damped.toml";
+    for v in ["pd", "td-delayed", "td-direct", "inverse-model+Q"] {
+        let report = report_of(relative, &variant(v));
+        let name = v.trim_end_matches("+Q");
+        let curve = &report.frequency_response["disturbance_to_error"][name];
+        for f in [0.1, 0.3, 1.0, 3.0, 10.0] {
+            let mut o = variant(v);
+            let settle = 10.0_f64.max(8.0 / f);
+            o.extend([
+                "controller.switch_on_time=0".to_string(),
+                "reference={}".into(),
+                "metrics.windows={}".into(),
+                format!("duration={}", settle + 4.0 / f),
+                format!(
+                    "disturbance=[{{type=\"sine\", joint=\"y\", amplitude=1.0, frequency={f}}}]"
+                ),
+            ]);
+            let (rows, outcome) = run_file(relative, &strs(&o));
+            assert!(outcome.divergence.is_none());
+            let simulated = amplitude(&rows, f, 4.0);
+            let member = tddob_control::JointLaw {
+                ..experiment_law(relative, &variant(v))
+            };
+            let plant = LinearPlant {
+                mass: 1.0,
+                damping: 2.0,
+                stiffness: 10.0,
+            };
+            let predicted = ClosedLoop::new(&plant, &member, 0.01, 0)
+                .unwrap()
+                .response(Response::DisturbanceToError, f)
+                .norm();
+            assert!(
+                (simulated / predicted - 1.0).abs() < 0.05,
+                "{v} at {f} Hz: simulated {simulated:e}, predicted {predicted:e}"
+            );
+            // The report's curve is the same prediction on its grid.
+            let i = curve.frequency_hz.iter().position(|x| *x >= f).unwrap();
+            assert!(curve.magnitude[i] > 0.0);
+        }
+    }
+}
+
+fn experiment_law(relative: &str, overrides: &[String]) -> tddob_control::JointLaw {
+    let loaded = scene::load(&scene_path(relative), overrides).unwrap();
+    let (experiment, _) = experiment::build(&loaded).unwrap();
+    experiment.controller.joints[0].law
+}
+
+#[test]
+fn eq_24_the_reference_response_becomes_the_nominal_loop_of_any_plant_as_t_vanishes() {
+    // With m̂ = m the TD-DOB of Fig. 7 makes y/r = (K_d s + K_p)/(s² + K_d s + K_p): the gap
+    // shrinks in proportion to T on every plant.
+    let frequencies = tddob_analysis::log_grid(0.01, 5.0, 40);
+    for plant in PLANTS {
+        let relative = format!("scenes/paper/{plant}.toml");
+        let mut gaps = Vec::new();
+        for period in [1e-2, 1e-3, 1e-4] {
+            let o = vec![format!("control_period={period}")];
+            let loaded = scene::load(&scene_path(&relative), &o).unwrap();
+            let (experiment, _) = experiment::build(&loaded).unwrap();
+            let law = experiment.controller.joints[0].law;
+            let lp = tddob::analyze::linear_plant(&experiment).unwrap();
+            let l = ClosedLoop::new(&lp, &law, period, 0).unwrap();
+            let gap = frequencies
+                .iter()
+                .map(|f| {
+                    (l.response(Response::ReferenceToOutput, *f)
+                        - continuous::nominal_reference_response(100.0, 20.0, *f))
+                    .norm()
+                })
+                .fold(0.0, f64::max);
+            gaps.push(gap);
+        }
+        assert!(
+            gaps[1] < 0.2 * gaps[0] && gaps[2] < 0.2 * gaps[1],
+            "{plant}: {gaps:?}"
+        );
+        assert!(gaps[2] < 2e-3, "{plant}: {gaps:?}");
+    }
+}
+
+#[test]
+fn the_rapier_paper_plant_has_the_predicted_boundary_within_its_integrator() {
+    // The 1-DOF prismatic arm integrates to first order at 0.1 ms: the simulated boundary lies
+    // within 0.02 of the prediction for the exact plant.
+    let relative = "scenes/paper-rapier/plant2-damped.toml";
+    let o = vec!["controller.variant=td-direct".to_string()];
+    let high = report_of(relative, &o).nominal_scale_range.unwrap()[1];
+    let quick = |scale: f64| {
+        let mut o = o.clone();
+        o.extend([
+            "duration=30".to_string(),
+            "controller.switch_on_time=0".into(),
+            "metrics.windows={}".into(),
+            format!("controller.nominal_scale={scale}"),
+        ]);
+        let (rows, outcome) = run_file(relative, &strs(&o));
+        grows(&rows, outcome.divergence.is_some())
+    };
+    assert!(!quick(high - 0.02), "stable below {high}");
+    assert!(quick(high + 0.02), "unstable above {high}");
+}
+
+#[test]
+fn an_arm_is_unstable_just_above_its_predicted_scale_and_clean_just_below() {
+    // The 2-link arm under the paper's disturbance: the modes of M⁻¹M̂ predict the largest
+    // stable nominal_scale (λ_max·scale reaching the single-joint bound); 2 % above it the arm
+    // is thrown about, 2 % below it tracks to 1e-2 (the paper's disturbance with PD gains of 10 rad/s). Torque limits off: a saturated loop is
+    // bounded by them, not by the prediction. (Measured: boundary 1.125 predicted, between
+    // 1.12 and 1.13 simulated.)
+    let relative = "scenes/arms/planar-paper.toml";
+    let stable = report_of(relative, &[]);
+    assert!(stable.stable, "{}", tddob::analyze::text(&stable));
+    let [_, high] = stable.nominal_scale_range.unwrap();
+    let worst = |scale: f64| {
+        let o = [
+            format!("controller.nominal_scale={scale}"),
+            "controller.torque_limit=1e9".to_string(),
+            "controller.switch_on_time=0".to_string(),
+        ];
+        // After the start-up transient of an estimate that starts at 0.
+        let (rows, _) = run_file(relative, &strs(&o));
+        rows.t
+            .iter()
+            .zip(&rows.all)
+            .filter(|(t, _)| **t >= 1.0)
+            .flat_map(|(_, joints)| joints.iter().map(|r| r.e.abs()))
+            .fold(0.0, f64::max)
+    };
+    assert!(
+        worst(0.98 * high) < 1e-2,
+        "below the bound: {}",
+        worst(0.98 * high)
+    );
+    assert!(
+        worst(1.02 * high) > 0.1,
+        "above the bound: {}",
+        worst(1.02 * high)
+    );
+    let over = [format!("controller.nominal_scale={}", 1.02 * high)];
+    assert!(!report_of(relative, &over).stable);
+}
