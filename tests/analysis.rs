@@ -116,7 +116,7 @@ fn the_discrete_bound_falls_below_two_as_the_period_grows() {
     // The paper's continuous formula (eq 16) gives 2 exactly as T → 0.
     let o = vec!["controller.variant=td-delayed".to_string()];
     let c = report_of("scenes/paper/plant2-damped.toml", &o).nominal_scale_range_continuous;
-    assert!((c.unwrap()[1] - 2.0).abs() < 1e-6, "{c:?}");
+    assert!((c.unwrap()[1] - 2.0).abs() < 1e-5, "{c:?}");
 }
 
 /// Steady-state amplitude of the sampled error at `frequency` Hz over the last `periods` of

@@ -326,28 +326,30 @@ impl Probe<'_> {
 }
 
 /// The interval of `scale` (multiplying m̂) over which the loop's spectral radius stays below
-/// 1, found on a log grid from 1e-3 to 1e2 and refined by bisection to 1e-6 relative; `None`
-/// when no scale on the grid is stable. `build` makes the loop for a scale.
+/// 1 (see [`interval_of`]); `build` makes the loop for a scale.
 pub fn stable_interval(build: impl Fn(f64) -> Option<ClosedLoop>, around: f64) -> Option<[f64; 2]> {
-    let stable = |s: f64| build(s).is_some_and(|l| l.spectral_radius() < 1.0);
+    interval_of(
+        |s| build(s).is_some_and(|l| l.spectral_radius() < 1.0),
+        around,
+    )
+}
+
+/// The run of scales where `stable` holds, on a log grid from 1e-3 to 1e2, nearest `around`,
+/// its ends refined by bisection to 1e-6 relative (an end at the grid's edge is left there);
+/// `None` when no scale on the grid is stable.
+pub fn interval_of(stable: impl Fn(f64) -> bool, around: f64) -> Option<[f64; 2]> {
     let grid = crate::log_grid(1e-3, 1e2, 251);
-    // The stable run of grid points nearest to `around`.
-    let start = grid
-        .iter()
-        .enumerate()
-        .filter(|(_, s)| stable(**s))
-        .min_by(|a, b| {
-            (a.1.ln() - around.ln())
-                .abs()
-                .total_cmp(&(b.1.ln() - around.ln()).abs())
-        })?
-        .0;
+    let flags: Vec<bool> = grid.iter().map(|s| stable(*s)).collect();
+    let distance = |s: f64| (s.ln() - around.ln()).abs();
+    let start = (0..grid.len())
+        .filter(|&i| flags[i])
+        .min_by(|&a, &b| distance(grid[a]).total_cmp(&distance(grid[b])))?;
     let mut lo = start;
-    while lo > 0 && stable(grid[lo - 1]) {
+    while lo > 0 && flags[lo - 1] {
         lo -= 1;
     }
     let mut hi = start;
-    while hi + 1 < grid.len() && stable(grid[hi + 1]) {
+    while hi + 1 < grid.len() && flags[hi + 1] {
         hi += 1;
     }
     let edge = |inside: f64, outside: f64| {

@@ -12,7 +12,7 @@ use std::collections::BTreeMap;
 
 use nalgebra::{Matrix3, Vector3};
 use serde::Serialize;
-use tddob_analysis::single::{stable_interval, ClosedLoop, Integrator};
+use tddob_analysis::single::{interval_of, stable_interval, ClosedLoop, Integrator};
 use tddob_analysis::{continuous, log_grid, modes, LinearPlant, Response};
 use tddob_control::{Compensation, JointLaw};
 use tddob_sim::robot::Inertial;
@@ -154,6 +154,17 @@ fn degrees(z: tddob_analysis::Complex<f64>) -> f64 {
     z.arg().to_degrees()
 }
 
+/// An interval found on the searched grid, its ends at the grid's edges read as unbounded:
+/// 0 below, infinity (`null` in JSON) above.
+fn open_ends(interval: Option<[f64; 2]>) -> Option<[f64; 2]> {
+    interval.map(|[a, b]| {
+        [
+            if a <= 1.0001e-3 { 0.0 } else { a },
+            if b >= 0.9999e2 { f64::INFINITY } else { b },
+        ]
+    })
+}
+
 /// The linear loop's prediction: poles, radius, and the stable scale intervals.
 fn linear(
     experiment: &Experiment,
@@ -163,54 +174,12 @@ fn linear(
     let scale = experiment.scene.scene.controller.nominal_scale;
     let base = law.nominal_inertia / scale;
     let build = |s: f64| closed_loop(experiment, plant, &with_inertia(&law, base * s));
-    let interval = stable_interval(build, scale);
-    let continuous =
-        stable_interval_by(|s| continuous::stable_as_period_vanishes(plant, &law, base * s));
+    let interval = open_ends(stable_interval(build, scale));
+    let continuous = open_ends(interval_of(
+        |s| continuous::stable_as_period_vanishes(plant, &law, base * s),
+        scale,
+    ));
     (build(scale), interval, continuous)
-}
-
-/// The stable run of `stable` on the log grid 1e-3 … 1e2 that holds the most points, edges
-/// refined by bisection (for the continuous criterion, a plain predicate).
-fn stable_interval_by(stable: impl Fn(f64) -> bool) -> Option<[f64; 2]> {
-    let grid = log_grid(1e-3, 1e2, 251);
-    let flags: Vec<bool> = grid.iter().map(|s| stable(*s)).collect();
-    let (mut best, mut start) = (None::<(usize, usize)>, None);
-    for i in 0..=grid.len() {
-        match (flags.get(i).copied().unwrap_or(false), start) {
-            (true, None) => start = Some(i),
-            (false, Some(s)) => {
-                if best.is_none_or(|(a, b)| i - s > b - a + 1) {
-                    best = Some((s, i - 1));
-                }
-                start = None;
-            }
-            _ => {}
-        }
-    }
-    let (lo, hi) = best?;
-    let edge = |inside: f64, outside: f64| {
-        let (mut a, mut b) = (inside, outside);
-        for _ in 0..60 {
-            let mid = 0.5 * (a + b);
-            if stable(mid) {
-                a = mid;
-            } else {
-                b = mid;
-            }
-        }
-        a
-    };
-    let low = if lo == 0 {
-        grid[0]
-    } else {
-        edge(grid[lo], grid[lo - 1])
-    };
-    let high = if hi + 1 == grid.len() {
-        grid[hi]
-    } else {
-        edge(grid[hi], grid[hi + 1])
-    };
-    Some([low, high])
 }
 
 /// Frequency responses of every variant of the family, with the scene's gains, m̂ and Q.
@@ -266,10 +235,10 @@ fn mode_interval(experiment: &Experiment, i: usize) -> Option<[f64; 2]> {
         stiffness: 0.0,
     };
     let law = experiment.controller.joints[i].law;
-    stable_interval(
+    open_ends(stable_interval(
         |s| closed_loop(experiment, &unit, &with_inertia(&law, s)),
         1.0,
-    )
+    ))
 }
 
 /// The moments an arm is analysed at: `(label, time, payloads active then)`.
@@ -394,7 +363,7 @@ fn arm_configurations(
 pub struct Prediction {
     pub stable: bool,
     pub spectral_radius: f64,
-    /// `null` ends: unbounded on the searched grid (1e-3 … 1e2).
+    /// `[low, high]`; `null` for an upper end beyond the searched grid (1e2).
     pub nominal_scale_range: Option<[Option<f64>; 2]>,
 }
 
@@ -404,10 +373,9 @@ pub fn predict(experiment: &Experiment, plant: &mut dyn Plant) -> Prediction {
     Prediction {
         stable: report.stable,
         spectral_radius: report.spectral_radius,
-        nominal_scale_range: report.nominal_scale_range.map(|[a, b]| {
-            let inside = |v: f64| (v > 1.001e-3 && v < 0.999e2).then_some(v);
-            [inside(a), inside(b)]
-        }),
+        nominal_scale_range: report
+            .nominal_scale_range
+            .map(|[a, b]| [Some(a), b.is_finite().then_some(b)]),
     }
 }
 
@@ -456,7 +424,17 @@ pub fn analyze(experiment: &Experiment, plant: &mut dyn Plant, samples: usize) -
 }
 
 fn range(r: Option<[f64; 2]>) -> String {
-    r.map_or_else(|| "none".to_string(), |[a, b]| format!("[{a:.4}, {b:.4}]"))
+    let end = |v: f64| {
+        if v.is_finite() {
+            format!("{v:.4}")
+        } else {
+            "∞".into()
+        }
+    };
+    r.map_or_else(
+        || "none".to_string(),
+        |[a, b]| format!("[{}, {})", end(a), end(b)),
+    )
 }
 
 /// The report as text.

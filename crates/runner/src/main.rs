@@ -361,6 +361,11 @@ fn run(cli: Cli) -> Result<Done, Error> {
             out,
             samples,
         } => {
+            if samples > 1000 {
+                return Err(Error::Usage(format!(
+                    "--samples {samples}: at most 1000 configurations"
+                )));
+            }
             let scene = scene::load(&path, &overrides)?;
             let (experiment, mut plant) = tddob::experiment::build(&scene)?;
             let report = tddob::analyze::analyze(&experiment, plant.as_mut(), samples.max(1));

@@ -226,14 +226,7 @@ pub fn run(options: &SweepOptions) -> Result<Vec<SweepRow>, Error> {
         }
     }
     header.interrupted = interrupt.is_some();
-    write_summary(
-        staged.path(),
-        &Summary {
-            sweep: header,
-            runs: rows.clone(),
-        },
-    )?;
-    staged.commit()?;
+    publish(staged, header, &rows)?;
     match interrupt {
         Some(e) => Err(e),
         None => Ok(rows),
@@ -341,15 +334,22 @@ pub fn merge(shards: &[PathBuf], out: &Path) -> Result<Vec<SweepRow>, Error> {
         shard: None,
         ..first.sweep.clone()
     };
-    write_summary(
-        staged.path(),
-        &Summary {
-            sweep: header,
-            runs: rows.clone(),
-        },
-    )?;
-    staged.commit()?;
+    publish(staged, header, &rows)?;
     Ok(rows)
+}
+
+/// Writes the summary into the staged sweep folder and puts the folder in place.
+fn publish(
+    staged: crate::output::Staged,
+    sweep: SweepHeader,
+    rows: &[SweepRow],
+) -> Result<(), Error> {
+    let summary = Summary {
+        sweep,
+        runs: rows.to_vec(),
+    };
+    write_summary(staged.path(), &summary)?;
+    staged.commit().map(|_| ())
 }
 
 /// The best and worst runs by the worst joint's max|e| (diverged runs are worst).
