@@ -290,3 +290,32 @@ fn an_arm_is_unstable_just_above_its_predicted_scale_and_clean_just_below() {
     let over = [format!("controller.nominal_scale={}", 1.02 * high)];
     assert!(!report_of(relative, &over).stable);
 }
+
+#[test]
+fn the_report_figures_are_valid_svg_and_png_of_the_stated_size() {
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("analysis_figures");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    for (relative, stem) in [
+        ("scenes/paper/plant2-damped.toml", "disturbance_to_error"),
+        ("scenes/arms/planar-paper.toml", "radius_along_the_run"),
+    ] {
+        let report = report_of(relative, &[]);
+        let written = tddob::analyze::figures(&report, &dir).unwrap();
+        assert!(written.iter().any(|p| p.ends_with(stem)), "{written:?}");
+        let svg = std::fs::read_to_string(dir.join(format!("{stem}.svg"))).unwrap();
+        assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"));
+        if stem == "disturbance_to_error" {
+            for variant in ["pd", "td-delayed", "td-direct", "td-ideal", "inverse-model"] {
+                assert!(
+                    svg.contains(&format!("\n{variant}\n")),
+                    "legend lacks {variant}"
+                );
+            }
+        }
+        let png = std::fs::read(dir.join(format!("{stem}.png"))).unwrap();
+        assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+        let be = |i: usize| u32::from_be_bytes([png[i], png[i + 1], png[i + 2], png[i + 3]]);
+        assert_eq!((be(16), be(20)), tddob::figures::SIZE);
+    }
+}

@@ -506,3 +506,109 @@ pub fn text(report: &Report) -> String {
     }
     out
 }
+
+/// The report's figures: the Bode magnitude of disturbance → error of every variant (sampled
+/// solid, the paper's continuous formula dashed) for a linear plant; for an arm the contraction
+/// radius and the limiting mode's closed-loop radius along the run. Written as `stem.svg` and
+/// `stem.png` in `dir`; returns the stems.
+pub fn figures(
+    report: &Report,
+    dir: &std::path::Path,
+) -> Result<Vec<std::path::PathBuf>, crate::Error> {
+    use crate::figures::{write, Figure, Series};
+    let mut written = Vec::new();
+    if let Some(curves) = report.frequency_response.get("disturbance_to_error") {
+        let mut series = Vec::new();
+        for (k, (variant, c)) in curves.iter().enumerate() {
+            series.push(Series {
+                label: variant.clone(),
+                x: c.frequency_hz.clone(),
+                y: c.magnitude.clone(),
+                dashed: false,
+                colour: k,
+            });
+            series.push(Series {
+                label: String::new(),
+                x: c.frequency_hz.clone(),
+                y: c.continuous_magnitude.clone(),
+                dashed: true,
+                colour: k,
+            });
+        }
+        series.push(Series {
+            label: "dashed: the paper's formula with e^(-sT)".into(),
+            x: Vec::new(),
+            y: Vec::new(),
+            dashed: true,
+            colour: 7,
+        });
+        let stem = dir.join("disturbance_to_error");
+        write(
+            &Figure {
+                title: format!(
+                    "{}: disturbance → tracking error, every variant",
+                    report.scene
+                ),
+                x_label: "frequency (Hz)".into(),
+                y_label: "|e / τ_ext| (m/N or rad/(N·m))".into(),
+                log_x: true,
+                log_y: true,
+                series,
+                legend: crate::figures::SeriesLabelPosition::UpperRight,
+            },
+            &stem,
+        )?;
+        written.push(stem);
+    }
+    if !report.configurations.is_empty() {
+        let mut along: Vec<&Configuration> = report.configurations.iter().collect();
+        along.sort_by(|a, b| a.time.total_cmp(&b.time));
+        let t: Vec<f64> = along.iter().map(|c| c.time).collect();
+        let limiting: Vec<f64> = along
+            .iter()
+            .map(|c| {
+                c.modes
+                    .iter()
+                    .map(|m| m.closed_loop_radius)
+                    .fold(0.0, f64::max)
+            })
+            .collect();
+        let stem = dir.join("radius_along_the_run");
+        write(
+            &Figure {
+                title: format!("{}: predicted radii along the run", report.scene),
+                x_label: "time (s)".into(),
+                y_label: "spectral radius".into(),
+                log_x: false,
+                log_y: false,
+                series: vec![
+                    Series {
+                        label: "contraction I − M⁻¹M̂".into(),
+                        x: t.clone(),
+                        y: along.iter().map(|c| c.contraction_radius).collect(),
+                        dashed: false,
+                        colour: 0,
+                    },
+                    Series {
+                        label: "limiting mode, closed loop".into(),
+                        x: t.clone(),
+                        y: limiting,
+                        dashed: false,
+                        colour: 3,
+                    },
+                    Series {
+                        label: "stability limit".into(),
+                        x: vec![t[0], *t.last().unwrap_or(&t[0])],
+                        y: vec![1.0, 1.0],
+                        dashed: true,
+                        colour: 7,
+                    },
+                ],
+                legend: crate::figures::SeriesLabelPosition::LowerRight,
+            },
+            &stem,
+        )?;
+        written.push(stem);
+    }
+    Ok(written)
+}

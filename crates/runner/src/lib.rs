@@ -12,6 +12,7 @@ pub mod compare;
 pub mod drawing;
 pub mod error;
 pub mod experiment;
+pub mod figures;
 pub mod inspect;
 pub mod metrics;
 pub mod output;

@@ -143,7 +143,7 @@ enum Command {
         /// configurations, ...).
         #[arg(long)]
         json: bool,
-        /// Also write report.json into this folder.
+        /// Also write report.json and the figures (SVG and PNG) into this folder.
         #[arg(long)]
         out: Option<PathBuf>,
         /// Configurations sampled along an arm's reference (besides q0 and the payloads).
@@ -377,6 +377,7 @@ fn run(cli: Cli) -> Result<Done, Error> {
                     path: file.clone(),
                     message: e.to_string(),
                 })?;
+                tddob::analyze::figures(&report, staged.path())?;
                 staged.commit()?;
             }
             if json {

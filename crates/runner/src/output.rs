@@ -8,8 +8,12 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use crate::error::Error;
 
 /// Names a tddob output folder may hold; a folder with anything else is not replaced.
-const OUTPUT_FILES: [&str; 7] = [
+const OUTPUT_FILES: [&str; 11] = [
     "report.json",
+    "disturbance_to_error.svg",
+    "disturbance_to_error.png",
+    "radius_along_the_run.svg",
+    "radius_along_the_run.png",
     "trajectory.csv",
     "metrics.json",
     "recording.rrd",
