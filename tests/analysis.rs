@@ -319,3 +319,60 @@ fn the_report_figures_are_valid_svg_and_png_of_the_stated_size() {
         assert_eq!((be(16), be(20)), tddob::figures::SIZE);
     }
 }
+
+#[test]
+fn a_heavy_payload_rings_at_the_predicted_frequency_and_a_heavier_one_is_predicted_unstable() {
+    // The 2-link arm takes a payload at 1 s. At 20 kg the slowest mode of M⁻¹M̂ (λ = 0.005)
+    // gives a single-joint loop with a pole of radius 0.99998 at 1.6 Hz: the arm rings there for
+    // the rest of the run. At 50 kg that pole leaves the unit circle: predicted unstable, and the
+    // arm is thrown about. (Measured: 1.598 Hz predicted, 1.594 Hz simulated.)
+    let relative = "scenes/arms/planar-paper.toml";
+    let with = |mass: f64| {
+        vec![
+            format!("payload=[{{link=\"link2\", mass={mass}, com=[0.4,0,0], attach=1.0}}]"),
+            "controller.torque_limit=1e9".to_string(),
+            "controller.switch_on_time=0".to_string(),
+        ]
+    };
+    let report = report_of(relative, &with(20.0));
+    assert!(report.stable);
+    let attached = report
+        .configurations
+        .iter()
+        .find(|c| c.at == "payload0 attached")
+        .unwrap();
+    let slowest = &attached.modes[0];
+    assert!(slowest.closed_loop_radius > 0.9999, "{slowest:?}");
+    let predicted = slowest.oscillation_hz;
+    let (rows, outcome) = run_file(relative, &strs(&with(20.0)));
+    assert!(outcome.divergence.is_none());
+    // Zero crossings of the elbow's error about its mean, from 3 s on.
+    let late: Vec<(f64, f64)> = rows
+        .t
+        .iter()
+        .zip(&rows.all)
+        .filter(|(t, _)| **t >= 3.0)
+        .map(|(t, j)| (*t, j[1].e)) // the elbow (joints: shoulder, elbow)
+        .collect();
+    let mean = late.iter().map(|p| p.1).sum::<f64>() / late.len() as f64;
+    let crossings: Vec<f64> = late
+        .windows(2)
+        .filter(|w| (w[0].1 - mean) * (w[1].1 - mean) < 0.0)
+        .map(|w| w[1].0)
+        .collect();
+    let simulated =
+        (crossings.len() - 1) as f64 / 2.0 / (crossings[crossings.len() - 1] - crossings[0]);
+    assert!(
+        (simulated / predicted - 1.0).abs() < 0.1,
+        "predicted {predicted} Hz, simulated {simulated} Hz"
+    );
+    assert!(!report_of(relative, &with(50.0)).stable);
+    let (rows, _) = run_file(relative, &strs(&with(50.0)));
+    let worst = rows
+        .all
+        .iter()
+        .flatten()
+        .map(|r| r.e.abs())
+        .fold(0.0, f64::max);
+    assert!(worst > 0.5, "predicted unstable, max |e| {worst}");
+}

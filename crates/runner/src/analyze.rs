@@ -43,6 +43,9 @@ pub struct ModeReport {
     pub shape: Vec<f64>,
     /// Spectral radius of the mode's sampled loop (PD, Q filter, T of the scene).
     pub closed_loop_radius: f64,
+    /// The frequency of that loop's dominant pole, `|arg z|/(2πT)`, Hz: what a lightly damped
+    /// mode rings at.
+    pub oscillation_hz: f64,
 }
 
 /// An arm configuration the analysis linearises at.
@@ -325,13 +328,16 @@ fn arm_configurations(
             .iter()
             .map(|m| {
                 let law = experiment.controller.joints[m.dominant_joint].law;
-                let radius = closed_loop(experiment, &unit, &with_inertia(&law, m.lambda))
-                    .map_or(f64::NAN, |l| l.spectral_radius());
+                let l = closed_loop(experiment, &unit, &with_inertia(&law, m.lambda));
+                let pole = l.as_ref().map(|l| l.dominant_pole());
                 ModeReport {
                     lambda: m.lambda,
                     dominant_joint: experiment.joints[m.dominant_joint].clone(),
                     shape: m.shape.clone(),
-                    closed_loop_radius: radius,
+                    closed_loop_radius: l.map_or(f64::NAN, |l| l.spectral_radius()),
+                    oscillation_hz: pole.map_or(f64::NAN, |z| {
+                        z.arg().abs() / (std::f64::consts::TAU * experiment.period)
+                    }),
                 }
             })
             .collect();
@@ -410,14 +416,14 @@ pub fn analyze(experiment: &Experiment, plant: &mut dyn Plant, samples: usize) -
             .iter()
             .flat_map(|c| c.modes.iter().map(|m| m.closed_loop_radius))
             .fold(0.0, f64::max);
-        report.nominal_scale_range =
-            report
-                .configurations
-                .iter()
-                .try_fold([0.0, f64::INFINITY], |[lo, hi], c| {
-                    let [a, b] = c.nominal_scale_range?;
-                    Some([f64::max(lo, a), f64::min(hi, b)])
-                });
+        report.nominal_scale_range = report
+            .configurations
+            .iter()
+            .try_fold([0.0, f64::INFINITY], |[lo, hi], c| {
+                let [a, b] = c.nominal_scale_range?;
+                Some([f64::max(lo, a), f64::min(hi, b)])
+            })
+            .filter(|[lo, hi]| lo < hi);
     }
     report.stable = report.spectral_radius < 1.0;
     report
