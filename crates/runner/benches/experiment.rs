@@ -1,6 +1,8 @@
 //! The whole experiment loop on the Panda free-space TD-DOB scene (dt = T = 1 ms, 5 s), against
 //! bare Rapier stepping, with the CSV, and with full-rate Rerun logging; and the one-off cost of
 //! a recording (blueprint and the Panda's 10 MB of meshes, flush and footer).
+//! Also exactly the default command (`tddob run`) on the Panda scenes, with and without the
+//! recording, and an 8-run sweep on one and two threads.
 //! Run: `cargo bench -p tddob --bench experiment`.
 
 use std::path::Path;
@@ -110,5 +112,54 @@ fn loops(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, loops);
+/// Exactly the default command's work, `tddob run SCENE` (load, check, build, run, write the
+/// CSV, metrics and optionally the recording, staged and renamed into place), on the shipped
+/// scenes; and a sweep of 8 Panda runs on one and on two threads.
+fn default_command(c: &mut Criterion) {
+    let mut group = c.benchmark_group("tddob_run");
+    group.sample_size(10);
+    let out = std::env::temp_dir().join("tddob-bench-run");
+    for name in ["panda-payload", "panda-press"] {
+        let path =
+            Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../../scenes/arms/{name}.toml"));
+        for recording in [false, true] {
+            let options = tddob::RunOptions {
+                overrides: Vec::new(),
+                out: out.join(name),
+                recording,
+                viewer: Viewer::None,
+            };
+            let label = if recording {
+                "with_recording"
+            } else {
+                "csv_and_metrics"
+            };
+            group.bench_function(format!("{name}/{label}"), |b| {
+                b.iter(|| tddob::run_scene(&path, &options).expect("run"))
+            });
+        }
+    }
+    group.finish();
+    let mut group = c.benchmark_group("sweep_8_panda_runs");
+    group.sample_size(10);
+    for jobs in [1, 2] {
+        let options = tddob::sweep::SweepOptions {
+            scene: scene_file(),
+            grid: vec![
+                tddob::sweep::parse_axis("controller.kp=390,392,394,396,398,400,402,404")
+                    .expect("axis"),
+            ],
+            overrides: Vec::new(),
+            jobs,
+            shard: None,
+            out: out.join(format!("sweep{jobs}")),
+        };
+        group.bench_function(format!("jobs_{jobs}"), |b| {
+            b.iter(|| tddob::sweep::run(&options).expect("sweep"))
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, loops, default_command);
 criterion_main!(benches);
