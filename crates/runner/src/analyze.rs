@@ -92,16 +92,6 @@ pub struct Report {
     pub configurations: Vec<Configuration>,
 }
 
-/// The family of the unified structure compared in a report.
-const FAMILY: [Variant; 6] = [
-    Variant::Pd,
-    Variant::InverseModel,
-    Variant::TdIdeal,
-    Variant::TdDelayed,
-    Variant::TdDirect,
-    Variant::TdHighGain,
-];
-
 /// The linear plant of a scene, if it has one.
 pub fn linear_plant(experiment: &Experiment) -> Option<LinearPlant> {
     match &experiment.scene.scene.plant {
@@ -198,7 +188,8 @@ fn responses(
     };
     let grid = log_grid(0.01, 0.5 / period, 200);
     let mut out: BTreeMap<String, BTreeMap<String, Curve>> = BTreeMap::new();
-    for variant in FAMILY {
+    // The members of the unified structure: every variant but the model-based references.
+    for variant in Variant::ALL.into_iter().filter(|v| !v.is_model_based()) {
         if variant == Variant::TdHighGain && q_filter != tddob_control::QFilter::Identity {
             continue;
         }
