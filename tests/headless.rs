@@ -406,6 +406,21 @@ const CASES: &[Case] = &[
         expect: &["duration", "limit"],
     },
     Case {
+        name: "a linear plant run for a year in long periods",
+        edit: None,
+        args: &[
+            "run",
+            PLANT2,
+            "--set",
+            "duration=3e7",
+            "--set",
+            "control_period=100",
+            "--set",
+            "metrics.windows={}",
+        ],
+        expect: &["duration", "linear plant", "limit"],
+    },
+    Case {
         name: "a billion solver iterations",
         edit: None,
         args: &["run", PANDA, "--set", "plant.solver_iterations=1000000000"],

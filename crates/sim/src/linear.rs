@@ -34,7 +34,7 @@ pub struct LinearPlantState {
 
 /// Largest RK4 step, s: at this step the integrator error (~(ω h)⁴) is below 1e-12 for the
 /// bandwidths used here (ω ≤ 100 rad/s), so the integrator is never the error source.
-const MAX_SUBSTEP: f64 = 2.5e-4;
+pub const MAX_SUBSTEP: f64 = 2.5e-4;
 
 impl LinearPlantModel {
     /// Checks the parameters (each named as in a scene file).

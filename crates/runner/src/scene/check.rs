@@ -97,6 +97,17 @@ pub fn ranges(scene: &LoadedScene) -> Result<(), Error> {
     }
     match &s.plant {
         PlantSpec::Linear(linear) => {
+            // The linear plant is integrated by RK4 in substeps of at most MAX_SUBSTEP.
+            let substeps = (s.duration / tddob_sim::linear::MAX_SUBSTEP).ceil();
+            if substeps > MAX_PHYSICS_STEPS {
+                return err(
+                    "duration",
+                    format!(
+                        "{substeps:e} integration steps of the linear plant (duration / {} s) exceed the limit of {MAX_PHYSICS_STEPS:e}; split the run",
+                        tddob_sim::linear::MAX_SUBSTEP
+                    ),
+                );
+            }
             positive(scene, "plant.mass", linear.mass)?;
             non_negative(scene, "plant.damping", linear.damping)?;
             non_negative(scene, "plant.stiffness", linear.stiffness)?;
