@@ -364,15 +364,16 @@ pub struct Prediction {
     pub nominal_scale_range: Option<[Option<f64>; 2]>,
 }
 
-/// The prediction of a run: the linear loop, or the arm at q0 and at each payload attach.
-pub fn predict(experiment: &Experiment, plant: &mut dyn Plant) -> Prediction {
-    let report = analyze(experiment, plant, 0);
-    Prediction {
-        stable: report.stable,
-        spectral_radius: report.spectral_radius,
-        nominal_scale_range: report
-            .nominal_scale_range
-            .map(|[a, b]| [Some(a), b.is_finite().then_some(b)]),
+impl Prediction {
+    /// The short form of a report.
+    pub fn of(report: &Report) -> Self {
+        Prediction {
+            stable: report.stable,
+            spectral_radius: report.spectral_radius,
+            nominal_scale_range: report
+                .nominal_scale_range
+                .map(|[a, b]| [Some(a), b.is_finite().then_some(b)]),
+        }
     }
 }
 

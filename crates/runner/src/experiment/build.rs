@@ -61,15 +61,6 @@ pub fn build(scene: &LoadedScene) -> Result<(Experiment, Box<dyn Plant>), Error>
     let steps = (s.duration / s.control_period).round() as usize;
     let (windows, events) = windows_and_events(s);
     warnings.extend(empty_window_warnings(s));
-    let kp: Vec<f64> = controller.joints.iter().map(|j| j.law.gains.kp).collect();
-    let contraction = super::contraction::evaluate(
-        scene,
-        plant.as_mut(),
-        &nominal_inertia,
-        &kp,
-        &references,
-        &mut warnings,
-    );
     let velocity_limits = match plant.arm() {
         Some(arm) => arm.model.dofs().map(|j| j.velocity_limit).collect(),
         None => vec![None; joints.len()],
@@ -88,18 +79,28 @@ pub fn build(scene: &LoadedScene) -> Result<(Experiment, Box<dyn Plant>), Error>
         velocity_limits,
         warnings,
         events,
-        contraction,
+        contraction: Vec::new(),
         hold_torque: hold_torque(s, plant.as_ref(), &initial),
         prediction: None,
     };
     if experiment.variant.has_observer() || analyze::linear_plant(&experiment).is_some() {
-        let prediction = analyze::predict(&experiment, plant.as_mut());
+        // One analysis pass (q0 and each payload attach for an arm) gives both the contraction
+        // metrics and the prediction.
+        let report = analyze::analyze(&experiment, plant.as_mut(), 0);
+        let mut warnings = Vec::new();
+        experiment.contraction = super::contraction::from_configurations(
+            &report.configurations,
+            s.control_period,
+            &mut warnings,
+        );
+        let prediction = analyze::Prediction::of(&report);
         if !prediction.stable {
-            experiment.warnings.push(format!(
+            warnings.push(format!(
                 "controller: the analysis predicts an unstable loop (spectral radius {:.4} ≥ 1); see `tddob analyze`",
                 prediction.spectral_radius
             ));
         }
+        experiment.warnings.extend(warnings);
         experiment.prediction = Some(prediction);
     }
     Ok((experiment, plant))

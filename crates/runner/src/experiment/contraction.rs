@@ -6,13 +6,10 @@
 //! the loop oscillates. Evaluated at `q0` and at each payload attach (at the reference
 //! configuration of that moment, with the payload), recorded in the metrics.
 
-use nalgebra::{DMatrix, Matrix3, Vector3};
+use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
-use tddob_sim::robot::Inertial;
-use tddob_sim::Plant;
 
-use super::reference_at;
-use crate::scene::{LoadedScene, ReferenceSpec};
+use crate::analyze::Configuration;
 
 /// Eigenvalues of `M⁻¹M̂` for a diagonal M̂ > 0, ascending (see [`tddob_analysis::modes`]);
 /// empty for a singular `M`.
@@ -41,64 +38,27 @@ pub struct Contraction {
     pub outer_loop_time_constant: f64,
 }
 
-/// The contraction at q0 and at every payload attach, and the warnings they call for. Arms
-/// only, TD-DOB and inverse-model variants only (the others have no observer).
-pub fn evaluate(
-    scene: &LoadedScene,
-    plant: &mut dyn Plant,
-    m_hat: &[f64],
-    kp: &[f64],
-    references: &[ReferenceSpec],
+/// The contraction at the analysis's configurations (q0 and each payload attach, see
+/// [`crate::analyze::analyze`] with no reference samples), and the warnings they call for.
+pub fn from_configurations(
+    configurations: &[Configuration],
+    period: f64,
     warnings: &mut Vec<String>,
 ) -> Vec<Contraction> {
-    let s = &scene.scene;
-    let Some(arm) = plant
-        .arm_mut()
-        .filter(|_| s.controller.variant.has_observer())
-    else {
-        return Vec::new();
-    };
-    let period = s.control_period;
-    let omega = kp.iter().copied().fold(0.0, f64::max).sqrt();
-    let q0 = arm.positions();
-    let zero = vec![0.0; q0.len()];
-    let mut moments = vec![("initial".to_string(), 0.0, q0.clone(), Vec::new())];
-    for (i, p) in s.payload.iter().enumerate() {
-        let Some(link) = arm.model.link_index(&p.link) else {
-            continue;
-        };
-        let inertial = Inertial {
-            mass: p.mass,
-            com: Vector3::from(p.com),
-            inertia: Matrix3::from_diagonal(&Vector3::from(p.inertia)),
-        };
-        let q: Vec<f64> = references
-            .iter()
-            .map(|r| reference_at(r, p.attach, period).position)
-            .collect();
-        moments.push((
-            format!("payload{i} attached"),
-            p.attach,
-            q,
-            vec![(link, inertial)],
-        ));
-    }
     let mut out = Vec::new();
-    for (at, time, q, extra) in moments {
-        arm.set_state(&q, &zero);
-        let e = inertia_ratio_eigenvalues(&arm.mass_matrix_with(&extra), m_hat);
-        if e.is_empty() {
+    for c in configurations {
+        let (Some(first), Some(last)) = (c.modes.first(), c.modes.last()) else {
             continue;
-        }
-        let (lambda_min, lambda_max) = (e[0], e[e.len() - 1]);
+        };
+        let omega = c.outer_loop_bandwidth;
         let c = Contraction {
-            at,
-            time,
-            q,
-            spectral_radius: e.iter().map(|l| (1.0 - l).abs()).fold(0.0, f64::max),
-            lambda_min,
-            lambda_max,
-            slowest_time_constant: period / lambda_min,
+            at: c.at.clone(),
+            time: c.time,
+            q: c.q.clone(),
+            spectral_radius: c.contraction_radius,
+            lambda_min: first.lambda,
+            lambda_max: last.lambda,
+            slowest_time_constant: period / first.lambda,
             outer_loop_time_constant: if omega > 0.0 {
                 1.0 / omega
             } else {
@@ -118,6 +78,5 @@ pub fn evaluate(
         }
         out.push(c);
     }
-    arm.set_state(&q0, &zero);
     out
 }
