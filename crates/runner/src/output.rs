@@ -42,22 +42,15 @@ fn sibling(target: &Path, kind: &str) -> Result<PathBuf, Error> {
     Ok(parent.map_or_else(|| PathBuf::from(&hidden), |p| p.join(&hidden)))
 }
 
-/// True when `dir` may be replaced by a new output: it holds nothing, a marker, or only
-/// output files and folders that are outputs themselves.
+/// True when `dir` may be replaced by a new output: it holds nothing, the marker every staged
+/// folder gets, or only output files. A folder of run folders (such as `out/` itself) is not
+/// replaced: `--out out` by mistake must not remove every earlier run.
 fn is_output_folder(dir: &Path) -> bool {
     let Ok(entries) = std::fs::read_dir(dir) else {
         return false;
     };
-    let names: Vec<_> = entries.flatten().collect();
-    names.iter().any(|e| e.file_name() == MARKER)
-        || names.iter().all(|e| {
-            let path = e.path();
-            if path.is_dir() {
-                is_output_folder(&path)
-            } else {
-                OUTPUT_FILES.iter().any(|f| e.file_name() == *f)
-            }
-        })
+    let names: Vec<_> = entries.flatten().map(|e| e.file_name()).collect();
+    names.iter().any(|n| n == MARKER) || names.iter().all(|n| OUTPUT_FILES.iter().any(|f| n == *f))
 }
 
 /// An output folder being written. [`Staged::commit`] puts it in place; dropped uncommitted,
