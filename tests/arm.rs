@@ -634,3 +634,78 @@ fn wrench_pulse_acts_as_j_transpose_f_while_it_lasts() {
     arm.advance(&[0.0, 0.0], 0.1).unwrap();
     assert!(arm.external_torque().iter().all(|t| *t == 0.0));
 }
+
+#[test]
+fn inverse_dynamics_is_the_closed_form_of_the_two_link_arm_with_coriolis() {
+    // τ = M(q)q̈ + C(q,q̇)q̇ + g(q) with h = m2·l1·lc2·sin q2 and C q̇ = [−h(2q̇1q̇2 + q̇2²), h q̇1²].
+    let model = robot::load(
+        &robots().join("planar_2link/planar_2link.urdf"),
+        &LoadOptions::default(),
+    )
+    .unwrap();
+    let g = Vector3::new(0.0, 0.0, -G);
+    for (i, q) in configurations(12).iter().enumerate() {
+        let qd = [1.2 - 0.3 * i as f64, -0.4 + 0.2 * i as f64];
+        let qdd = [0.5, 2.0 - 0.4 * i as f64];
+        let h = M2 * L1 * LC2 * q[1].sin();
+        let coriolis = Vector2::new(
+            -h * (2.0 * qd[0] * qd[1] + qd[1] * qd[1]),
+            h * qd[0] * qd[0],
+        );
+        let expected = planar_mass(q) * Vector2::from(qdd) + coriolis + planar_gravity(q);
+        let tau = model.inverse_dynamics(q, &qd, &qdd, &g);
+        for k in 0..2 {
+            assert!(
+                (tau[k] - expected[k]).abs() < 1e-12 * expected.amax().max(1.0),
+                "q {q:?}: {tau:?} vs {expected:?}"
+            );
+        }
+    }
+}
+
+#[test]
+fn inverse_dynamics_agrees_with_the_jacobian_m_and_g_and_conserves_energy_on_the_panda() {
+    let mut arm = Arm::new(panda(), exact_options()).unwrap();
+    let n = arm.dof_count();
+    let q: Vec<f64> = (0..n).map(|i| 0.3 - 0.17 * i as f64).collect();
+    let zero = vec![0.0; n];
+    arm.set_state(&q, &zero);
+    let (m, g) = arm.nominal_dynamics();
+    let gravity = arm.nominal_inverse_dynamics(&zero, &zero);
+    for k in 0..n {
+        assert!(
+            (gravity[k] - g[k]).abs() < 1e-12 * g.amax().max(1.0),
+            "g {k}"
+        );
+        let mut unit = zero.clone();
+        unit[k] = 1.0;
+        let column = arm.nominal_inverse_dynamics(&zero, &unit);
+        for r in 0..n {
+            assert!(
+                (column[r] - gravity[r] - m[(r, k)]).abs() < 1e-12,
+                "M[{r},{k}]"
+            );
+        }
+    }
+    // q̇ᵀ(Ṁ − 2C)q̇ = 0: the velocity terms do exactly the work ½ q̇ᵀṀq̇.
+    let qd: Vec<f64> = (0..n).map(|i| 0.4 + 0.1 * i as f64).collect();
+    let with_velocity = arm.nominal_inverse_dynamics(&qd, &zero);
+    let work: f64 = qd
+        .iter()
+        .zip(with_velocity.iter().zip(&gravity))
+        .map(|(v, (a, b))| v * (a - b))
+        .sum();
+    let h = 1e-6;
+    let mut mass_at = |sign: f64| {
+        let shifted: Vec<f64> = q.iter().zip(&qd).map(|(a, v)| a + sign * h * v).collect();
+        arm.set_state(&shifted, &zero);
+        arm.nominal_dynamics().0
+    };
+    let m_dot = (mass_at(1.0) - mass_at(-1.0)) / (2.0 * h);
+    let v = DVector::from_vec(qd.clone());
+    let half = 0.5 * (v.transpose() * m_dot * &v)[(0, 0)];
+    assert!(
+        (work - half).abs() < 1e-6 * half.abs().max(1.0),
+        "{work} vs {half}"
+    );
+}

@@ -275,3 +275,37 @@ fn payload_and_wrench_act_from_the_sample_they_name_at_1_ms_and_0_1_ms() {
         );
     }
 }
+
+#[test]
+fn full_computed_torque_on_the_exact_model_tracks_a_fast_sweep_better_as_the_step_shrinks() {
+    // No payload, ideal joints, a 1 Hz sweep of two joints: with M(q)ū + C(q,q̇)q̇ + g(q) from
+    // the simulator's own model the only errors are the sampling and Rapier's first-order step,
+    // so the tracking error falls with the period.
+    let worst = |period: &str| {
+        let (rows, outcome) = run_file(
+            PANDA_PAYLOAD,
+            &[
+                "payload=[]",
+                "duration=2",
+                "metrics.windows={}",
+                "plant.ideal_joints=true",
+                "controller.variant=computed-torque",
+                "controller.torque_limit=1e9",
+                &format!("control_period={period}"),
+                &format!("plant.physics_dt={period}"),
+                "reference.panda_joint1={type=\"sine\", amplitude=0.8, frequency=1.0}",
+                "reference.panda_joint2={type=\"sine\", offset=-0.785, amplitude=0.5, frequency=1.0, phase=1.5707963267948966}",
+            ],
+        );
+        assert!(outcome.divergence.is_none());
+        rows.t
+            .iter()
+            .zip(&rows.all)
+            .filter(|(t, _)| **t >= 0.5)
+            .flat_map(|(_, j)| j.iter().map(|r| r.e.abs()))
+            .fold(0.0, f64::max)
+    };
+    let (coarse, fine) = (worst("0.001"), worst("0.0001"));
+    assert!(fine < 0.2 * coarse, "1 ms: {coarse:e}, 0.1 ms: {fine:e}");
+    assert!(fine < 1e-3, "{fine:e}");
+}

@@ -1,7 +1,6 @@
 //! An experiment: the plant and controller built from a scene, and the one loop that moves them
 //! (measure → control → apply → record), one control period at a time.
 
-use nalgebra::DVector;
 use tddob_control::{Controller, ControllerState, JointCommand, JointSample, Reference};
 use tddob_sim::{JointState, Plant};
 
@@ -134,8 +133,10 @@ fn divergence(states: &[JointState], joints: &[String]) -> Option<String> {
 }
 
 impl Experiment {
-    /// The model-based torque of the reference controllers (zero for every other variant):
-    /// `g(q)` for PD + gravity, `M(q)·ū + g(q) − m̂·ū` for computed torque (the law adds m̂·ū).
+    /// The model-based torque of the reference controllers (zero for every other variant),
+    /// from the URDF model by the recursive Newton–Euler algorithm: `g(q)` for PD + gravity, the
+    /// full computed torque `M(q)·ū + C(q,q̇)·q̇ + g(q) − m̂·ū` (the law adds m̂·ū), with the
+    /// measured q̇.
     fn model_feedforward(
         &self,
         plant: &dyn Plant,
@@ -146,22 +147,26 @@ impl Experiment {
         let Some(arm) = plant.arm().filter(|_| self.variant.is_model_based()) else {
             return;
         };
-        let (m, g) = arm.nominal_dynamics();
-        out.copy_from_slice(g.as_slice());
-        if self.variant == Variant::ComputedTorque {
-            let ubar = DVector::from_iterator(
-                out.len(),
-                self.controller
-                    .joints
-                    .iter()
-                    .zip(refs.iter().zip(samples))
-                    .map(|(j, (r, s))| j.outer_loop(r, s)),
-            );
-            let torque = m * &ubar;
-            for (i, o) in out.iter_mut().enumerate() {
-                *o += torque[i] - self.nominal_inertia[i] * ubar[i];
-            }
-        }
+        let n = out.len();
+        let torque = if self.variant == Variant::ComputedTorque {
+            let ubar: Vec<f64> = self
+                .controller
+                .joints
+                .iter()
+                .zip(refs.iter().zip(samples))
+                .map(|(j, (r, s))| j.outer_loop(r, s))
+                .collect();
+            let qd: Vec<f64> = samples.iter().map(|s| s.velocity).collect();
+            let full = arm.nominal_inverse_dynamics(&qd, &ubar);
+            full.iter()
+                .zip(ubar.iter().zip(&self.nominal_inertia))
+                .map(|(t, (u, m))| t - m * u)
+                .collect()
+        } else {
+            let zero = vec![0.0; n];
+            arm.nominal_inverse_dynamics(&zero, &zero)
+        };
+        out.copy_from_slice(&torque);
     }
 
     /// Runs the experiment on `plant`, streaming every row to `sinks`. A divergence ends the

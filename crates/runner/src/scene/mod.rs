@@ -319,8 +319,8 @@ pub enum Variant {
     TdHighGain,
     /// Model-based reference: PD plus the simulator's own gravity torque g(q).
     PdGravity,
-    /// Model-based reference: computed torque `M(q)·ū + g(q)` from the simulator's model
-    /// (Coriolis terms omitted).
+    /// Model-based reference: the full computed torque `M(q)·ū + C(q,q̇)·q̇ + g(q)` from the
+    /// URDF model (recursive Newton–Euler).
     ComputedTorque,
 }
 

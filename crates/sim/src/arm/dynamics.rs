@@ -114,6 +114,15 @@ impl Arm {
         self.dynamics_with(|l| self.model.links[l].inertial)
     }
 
+    /// `τ = M(q)q̈ + C(q,q̇)q̇ + g(q)` of the URDF model alone (what a model-based controller
+    /// knows) at the arm's current positions, for velocities `qd` and accelerations `qdd`
+    /// (DOF order): the recursive Newton–Euler algorithm, gravity turned into the root's frame.
+    pub fn nominal_inverse_dynamics(&self, qd: &[f64], qdd: &[f64]) -> Vec<f64> {
+        let gravity = self.options.base_pose.rotation.inverse() * self.options.gravity;
+        self.model
+            .inverse_dynamics(&self.positions(), qd, qdd, &gravity)
+    }
+
     /// Linear and angular Jacobian rows restricted to the DOF columns (3×n each).
     pub(super) fn dof_columns(
         &self,

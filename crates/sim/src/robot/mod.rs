@@ -10,6 +10,7 @@ use std::path::{Path, PathBuf};
 
 use nalgebra::{Isometry3, Matrix3, Translation3, Unit, UnitQuaternion, Vector3};
 
+mod dynamics;
 pub mod inertia;
 mod loader;
 
