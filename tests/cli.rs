@@ -188,6 +188,8 @@ fn inspect_json_reports_the_model_as_the_simulator_sees_it() {
         "robots/planar_2link/planar_2link.urdf",
         "--q",
         "0.3,-0.2",
+        "--qd",
+        "1.2,-0.4",
         "--json",
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -198,8 +200,16 @@ fn inspect_json_reports_the_model_as_the_simulator_sees_it() {
         "mass_matrix",
         "gravity_torque",
         "free_acceleration",
+        "coriolis_torque",
     ] {
         assert!(r.get(key).is_some(), "missing {key}");
+    }
+    // C(q,q̇)q̇ = [−h(2q̇1q̇2 + q̇2²), h q̇1²] with h = m2·l1·lc2·sin q2.
+    let h = 1.0 * 0.5 * 0.2 * (-0.2_f64).sin();
+    let expected = [-h * (2.0 * 1.2 * -0.4 + 0.16), h * 1.44];
+    for (k, e) in expected.iter().enumerate() {
+        let c = r["coriolis_torque"][k].as_f64().unwrap();
+        assert!((c - e).abs() < 1e-12, "coriolis {k}: {c} vs {e}");
     }
     // M22 of the planar arm: m2·lc2² + I2 = 1·0.04 + 0.16/12.
     let m22 = r["mass_matrix"][1][1].as_f64().unwrap();

@@ -56,6 +56,11 @@ pub struct Report {
     pub gravity_torque: Vec<f64>,
     /// q̈ at q with q̇ = 0 and τ = 0, from Rapier (one substep of 1 ms), rad/s² (m/s²).
     pub free_acceleration: Vec<f64>,
+    /// The velocities of `coriolis_torque`, rad/s (m/s).
+    pub qd: Vec<f64>,
+    /// `C(q,q̇)q̇`, the Coriolis and centrifugal torques at q and `qd` (recursive
+    /// Newton–Euler), N·m (N).
+    pub coriolis_torque: Vec<f64>,
     /// Every URDF field ignored or changed while loading.
     pub warnings: Vec<String>,
 }
@@ -76,6 +81,7 @@ pub fn inspect(
     package_paths: &[PathBuf],
     locked: &[String],
     q: &[f64],
+    qd: &[f64],
     inertia: robot::InertiaPolicy,
 ) -> Result<Report, Error> {
     let mut lock = BTreeMap::new();
@@ -163,6 +169,24 @@ pub fn inspect(
     arm.set_state(&q, &vec![0.0; n]);
     let m = arm.mass_matrix();
     let g = arm.gravity_torque();
+    let qd = if qd.is_empty() {
+        vec![0.0; n]
+    } else {
+        qd.to_vec()
+    };
+    if qd.len() != n || qd.iter().any(|v| !v.is_finite()) {
+        return Err(Error::Usage(format!(
+            "--qd: expected {n} finite values, got {}",
+            qd.len()
+        )));
+    }
+    let zero = vec![0.0; n];
+    let coriolis_torque: Vec<f64> = arm
+        .nominal_inverse_dynamics(&qd, &zero)
+        .iter()
+        .zip(&arm.nominal_inverse_dynamics(&zero, &zero))
+        .map(|(a, b)| a - b)
+        .collect();
     arm.advance(&vec![0.0; n], arm.options.dt)
         .map_err(|e| Error::Usage(e.to_string()))?;
     Ok(Report {
@@ -176,6 +200,8 @@ pub fn inspect(
         mass_matrix: m.row_iter().map(|r| r.iter().copied().collect()).collect(),
         gravity_torque: g.as_slice().to_vec(),
         free_acceleration: arm.free_acceleration(),
+        qd,
+        coriolis_torque,
         warnings,
     })
 }
@@ -213,8 +239,8 @@ pub fn text(r: &Report) -> String {
         ));
     }
     out.push_str(&format!(
-        "\ng(q) = {:?}\nfree acceleration = {:?}\n",
-        r.gravity_torque, r.free_acceleration
+        "\ng(q) = {:?}\nfree acceleration = {:?}\nC(q, q̇)q̇ at q̇ = {:?}: {:?}\n",
+        r.gravity_torque, r.free_acceleration, r.qd, r.coriolis_torque
     ));
     for w in &r.warnings {
         out.push_str(&format!("warning: {w}\n"));

@@ -121,6 +121,9 @@ enum Command {
         /// Configuration, comma-separated, in DOF order [default: zeros].
         #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
         q: Vec<f64>,
+        /// Velocities for the Coriolis torque, comma-separated, in DOF order [default: zeros].
+        #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+        qd: Vec<f64>,
         /// Print JSON (keys: joints, links, mass_matrix, gravity_torque, free_acceleration, ...).
         #[arg(long)]
         json: bool,
@@ -326,6 +329,7 @@ fn run(cli: Cli) -> Result<Done, Error> {
             package_paths,
             locked,
             q,
+            qd,
             json,
             inertia_repair,
             inertia_floor,
@@ -343,7 +347,7 @@ fn run(cli: Cli) -> Result<Done, Error> {
                 },
                 floor: inertia_floor,
             };
-            let report = inspect::inspect(&urdf, &package_paths, &locked, &q, inertia)?;
+            let report = inspect::inspect(&urdf, &package_paths, &locked, &q, &qd, inertia)?;
             if json {
                 println!(
                     "{}",
