@@ -368,11 +368,6 @@ fn a_heavy_payload_rings_at_the_predicted_frequency_and_a_heavier_one_is_predict
     );
     assert!(!report_of(relative, &with(50.0)).stable);
     let (rows, _) = run_file(relative, &strs(&with(50.0)));
-    let worst = rows
-        .all
-        .iter()
-        .flatten()
-        .map(|r| r.e.abs())
-        .fold(0.0, f64::max);
+    let worst = rows.worst_error();
     assert!(worst > 0.5, "predicted unstable, max |e| {worst}");
 }

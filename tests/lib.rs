@@ -37,6 +37,15 @@ impl Rows {
             .fold(0.0, f64::max)
     }
 
+    /// max |e| over every joint and row (e wrapped on continuous joints).
+    pub fn worst_error(&self) -> f64 {
+        self.all
+            .iter()
+            .flatten()
+            .map(|r| r.e.abs())
+            .fold(0.0, f64::max)
+    }
+
     /// Rows with `start <= t < end`.
     pub fn window(&self, start: f64, end: f64) -> impl Iterator<Item = &JointRow> {
         self.t

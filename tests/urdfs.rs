@@ -130,12 +130,7 @@ fn a_rod_with_a_zero_moment_is_raised_to_the_floor_and_holds() {
     let text = scene(&rod, 5.0, "pd-gravity", "initial_position = { roll = 0.3 }");
     let (rows, outcome) = run_text(&path, &text, &[]);
     assert!(outcome.divergence.is_none(), "{:?}", outcome.divergence);
-    let worst = rows
-        .all
-        .iter()
-        .flatten()
-        .map(|r| r.e.abs())
-        .fold(0.0, f64::max);
+    let worst = rows.worst_error();
     assert!(worst < 1e-3, "max |e| = {worst}");
     let (_, outcome) = run_text(&path, &text, &["plant.inertia_floor=1e-300"]);
     let (time, _) = outcome.divergence.expect("as written the arm diverges");

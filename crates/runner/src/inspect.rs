@@ -75,6 +75,28 @@ fn kind_name(kind: JointKind, locked: bool) -> &'static str {
     }
 }
 
+/// One value per DOF from a command-line list (zeros when it is empty), every one finite.
+fn dof_vector(flag: &str, values: &[f64], names: &[String]) -> Result<Vec<f64>, Error> {
+    let n = names.len();
+    if values.is_empty() {
+        return Ok(vec![0.0; n]);
+    }
+    if values.len() != n {
+        return Err(Error::Usage(format!(
+            "{flag}: expected {n} values ({}), got {}",
+            names.join(", "),
+            values.len()
+        )));
+    }
+    match values.iter().position(|v| !v.is_finite()) {
+        Some(i) => Err(Error::Usage(format!(
+            "{flag}: the value for {} is {}, not a finite number",
+            names[i], values[i]
+        ))),
+        None => Ok(values.to_vec()),
+    }
+}
+
 /// Loads `urdf` and evaluates the model at `q` (DOF order; zero if empty).
 pub fn inspect(
     urdf: &Path,
@@ -108,18 +130,9 @@ pub fn inspect(
         },
     )?;
     let n = model.dofs().count();
-    let q = if q.is_empty() {
-        vec![0.0; n]
-    } else {
-        q.to_vec()
-    };
-    if q.len() != n || q.iter().any(|v| !v.is_finite()) {
-        return Err(Error::Usage(format!(
-            "--q: expected {n} finite values ({}), got {}",
-            model.dof_names().join(", "),
-            q.len()
-        )));
-    }
+    let names = model.dof_names();
+    let q = dof_vector("--q", q, &names)?;
+    let qd = dof_vector("--qd", qd, &names)?;
     let joints = model
         .joints
         .iter()
@@ -169,17 +182,6 @@ pub fn inspect(
     arm.set_state(&q, &vec![0.0; n]);
     let m = arm.mass_matrix();
     let g = arm.gravity_torque();
-    let qd = if qd.is_empty() {
-        vec![0.0; n]
-    } else {
-        qd.to_vec()
-    };
-    if qd.len() != n || qd.iter().any(|v| !v.is_finite()) {
-        return Err(Error::Usage(format!(
-            "--qd: expected {n} finite values, got {}",
-            qd.len()
-        )));
-    }
     let zero = vec![0.0; n];
     let coriolis_torque: Vec<f64> = arm
         .nominal_inverse_dynamics(&qd, &zero)

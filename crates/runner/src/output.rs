@@ -100,11 +100,6 @@ impl Staged {
         &self.staging
     }
 
-    /// The folder the outputs end up in.
-    pub fn target(&self) -> &Path {
-        &self.target
-    }
-
     /// Replaces the target with the staged folder.
     pub fn commit(mut self) -> Result<PathBuf, Error> {
         let old = sibling(&self.target, "old")?;
