@@ -709,3 +709,134 @@ fn inverse_dynamics_agrees_with_the_jacobian_m_and_g_and_conserves_energy_on_the
         "{work} vs {half}"
     );
 }
+
+/// The Panda held by a joint PD plus gravity compensation with its fingertips pushed into a
+/// table of friction coefficient `friction`, and `twist` N·m on the vertical joint 1. Returns
+/// `(τ_ext, g(q) − τ, contact force)` once at rest.
+fn panda_pressing_with_a_twist(friction: f64, twist: f64) -> (Vec<f64>, Vec<f64>, f64) {
+    let mut arm = Arm::new(
+        panda(),
+        ArmOptions {
+            ideal_joints: true,
+            ..ArmOptions::default()
+        },
+    )
+    .unwrap();
+    // The table top at z = 0.45 m, 3 cm below the fingertips at the start (as panda-press).
+    arm.add_obstacle(&tddob_sim::Obstacle {
+        shape: tddob_sim::ObstacleShape::Box {
+            half_extents: Vector3::new(0.25, 0.25, 0.05),
+        },
+        pose: nalgebra::Isometry3::translation(0.45, 0.0, 0.40),
+        friction,
+    });
+    let start = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785];
+    let mut target = start;
+    target[1] = -0.585; // "through" the table: the PD pushes the fingertips down
+    arm.set_state(&start, &[0.0; 7]);
+    let mut tau = vec![0.0; 7];
+    for _ in 0..4000 {
+        let (q, v, g) = (arm.positions(), arm.velocities(), arm.gravity_torque());
+        for i in 0..7 {
+            tau[i] = 100.0 * (target[i] - q[i]) - 10.0 * v[i] + g[i];
+        }
+        // Joint 1 is not held by its PD: only the twist and a damping act on it.
+        tau[0] = twist - 10.0 * v[0] + g[0];
+        arm.advance(&tau, 1e-3).unwrap();
+    }
+    let v = arm.velocities().iter().map(|v| v.abs()).fold(0.0, f64::max);
+    assert!(v < 1e-3, "still moving at {v} rad/s");
+    let g = arm.gravity_torque();
+    let balance = (0..7).map(|i| g[i] - tau[i]).collect();
+    (arm.external_torque(), balance, arm.contact_force())
+}
+
+#[test]
+fn contact_torque_includes_friction_and_balances_the_arm_at_rest() {
+    // At rest M q̈ + C q̇ = 0, so the contact holds exactly τ_ext = g(q) − τ. A vertical joint 1
+    // feels nothing of a vertical normal force: only friction holds the 1 N·m twist (the
+    // contact, ~11 N at ~0.36 m with μ = min(1, 0.5 of the arm's colliders), holds up to ~2 N·m;
+    // a 3 N·m twist slides at the speed where 10·q̇ takes up the rest).
+    for friction in [0.0, 1.0] {
+        let twist = if friction > 0.0 { 1.0 } else { 0.0 };
+        let (tau_ext, balance, force) = panda_pressing_with_a_twist(friction, twist);
+        assert!(force > 5.0, "no contact ({force} N)");
+        let scale = balance.iter().map(|t| t.abs()).fold(0.0, f64::max);
+        for (i, (t, b)) in tau_ext.iter().zip(&balance).enumerate() {
+            assert!(
+                (t - b).abs() < 0.01 * scale,
+                "friction {friction}, joint {}: τ_ext {t} vs g − τ {b}",
+                i + 1
+            );
+        }
+        if friction > 0.0 {
+            assert!((tau_ext[0] + twist).abs() < 0.01 * twist, "{}", tau_ext[0]);
+        }
+    }
+}
+
+#[test]
+fn coriolis_matrix_and_momentum_terms_are_consistent_on_the_panda() {
+    // Four independent facts: C q̇ is the RNEA's velocity term; Ṁ − 2C is skew-symmetric (Ṁ by
+    // central differences along q̇); Cᵀq̇ from the matrix equals the one-pass ∂T/∂q, which is
+    // also the central difference of T = ½q̇ᵀMq̇; p = M q̇ and g match M and g(q).
+    let mut arm = Arm::new(panda(), exact_options()).unwrap();
+    let n = arm.dof_count();
+    let q: Vec<f64> = (0..n).map(|i| 0.3 - 0.17 * i as f64).collect();
+    let qd: Vec<f64> = (0..n).map(|i| 0.4 + 0.1 * i as f64).collect();
+    let zero = vec![0.0; n];
+    let model = arm.model.clone();
+    let c = model.coriolis_matrix(&q, &qd);
+    let v = DVector::from_vec(qd.clone());
+    arm.set_state(&q, &zero);
+    let (m, g) = arm.nominal_dynamics();
+    let rnea = DVector::from_vec(arm.nominal_inverse_dynamics(&qd, &zero)) - &g;
+    assert!((&c * &v - &rnea).amax() < 1e-12 * rnea.amax(), "C q̇");
+    let h = 1e-6;
+    let mut mass_at = |q: &[f64]| {
+        arm.set_state(q, &zero);
+        arm.nominal_dynamics().0
+    };
+    let along =
+        |sign: f64| -> Vec<f64> { q.iter().zip(&qd).map(|(a, v)| a + sign * h * v).collect() };
+    let m_dot = (mass_at(&along(1.0)) - mass_at(&along(-1.0))) / (2.0 * h);
+    let n_skew = &m_dot - 2.0 * &c;
+    let asymmetry = (&n_skew + n_skew.transpose()).amax();
+    assert!(
+        asymmetry < 1e-7 * m_dot.amax(),
+        "Ṁ − 2C not skew: {asymmetry}"
+    );
+    arm.set_state(&q, &zero);
+    let terms = arm.nominal_momentum_terms(&q, &qd);
+    let transpose = c.transpose() * &v;
+    for k in 0..n {
+        assert!(
+            (terms.coriolis_transpose[k] - transpose[k]).abs() < 1e-12 * transpose.amax(),
+            "Cᵀq̇ {k}: {} vs {}",
+            terms.coriolis_transpose[k],
+            transpose[k]
+        );
+    }
+    let p = &m * &v;
+    for k in 0..n {
+        assert!((terms.momentum[k] - p[k]).abs() < 1e-12 * p.amax(), "p {k}");
+        assert!((terms.gravity[k] - g[k]).abs() < 1e-12 * g.amax(), "g {k}");
+    }
+    let gradient: Vec<f64> = (0..n)
+        .map(|k| {
+            let mut kinetic = |sign: f64| {
+                let mut shifted = q.clone();
+                shifted[k] += sign * h;
+                arm.set_state(&shifted, &zero);
+                0.5 * (v.transpose() * arm.nominal_dynamics().0 * &v)[(0, 0)]
+            };
+            (kinetic(1.0) - kinetic(-1.0)) / (2.0 * h)
+        })
+        .collect();
+    for (k, (exact, difference)) in terms.coriolis_transpose.iter().zip(&gradient).enumerate() {
+        assert!(
+            (exact - difference).abs() < 1e-7 * transpose.amax(),
+            "∂T/∂q {k}: {exact} vs {difference}"
+        );
+    }
+}

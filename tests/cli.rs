@@ -17,7 +17,7 @@ fn run_writes_trajectory_metrics_and_recording() {
     let mut lines = csv.lines();
     assert_eq!(
         lines.next().unwrap(),
-        "t,q.y,qd.y,qdd.y,q_ref.y,tau.y,d_hat.y,d_lumped.y,tau_ext.y"
+        "t,q.y,qd.y,qdd.y,q_ref.y,tau.y,d_hat.y,d_lumped.y,tau_ext.y,tau_ext_hat.y"
     );
     assert_eq!(
         lines.count(),

@@ -180,6 +180,7 @@ fn arm_recording_has_the_documented_entities() {
         "disturbance/d_hat",
         "disturbance/d_lumped",
         "disturbance/tau_ext",
+        "disturbance/tau_ext_hat",
         "world/payload",
         "world/contacts",
         "world/arm/base",
@@ -308,4 +309,25 @@ fn full_computed_torque_on_the_exact_model_tracks_a_fast_sweep_better_as_the_ste
     let (coarse, fine) = (worst("0.001"), worst("0.0001"));
     assert!(fine < 0.2 * coarse, "1 ms: {coarse:e}, 0.1 ms: {fine:e}");
     assert!(fine < 1e-3, "{fine:e}");
+}
+
+#[test]
+fn recording_draws_the_estimated_contact_force_when_the_scene_names_a_link() {
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("press_recording");
+    let options = tddob::RunOptions {
+        overrides: vec!["duration=0.2".into()],
+        out: dir.clone(),
+        recording: true,
+        viewer: tddob::recording::Viewer::None,
+    };
+    tddob::run_scene(&tddob_tests::scene_path(PANDA_PRESS), &options).expect("run");
+    let paths =
+        tddob::recording::entity_paths(&dir.join("recording.rrd")).expect("readable recording");
+    for entity in [
+        "/world/contact_estimate",
+        "/world/contacts",
+        "/disturbance/tau_ext_hat",
+    ] {
+        assert!(paths.contains(entity), "{entity} missing: {paths:?}");
+    }
 }

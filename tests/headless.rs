@@ -94,7 +94,7 @@ fn runs_are_bit_identical_whatever_the_parallelism() {
         files
     };
     let (one, two) = (csv("1"), csv("2"));
-    assert_eq!(one.len(), 12);
+    assert_eq!(one.len(), 14);
     assert!(one == two, "trajectories differ between -j 1 and -j 2");
 }
 
@@ -459,6 +459,53 @@ const CASES: &[Case] = &[
             "obstacle=[{shape=\"box\", half_extents=[0.1,0.0,0.1], position=[1,0,0]}]",
         ],
         expect: &["obstacle[0].half_extents[1]"],
+    },
+    Case {
+        name: "unknown estimator",
+        edit: None,
+        args: &["run", PANDA, "--set", "estimator.type=\"kalman\""],
+        expect: &["estimator.type", "momentum", "td-dob"],
+    },
+    Case {
+        name: "zero estimator bandwidth",
+        edit: None,
+        args: &["run", PANDA, "--set", "estimator.bandwidth=0"],
+        expect: &["estimator.bandwidth", "> 0"],
+    },
+    Case {
+        name: "negative collision threshold",
+        edit: None,
+        args: &["run", PANDA, "--set", "estimator.threshold=-2"],
+        expect: &["estimator.threshold", "> 0", "-2"],
+    },
+    Case {
+        name: "estimator threshold for an unknown joint",
+        edit: None,
+        args: &["run", PANDA, "--set", "estimator.threshold={elbow=1}"],
+        expect: &["estimator.threshold.elbow", "unknown joint"],
+    },
+    Case {
+        name: "unknown contact link",
+        edit: None,
+        args: &[
+            "run",
+            PANDA,
+            "--set",
+            "estimator.contact_link=\"panda_wrist\"",
+        ],
+        expect: &["estimator.contact_link", "panda_wrist"],
+    },
+    Case {
+        name: "contact link on a linear plant",
+        edit: None,
+        args: &["run", PLANT2, "--set", "estimator.contact_link=\"link\""],
+        expect: &["estimator.contact_link", "URDF"],
+    },
+    Case {
+        name: "negative wrench damping",
+        edit: None,
+        args: &["run", PANDA, "--set", "estimator.wrench_damping=-1"],
+        expect: &["estimator.wrench_damping"],
     },
     Case {
         name: "negative friction",
@@ -930,7 +977,7 @@ fn ctrl_c_leaves_a_readable_recording_and_trajectory() {
     let rows = csv.lines().count() - 1;
     assert!(rows > 10, "{rows} rows");
     assert!(
-        csv.lines().last().unwrap().split(',').count() == 9,
+        csv.lines().last().unwrap().split(',').count() == 10,
         "last row is complete"
     );
     let metrics: serde_json::Value =

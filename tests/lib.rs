@@ -96,3 +96,22 @@ fn run_scene_text(path: &Path, text: &str, overrides: &[&str]) -> (Rows, Outcome
         .expect("run completes");
     (rows, outcome, (experiment, plant))
 }
+
+/// Runs a scene file with overrides and returns its rows and its `metrics.json` content.
+pub fn run_file_with_metrics(
+    relative: &str,
+    overrides: &[&str],
+) -> (Rows, tddob::metrics::Metrics) {
+    let path = scene_path(relative);
+    let text = std::fs::read_to_string(&path).expect("shipped scene is readable");
+    let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    let loaded = scene::parse(&path, &text, &overrides).expect("scene parses");
+    let (experiment, mut plant) = experiment::build(&loaded).expect("scene builds");
+    let mut rows = Rows::default();
+    let mut metrics = tddob::metrics::MetricsSink::new(&experiment);
+    let outcome = experiment
+        .run(plant.as_mut(), &mut [&mut rows, &mut metrics])
+        .expect("run completes");
+    let m = metrics.metrics(&experiment, &outcome);
+    (rows, m)
+}

@@ -26,6 +26,7 @@ SIGNALS = {
     "/disturbance/d_hat": "d_hat",
     "/disturbance/d_lumped": "d_lumped",
     "/disturbance/tau_ext": "tau_ext",
+    "/disturbance/tau_ext_hat": "tau_ext_hat",
 }
 
 

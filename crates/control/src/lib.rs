@@ -11,10 +11,15 @@
 //! The crate knows nothing of physics engines and does no I/O. Units are SI: torques in N·m
 //! (forces in N for prismatic joints), angles in rad, inertias in kg·m² (kg).
 
+mod estimator;
 mod filter;
 mod law;
 mod observer;
 
+pub use estimator::{
+    inverse_dynamics_residual, momentum_residual, ExternalTorqueObserver, ExternalTorqueState,
+    MomentumSample,
+};
 pub use filter::{DiscreteQ, Discretisation, FilterState, QFilter};
 pub use law::{
     Compensation, Controller, ControllerState, JointCommand, JointLaw, JointLawState, JointModel,

@@ -46,7 +46,7 @@ fn loops(c: &mut Criterion) {
         b.iter_with_setup(
             || experiment::build(&scene).expect("build"),
             |(experiment, mut plant)| {
-                let mut metrics = MetricsSink::default();
+                let mut metrics = MetricsSink::new(&experiment);
                 experiment
                     .run(plant.as_mut(), &mut [&mut metrics as &mut dyn RowSink])
                     .expect("run");
@@ -59,7 +59,7 @@ fn loops(c: &mut Criterion) {
         b.iter_with_setup(
             || experiment::build(&scene).expect("build"),
             |(experiment, mut plant)| {
-                let mut metrics = MetricsSink::default();
+                let mut metrics = MetricsSink::new(&experiment);
                 let mut csv =
                     CsvSink::create(&dir.join("bench.csv"), &experiment.joints).expect("csv");
                 experiment
@@ -81,6 +81,7 @@ fn loops(c: &mut Criterion) {
                     "bench",
                     plant.as_ref(),
                     &Viewer::None,
+                    None,
                 )
                 .expect("recording");
                 rerun.finish().expect("flush");
@@ -91,12 +92,13 @@ fn loops(c: &mut Criterion) {
         b.iter_with_setup(
             || experiment::build(&scene).expect("build"),
             |(experiment, mut plant)| {
-                let mut metrics = MetricsSink::default();
+                let mut metrics = MetricsSink::new(&experiment);
                 let mut rerun = RerunSink::create(
                     &dir.join("bench.rrd"),
                     "bench",
                     plant.as_ref(),
                     &Viewer::None,
+                    None,
                 )
                 .expect("recording");
                 experiment

@@ -5,6 +5,7 @@
 //! its geometry (visual shapes; collision shapes only for links without any), `/world/obstacles/<k>`,
 //! `/world/payload`, `/world/contacts`.
 
+use crate::experiment::JointRow;
 use nalgebra::{Isometry3, Vector3};
 use rerun::{
     Arrows3D, Asset3D, Boxes3D, Capsules3D, Cylinders3D, Ellipsoids3D, Points3D, Quaternion,
@@ -120,6 +121,8 @@ pub struct Frames {
     payloads: Option<Vec<[f32; 3]>>,
     /// Whether the last logged contact set was non-empty (true at first, to log the empty set).
     contacts: bool,
+    /// Link and λ of the estimated contact force `F̂ = (Jᵀ)⁺τ̂_ext`, drawn at the link origin.
+    contact_estimate: Option<(usize, f64)>,
 }
 
 fn point(p: &Vector3<f64>) -> [f32; 3] {
@@ -127,7 +130,7 @@ fn point(p: &Vector3<f64>) -> [f32; 3] {
 }
 
 impl Frames {
-    pub fn new(arm: &Arm) -> Self {
+    pub fn new(arm: &Arm, contact_estimate: Option<(usize, f64)>) -> Self {
         let n = arm.model.links.len();
         Frames {
             entities: arm
@@ -141,11 +144,18 @@ impl Frames {
             rotations: vec![Vec::new(); n],
             payloads: None,
             contacts: true,
+            contact_estimate,
         }
     }
 
-    /// Adds the arm's state at `time` (s) as a frame.
-    pub fn push(&mut self, rec: &RecordingStream, arm: &Arm, time: f64) -> Result<(), String> {
+    /// Adds the arm's state at `time` (s) as a frame; `rows` give the estimated contact force.
+    pub fn push(
+        &mut self,
+        rec: &RecordingStream,
+        arm: &Arm,
+        time: f64,
+        rows: &[JointRow],
+    ) -> Result<(), String> {
         let e = |e: rerun::RecordingStreamError| e.to_string();
         self.times.push(time);
         for (l, pose) in arm.link_poses().iter().enumerate() {
@@ -184,6 +194,18 @@ impl Frames {
             )
             .map_err(e)?;
             self.contacts = !contacts.is_empty();
+        }
+        if let Some((link, damping)) = self.contact_estimate {
+            let q: Vec<f64> = rows.iter().map(|r| r.q).collect();
+            let tau: Vec<f64> = rows.iter().map(|r| r.tau_ext_hat).collect();
+            let (force, _, origin) = arm.estimate_wrench(&q, link, &tau, damping);
+            rec.set_duration_secs(crate::recording::TIMELINE, time);
+            rec.log(
+                format!("{WORLD}/contact_estimate"),
+                &Arrows3D::from_vectors([point(&(force * f64::from(FORCE_SCALE)))])
+                    .with_origins([point(&origin)]),
+            )
+            .map_err(e)?;
         }
         Ok(())
     }

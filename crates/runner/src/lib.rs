@@ -109,11 +109,12 @@ fn run_and_write(
             &scene.name(),
             plant.as_ref(),
             &viewer,
+            experiment.estimator.contact_force_link(),
         )?)
     } else {
         None
     };
-    let mut metrics = MetricsSink::default();
+    let mut metrics = MetricsSink::new(&experiment);
     let outcome = {
         let mut sinks: Vec<&mut dyn RowSink> = vec![&mut csv, &mut metrics];
         if let Some(r) = rerun.as_mut() {

@@ -36,6 +36,10 @@ pub struct JointMetrics {
     pub saturated_fraction: f64,
     /// RMS of d̂ − d_lumped after switch-on, N·m (N); `null` when the run ended before.
     pub rms_estimation_error: Option<f64>,
+    /// RMS of τ̂_ext − τ_ext over the run, N·m (N): how well `[estimator]` measures the true
+    /// external torque.
+    #[serde(default)]
+    pub rms_external_torque_error: Option<f64>,
     /// max |q̇|, rad/s (m/s).
     pub peak_velocity: f64,
     /// The URDF velocity limit, if any, and the fraction of samples above it.
@@ -69,7 +73,53 @@ pub struct Metrics {
     /// What `tddob analyze` predicts for the run.
     #[serde(default)]
     pub prediction: Option<crate::analyze::Prediction>,
+    /// The external-torque estimator, its collision detection and contact wrench.
+    #[serde(default)]
+    pub estimator: Option<EstimatorMetrics>,
     pub joints: BTreeMap<String, JointMetrics>,
+}
+
+/// How the `[estimator]` did.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+pub struct EstimatorMetrics {
+    /// `momentum` or `td-dob`.
+    #[serde(rename = "type")]
+    pub kind: String,
+    /// Collision detection against the true first contact; `null` without a threshold.
+    pub collision: Option<CollisionMetrics>,
+    /// The contact wrench estimate at `contact_link`; `null` without one.
+    pub contact_wrench: Option<WrenchMetrics>,
+}
+
+/// Collision detection against the contacts Rapier reports.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+pub struct CollisionMetrics {
+    /// When the arm first touched an obstacle, s; `null` if it never did.
+    pub first_contact: Option<f64>,
+    /// Every time a detection started, s.
+    pub detections: Vec<f64>,
+    /// First detection at or after the first contact minus the first contact, s.
+    pub detection_delay: Option<f64>,
+    /// Detections before the first contact (all of them in a run without contact).
+    pub false_positives: usize,
+}
+
+/// The estimated contact wrench `F̂ = (Jᵀ)⁺τ̂_ext` against Rapier's, per metric window.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+pub struct WrenchMetrics {
+    pub link: String,
+    pub windows: BTreeMap<String, WrenchWindow>,
+}
+
+/// Mean contact force over one window, world frame.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+pub struct WrenchWindow {
+    /// Rapier's total contact force on the arm, N.
+    pub force: [f64; 3],
+    /// The estimate, N.
+    pub force_estimate: [f64; 3],
+    /// `|F̂ − F| / |F|` of the means; `null` without contact.
+    pub relative_error: Option<f64>,
 }
 
 impl Metrics {
@@ -90,13 +140,45 @@ pub struct MetricsSink {
     peak_contact_force: f64,
     /// Per joint.
     rows: Vec<Vec<JointRow>>,
+    /// Link and λ of the contact wrench estimate.
+    contact_link: Option<(usize, f64)>,
+    /// Per row: (true, estimated) contact force, N.
+    forces: Vec<([f64; 3], [f64; 3])>,
+    first_contact: Option<f64>,
+    detections: Vec<f64>,
+}
+
+impl MetricsSink {
+    pub fn new(experiment: &Experiment) -> Self {
+        let e = &experiment.estimator;
+        MetricsSink {
+            contact_link: e.contact_force_link(),
+            ..MetricsSink::default()
+        }
+    }
 }
 
 impl RowSink for MetricsSink {
+    fn event(&mut self, time: f64, text: &str) -> Result<(), Error> {
+        match text {
+            "first contact" => self.first_contact = self.first_contact.or(Some(time)),
+            "collision detected" => self.detections.push(time),
+            _ => {}
+        }
+        Ok(())
+    }
+
     fn record(&mut self, time: f64, joints: &[JointRow], plant: &dyn Plant) -> Result<(), Error> {
         self.times.push(time);
         if let Some(arm) = plant.arm() {
             self.peak_contact_force = self.peak_contact_force.max(arm.contact_force());
+            if let Some((link, damping)) = self.contact_link {
+                let q: Vec<f64> = joints.iter().map(|r| r.q).collect();
+                let tau: Vec<f64> = joints.iter().map(|r| r.tau_ext_hat).collect();
+                let (estimate, _, origin) = arm.estimate_wrench(&q, link, &tau, damping);
+                let (force, _) = arm.contact_wrench(&origin);
+                self.forces.push((force.into(), estimate.into()));
+            }
         }
         self.rows.resize_with(joints.len(), Vec::new);
         for (store, row) in self.rows.iter_mut().zip(joints) {
@@ -156,6 +238,7 @@ impl MetricsSink {
                         / rows.len().max(1) as f64,
                     rms_estimation_error: rms(in_window(experiment.switch_on_time, f64::INFINITY)
                         .map(|r| r.d_hat - r.d_lumped)),
+                    rms_external_torque_error: rms(rows.iter().map(|r| r.tau_ext_hat - r.tau_ext)),
                     peak_velocity: rows.iter().fold(0.0, |m, r| m.max(r.qd.abs())),
                     velocity_limit: *velocity_limit,
                     velocity_limit_exceeded_fraction: velocity_limit.map_or(0.0, |l| {
@@ -183,7 +266,58 @@ impl MetricsSink {
             warnings: experiment.warnings.clone(),
             contraction: experiment.contraction.clone(),
             prediction: experiment.prediction.clone(),
+            estimator: Some(self.estimator_metrics(experiment)),
             joints,
+        }
+    }
+
+    fn estimator_metrics(&self, experiment: &Experiment) -> EstimatorMetrics {
+        let e = &experiment.estimator;
+        let collision = e.detects_collisions().then(|| {
+            let before = |t: &&f64| self.first_contact.is_none_or(|c| **t < c);
+            CollisionMetrics {
+                first_contact: self.first_contact,
+                detections: self.detections.clone(),
+                detection_delay: self
+                    .first_contact
+                    .and_then(|c| self.detections.iter().find(|t| **t >= c).map(|t| t - c)),
+                false_positives: self.detections.iter().filter(before).count(),
+            }
+        });
+        let contact_wrench = e.contact_link.as_ref().map(|(_, name)| WrenchMetrics {
+            link: name.clone(),
+            windows: experiment
+                .windows
+                .iter()
+                .map(|(w, start, end)| (w.clone(), self.wrench_window(*start, *end)))
+                .collect(),
+        });
+        EstimatorMetrics {
+            kind: e.kind_name().to_string(),
+            collision,
+            contact_wrench,
+        }
+    }
+
+    fn wrench_window(&self, start: f64, end: f64) -> WrenchWindow {
+        let mut force = nalgebra::Vector3::zeros();
+        let mut estimate = nalgebra::Vector3::zeros();
+        let mut n = 0;
+        for (t, (f, e)) in self.times.iter().zip(&self.forces) {
+            if *t >= start && *t < end {
+                force += nalgebra::Vector3::from(*f);
+                estimate += nalgebra::Vector3::from(*e);
+                n += 1;
+            }
+        }
+        if n > 0 {
+            force /= n as f64;
+            estimate /= n as f64;
+        }
+        WrenchWindow {
+            force: force.into(),
+            force_estimate: estimate.into(),
+            relative_error: (force.norm() > 0.0).then(|| (estimate - force).norm() / force.norm()),
         }
     }
 }

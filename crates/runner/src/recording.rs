@@ -39,7 +39,7 @@ pub enum Viewer {
 
 /// The signals and their entities: (entity path, series name prefix, value of a row).
 type Signal = (&'static str, &'static str, fn(&JointRow) -> f64);
-pub const SIGNALS: [Signal; 7] = [
+pub const SIGNALS: [Signal; 8] = [
     ("tracking/q", "y", |r| r.q),
     ("tracking/q_ref", "r", |r| r.q_ref),
     ("error/e", "e", |r| r.e),
@@ -47,6 +47,7 @@ pub const SIGNALS: [Signal; 7] = [
     ("disturbance/d_hat", "d_hat", |r| r.d_hat),
     ("disturbance/d_lumped", "d", |r| r.d_lumped),
     ("disturbance/tau_ext", "tau_ext", |r| r.tau_ext),
+    ("disturbance/tau_ext_hat", "tau_ext_hat", |r| r.tau_ext_hat),
 ];
 
 /// Entity of the event log.
@@ -81,7 +82,7 @@ fn blueprint(with_arm: bool) -> Blueprint {
             series("tracking: r and y", "tracking"),
             series("tracking error e", "error"),
             series("control u (torque)", "torque"),
-            series("disturbance: d̂, d and τ_ext", "disturbance"),
+            series("disturbance: d̂, d, τ_ext and τ̂_ext", "disturbance"),
         ])
         .with_grid_columns(2)
         .into(),
@@ -130,6 +131,7 @@ impl RerunSink {
         name: &str,
         plant: &dyn Plant,
         viewer: &Viewer,
+        contact_estimate: Option<(usize, f64)>,
     ) -> Result<Self, Error> {
         let joints = plant.joint_names();
         let builder = RecordingStreamBuilder::new("tddob")
@@ -165,7 +167,9 @@ impl RerunSink {
             path: path.to_path_buf(),
             joints: joints.len(),
             next_frame: 0.0,
-            frames: plant.arm().map(drawing::Frames::new),
+            frames: plant
+                .arm()
+                .map(|arm| drawing::Frames::new(arm, contact_estimate)),
             times: Vec::with_capacity(BLOCK),
             values: vec![Vec::with_capacity(BLOCK * joints.len()); SIGNALS.len()],
         })
@@ -248,7 +252,7 @@ impl RowSink for RerunSink {
             (plant.arm(), self.frames.as_mut(), time >= self.next_frame)
         {
             frames
-                .push(&self.rec, arm, time)
+                .push(&self.rec, arm, time, joints)
                 .map_err(|e| recording_error(&self.path, e))?;
             self.next_frame = (time * DISPLAY_RATE).floor() / DISPLAY_RATE + 1.0 / DISPLAY_RATE;
         }

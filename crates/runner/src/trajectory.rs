@@ -1,4 +1,4 @@
-//! `trajectory.csv`: one row per control sample, `t` then eight columns per joint.
+//! `trajectory.csv`: one row per control sample, `t` then nine columns per joint.
 
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -10,8 +10,16 @@ use tddob_sim::Plant;
 use crate::experiment::{JointRow, RowSink};
 
 /// Column names per joint, in order (`q.<joint>`, `qd.<joint>`, ...).
-pub const JOINT_COLUMNS: [&str; 8] = [
-    "q", "qd", "qdd", "q_ref", "tau", "d_hat", "d_lumped", "tau_ext",
+pub const JOINT_COLUMNS: [&str; 9] = [
+    "q",
+    "qd",
+    "qdd",
+    "q_ref",
+    "tau",
+    "d_hat",
+    "d_lumped",
+    "tau_ext",
+    "tau_ext_hat",
 ];
 
 /// Streams rows to a CSV file. Numbers are written in their shortest round-trip form (ryu),
@@ -58,7 +66,15 @@ impl RowSink for CsvSink {
     fn record(&mut self, time: f64, joints: &[JointRow], _plant: &dyn Plant) -> Result<(), Error> {
         let values = joints.iter().flat_map(|r| {
             [
-                r.q, r.qd, r.qdd, r.q_ref, r.tau, r.d_hat, r.d_lumped, r.tau_ext,
+                r.q,
+                r.qd,
+                r.qdd,
+                r.q_ref,
+                r.tau,
+                r.d_hat,
+                r.d_lumped,
+                r.tau_ext,
+                r.tau_ext_hat,
             ]
         });
         self.line.clear();

@@ -14,7 +14,7 @@ pub use arm::{Arm, ArmOptions, Contact, Obstacle, ObstacleShape, ScheduledPayloa
 pub use instruments::{Instrumented, SensorNoise};
 pub use linear::{LinearPlantModel, LinearPlantState};
 pub use profile::TorqueProfile;
-pub use robot::{LoadOptions, RobotError, RobotModel};
+pub use robot::{LoadOptions, MomentumTerms, RobotError, RobotModel};
 
 /// `t` moved onto the grid `k·step` when it lies within 1e-6 steps of a grid point, computed as
 /// `k as f64 * step` — the same product that gives a plant's clock after `k` steps — so an event

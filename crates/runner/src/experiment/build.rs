@@ -58,6 +58,7 @@ pub fn build(scene: &LoadedScene) -> Result<(Experiment, Box<dyn Plant>), Error>
         &limits,
         &wraps,
     )?;
+    let estimator = super::estimator::build_estimator(scene, &joints, plant.as_ref())?;
     let steps = (s.duration / s.control_period).round() as usize;
     let (windows, events) = windows_and_events(s);
     warnings.extend(empty_window_warnings(s));
@@ -82,6 +83,7 @@ pub fn build(scene: &LoadedScene) -> Result<(Experiment, Box<dyn Plant>), Error>
         contraction: Vec::new(),
         hold_torque: hold_torque(s, plant.as_ref(), &initial),
         prediction: None,
+        estimator,
     };
     if experiment.variant.has_observer() || analyze::linear_plant(&experiment).is_some() {
         // One analysis pass (q0 and each payload attach for an arm) gives both the contraction

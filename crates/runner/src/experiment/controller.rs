@@ -70,7 +70,7 @@ pub(super) fn torque_limits(
 }
 
 /// One value per joint from a number or a table by joint name.
-fn per_joint(
+pub(super) fn per_joint(
     scene: &LoadedScene,
     joints: &[String],
     field: &str,

@@ -10,6 +10,7 @@ use crate::scene::{LoadedScene, ReferenceSpec, Variant};
 mod build;
 pub mod contraction;
 pub(crate) mod controller;
+pub mod estimator;
 mod plant;
 mod reference;
 
@@ -54,6 +55,8 @@ pub struct Experiment {
     /// The torque that holds q0 (N·m), where the estimate starts with
     /// `initial_estimate = "hold"`.
     pub hold_torque: Option<Vec<f64>>,
+    /// The external-torque estimator of `[estimator]`.
+    pub estimator: estimator::Estimator,
 }
 
 /// One joint at one control sample, as every output sees it.
@@ -79,6 +82,8 @@ pub struct JointRow {
     pub d_lumped: f64,
     /// The injected external disturbance at t.
     pub tau_ext: f64,
+    /// The estimator's τ̂_ext at t (of the external torque over the last period).
+    pub tau_ext_hat: f64,
 }
 
 /// What a run produced, besides the rows it streamed.
@@ -201,6 +206,7 @@ impl Experiment {
         events.sort_by(|a, b| a.0.total_cmp(&b.0));
         let mut events = events.into_iter().peekable();
         let mut touching = false;
+        let mut estimate = self.estimator.initial_state();
         for k in 0..self.steps {
             let t = k as f64 * self.period;
             if INTERRUPT.load(std::sync::atomic::Ordering::Relaxed) {
@@ -219,7 +225,23 @@ impl Experiment {
                 refs[i] = reference_at(&self.references[i], t, self.period);
                 samples[i] = sample(&states[i]);
             }
+            // `torques` still holds what was applied over the last period.
+            if self
+                .estimator
+                .update(&mut estimate, plant, &samples, &torques)
+            {
+                for sink in sinks.iter_mut() {
+                    sink.event(t, "collision detected")?;
+                }
+            }
+            let tau_ext_hat = &estimate.observer.estimate;
+            feedforward.fill(0.0);
             self.model_feedforward(plant, &refs, &samples, &mut feedforward);
+            if self.estimator.compensate {
+                for (f, e) in feedforward.iter_mut().zip(tau_ext_hat) {
+                    *f -= e;
+                }
+            }
             self.controller.step(
                 &mut control,
                 t,
@@ -248,6 +270,7 @@ impl Experiment {
                     d_hat: commands[i].disturbance_estimate,
                     d_lumped: commands[i].torque - self.nominal_inertia[i] * qdd,
                     tau_ext: states[i].external_torque,
+                    tau_ext_hat: tau_ext_hat[i],
                 };
             }
             for sink in sinks.iter_mut() {

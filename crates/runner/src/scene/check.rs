@@ -136,6 +136,11 @@ pub fn ranges(scene: &LoadedScene) -> Result<(), Error> {
             "end",
         )?;
     }
+    non_negative(
+        scene,
+        "estimator.wrench_damping",
+        s.estimator.wrench_damping,
+    )?;
     for (name, [start, end]) in &s.metrics.windows {
         let field = format!("metrics.windows.{name}");
         if start >= end {

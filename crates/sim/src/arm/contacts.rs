@@ -2,6 +2,7 @@
 //! and injected profiles.
 
 use nalgebra::{DVector, Vector3};
+use rapier3d_f64::utils::OrthonormalBasis;
 
 use super::{Arm, Contact};
 use crate::profile::total_torque;
@@ -32,23 +33,31 @@ impl Arm {
         tau.as_slice().to_vec()
     }
 
-    /// Sum of contact normal force magnitudes of the last physics step, N.
+    /// Sum of the contact force magnitudes (normal and friction) of the last physics step, N.
     pub fn contact_force(&self) -> f64 {
         self.contact_force
     }
 
-    /// Contacts of the last physics step on the arm.
+    /// Contacts of the last physics step on the arm: the normal and the friction impulse of
+    /// every solver point, as a mean force over the step.
     pub fn contacts(&self) -> Vec<Contact> {
         let mut out = Vec::new();
         let dt = self.options.dt;
         for pair in self.world.contact_pairs() {
             for m in pair.manifolds() {
                 let n = m.data.normal;
+                // Rapier 0.36's friction basis for a multibody contact (generic constraint):
+                // `t1 = orthonormal_vector(−n)`, `t2 = −n × t1`, fixed by the normal alone.
+                let t1 = (-n).orthonormal_vector();
+                let t2 = (-n).cross(t1);
                 for pt in &m.points {
                     let impulse = pt.data.impulse;
-                    if impulse == 0.0 {
+                    let friction = pt.data.tangent_impulse;
+                    if impulse == 0.0 && friction.x == 0.0 && friction.y == 0.0 {
                         continue;
                     }
+                    // The impulse on body 1: `−n·λ_n + t1·λ_1 + t2·λ_2`; body 2 gets its opposite.
+                    let on_body2 = n * impulse - t1 * friction.x - t2 * friction.y;
                     // The manifold normal points from collider 1 to collider 2.
                     let sides = [
                         (m.data.rigid_body1, pt.data.solver_dp1, -1.0),
@@ -58,7 +67,7 @@ impl Arm {
                         let Some(body) = body else { continue };
                         if let Some(link) = self.bodies.iter().position(|b| *b == body) {
                             let c = self.world.bodies[body].center_of_mass() + dp;
-                            let f = n * (impulse / dt * sign);
+                            let f = on_body2 * (sign / dt);
                             out.push(Contact {
                                 link,
                                 point: Vector3::new(c.x, c.y, c.z),

@@ -118,9 +118,51 @@ impl Arm {
     /// knows) at the arm's current positions, for velocities `qd` and accelerations `qdd`
     /// (DOF order): the recursive Newton–Euler algorithm, gravity turned into the root's frame.
     pub fn nominal_inverse_dynamics(&self, qd: &[f64], qdd: &[f64]) -> Vec<f64> {
-        let gravity = self.options.base_pose.rotation.inverse() * self.options.gravity;
+        self.nominal_inverse_dynamics_at(&self.positions(), qd, qdd)
+    }
+
+    /// [`Arm::nominal_inverse_dynamics`] at positions `q` (e.g. as measured).
+    pub fn nominal_inverse_dynamics_at(&self, q: &[f64], qd: &[f64], qdd: &[f64]) -> Vec<f64> {
         self.model
-            .inverse_dynamics(&self.positions(), qd, qdd, &gravity)
+            .inverse_dynamics(q, qd, qdd, &self.root_gravity())
+    }
+
+    /// Gravity in the root link's frame, m/s².
+    fn root_gravity(&self) -> Vector3<f64> {
+        self.options.base_pose.rotation.inverse() * self.options.gravity
+    }
+
+    /// The wrench on `link` that explains the joint torques `tau` at positions `q` (see
+    /// [`crate::RobotModel::estimate_wrench`]), in the world frame: force, N, moment about
+    /// the link origin, N·m, and that origin, m.
+    pub fn estimate_wrench(
+        &self,
+        q: &[f64],
+        link: usize,
+        tau: &[f64],
+        damping: f64,
+    ) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
+        let (force, moment) = self.model.estimate_wrench(q, link, tau, damping);
+        let base = &self.options.base_pose;
+        let at = self.model.forward_kinematics(q)[link].translation.vector;
+        let origin = (base * nalgebra::Point3::from(at)).coords;
+        (base.rotation * force, base.rotation * moment, origin)
+    }
+
+    /// The true contact wrench on the arm from the last physics step, about `point` (world,
+    /// m): total force, N, and moment, N·m.
+    pub fn contact_wrench(&self, point: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
+        self.contacts()
+            .iter()
+            .fold((Vector3::zeros(), Vector3::zeros()), |(f, m), c| {
+                (f + c.force, m + (c.point - point).cross(&c.force))
+            })
+    }
+
+    /// `M(q)q̇`, `g(q)` and `C(q,q̇)ᵀq̇` of the URDF model alone at positions `q` and velocities
+    /// `qd` (DOF order, as measured): what a generalized-momentum observer knows.
+    pub fn nominal_momentum_terms(&self, q: &[f64], qd: &[f64]) -> crate::MomentumTerms {
+        self.model.momentum_terms(q, qd, &self.root_gravity())
     }
 
     /// Linear and angular Jacobian rows restricted to the DOF columns (3×n each).

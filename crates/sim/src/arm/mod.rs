@@ -144,7 +144,7 @@ pub struct Contact {
     pub link: usize,
     /// World point where the solver applied the force, m.
     pub point: Vector3<f64>,
-    /// Normal force on the arm, N.
+    /// Contact force on the arm (normal and friction), N.
     pub force: Vector3<f64>,
 }
 

@@ -1,9 +1,61 @@
 //! Inverse dynamics of the URDF model (no physics engine): the recursive Newton–Euler
 //! algorithm, `τ = M(q)q̈ + C(q,q̇)q̇ + g(q)`, in the root frame.
 
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::{DMatrix, Isometry3, Matrix3, Vector3};
 
-use super::{JointKind, RobotModel};
+use super::{JointKind, JointModel, RobotModel};
+
+/// A spatial vector in Plücker coordinates about the root frame's origin: a motion
+/// `(ω, v_O)` or a force `(n_O, f)`. About one common point, subtree sums are plain sums.
+type Spatial = (Vector3<f64>, Vector3<f64>);
+
+/// The generalized-momentum quantities of a model at one state, DOF order (SI).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct MomentumTerms {
+    /// `p = M(q)q̇`, kg·m²/s (kg·m/s).
+    pub momentum: Vec<f64>,
+    /// `g(q)`, N·m (N).
+    pub gravity: Vec<f64>,
+    /// `C(q,q̇)ᵀq̇ = ∂T/∂q` (T the kinetic energy), N·m (N): with it `ṗ = τ + τ_ext + Cᵀq̇ − g`.
+    pub coriolis_transpose: Vec<f64>,
+}
+
+/// The DOF index of every joint, `None` for a fixed or locked one.
+fn dof_indices(model: &RobotModel) -> Vec<Option<usize>> {
+    let mut k = 0;
+    model
+        .joints
+        .iter()
+        .map(|j| {
+            j.is_dof().then(|| {
+                k += 1;
+                k - 1
+            })
+        })
+        .collect()
+}
+
+/// The joint's motion axis `S` in the root frame (zero for a fixed joint).
+fn motion_axis(joint: &JointModel, child_pose: &Isometry3<f64>) -> Spatial {
+    let axis = child_pose.rotation * joint.axis.into_inner();
+    match joint.kind {
+        JointKind::Revolute | JointKind::Continuous => {
+            (axis, child_pose.translation.vector.cross(&axis))
+        }
+        JointKind::Prismatic => (Vector3::zeros(), axis),
+        JointKind::Fixed => (Vector3::zeros(), Vector3::zeros()),
+    }
+}
+
+/// `force · motion`, W.
+fn power(force: &Spatial, motion: &Spatial) -> f64 {
+    force.0.dot(&motion.0) + force.1.dot(&motion.1)
+}
+
+/// The spatial cross product of two motions, `(ω₁×ω₂, ω₁×v₂ + v₁×ω₂)`.
+fn cross_motion(a: &Spatial, b: &Spatial) -> Spatial {
+    (a.0.cross(&b.0), a.0.cross(&b.1) + a.1.cross(&b.0))
+}
 
 /// Joints in an order where every parent link is placed before its children.
 fn topological(model: &RobotModel) -> Vec<usize> {
@@ -38,18 +90,7 @@ impl RobotModel {
     ) -> Vec<f64> {
         let poses = self.forward_kinematics(q);
         let n = self.links.len();
-        let dof_of: Vec<Option<usize>> = {
-            let mut k = 0;
-            self.joints
-                .iter()
-                .map(|j| {
-                    j.is_dof().then(|| {
-                        k += 1;
-                        k - 1
-                    })
-                })
-                .collect()
-        };
+        let dof_of = dof_indices(self);
         // Forward: angular velocity and acceleration, and the acceleration of each link's
         // origin, with gravity folded in as an upward acceleration of the root.
         let (mut w, mut dw, mut a) = (
@@ -114,5 +155,150 @@ impl RobotModel {
             m[p] += mc + r.cross(&fc);
         }
         tau
+    }
+}
+
+impl RobotModel {
+    /// `p = M(q)q̇`, `g(q)` and `C(q,q̇)ᵀq̇` at positions `q` and velocities `qd` (DOF order),
+    /// `gravity` in the root frame: what the generalized-momentum observer needs, in one pass.
+    ///
+    /// With `S_j` the joint's motion axis and `h`, `w` the spatial momentum and gravity wrench of
+    /// the subtree it carries, `p_j = S_j·h`, `g_j = −S_j·w` and, since turning joint j by `δ`
+    /// turns its subtree rigidly, `∂T/∂q_j = −h·(S_j × V_parent)`.
+    pub fn momentum_terms(&self, q: &[f64], qd: &[f64], gravity: &Vector3<f64>) -> MomentumTerms {
+        let poses = self.forward_kinematics(q);
+        let order = topological(self);
+        let dof_of = dof_indices(self);
+        let zero = (Vector3::zeros(), Vector3::zeros());
+        let mut velocity = vec![zero; self.links.len()];
+        for &j in &order {
+            let joint = &self.joints[j];
+            let s = motion_axis(joint, &poses[joint.child]);
+            let v = dof_of[j].map_or(0.0, |k| qd[k]);
+            let parent = velocity[joint.parent];
+            velocity[joint.child] = (parent.0 + s.0 * v, parent.1 + s.1 * v);
+        }
+        let mut momentum = vec![zero; self.links.len()];
+        let mut weight = vec![zero; self.links.len()];
+        for (l, link) in self.links.iter().enumerate() {
+            let Some(i) = link.inertial else { continue };
+            let rot = poses[l].rotation.to_rotation_matrix();
+            let c = poses[l] * nalgebra::Point3::from(i.com);
+            let c = c.coords;
+            let inertia: Matrix3<f64> = rot.matrix() * i.inertia * rot.matrix().transpose();
+            let (w, v_origin) = velocity[l];
+            let linear = (v_origin + w.cross(&c)) * i.mass;
+            momentum[l] = (inertia * w + c.cross(&linear), linear);
+            let force = gravity * i.mass;
+            weight[l] = (c.cross(&force), force);
+        }
+        let dofs = q.len();
+        let mut out = MomentumTerms {
+            momentum: vec![0.0; dofs],
+            gravity: vec![0.0; dofs],
+            coriolis_transpose: vec![0.0; dofs],
+        };
+        // Children first: when joint j is reached its child holds the whole subtree.
+        for &j in order.iter().rev() {
+            let joint = &self.joints[j];
+            let (p, c) = (joint.parent, joint.child);
+            if let Some(k) = dof_of[j] {
+                let s = motion_axis(joint, &poses[c]);
+                out.momentum[k] = power(&momentum[c], &s);
+                out.gravity[k] = -power(&weight[c], &s);
+                out.coriolis_transpose[k] = -power(&momentum[c], &cross_motion(&s, &velocity[p]));
+            }
+            let (h, w) = (momentum[c], weight[c]);
+            momentum[p] = (momentum[p].0 + h.0, momentum[p].1 + h.1);
+            weight[p] = (weight[p].0 + w.0, weight[p].1 + w.1);
+        }
+        out
+    }
+
+    /// The Coriolis matrix `C(q,q̇)` (n×n) of the Christoffel symbols, so `Ṁ − 2C` is
+    /// skew-symmetric: `c(v) = C(q,v)v` is a quadratic form in `v` (the RNEA with q̈ = 0, no
+    /// gravity), whose symmetric coefficients Γ_ijk are the Christoffel symbols, recovered
+    /// exactly by polarisation; `C_ij = Σ_k Γ_ijk q̇_k`. Costs n(n+1)/2 RNEA passes.
+    pub fn coriolis_matrix(&self, q: &[f64], qd: &[f64]) -> DMatrix<f64> {
+        let n = q.len();
+        let zero = vec![0.0; n];
+        let none = Vector3::zeros();
+        let quadratic = |v: &[f64]| self.inverse_dynamics(q, v, &zero, &none);
+        let unit = |j: usize| {
+            let mut e = zero.clone();
+            e[j] = 1.0;
+            e
+        };
+        let diagonal: Vec<Vec<f64>> = (0..n).map(|j| quadratic(&unit(j))).collect();
+        let mut c = DMatrix::zeros(n, n);
+        for j in 0..n {
+            for k in j..n {
+                let gamma: Vec<f64> = if j == k {
+                    diagonal[j].clone()
+                } else {
+                    let mut e = unit(j);
+                    e[k] = 1.0;
+                    let both = quadratic(&e);
+                    (0..n)
+                        .map(|i| 0.5 * (both[i] - diagonal[j][i] - diagonal[k][i]))
+                        .collect()
+                };
+                for i in 0..n {
+                    c[(i, j)] += gamma[i] * qd[k];
+                    if j != k {
+                        c[(i, k)] += gamma[i] * qd[j];
+                    }
+                }
+            }
+        }
+        c
+    }
+}
+
+impl RobotModel {
+    /// The wrench on link `link` (force, N, and moment about the link origin, N·m, root frame)
+    /// that best explains the joint torques `tau` (DOF order) at positions `q`: the damped
+    /// least squares `W = (J Jᵀ + λ²I)⁻¹ J τ` of `Jᵀ W = τ`, J the link's 6×n Jacobian.
+    /// λ (`damping`, in the units of τ) only matters near a singularity; a wrench that acts
+    /// on a link further out (e.g. a finger fixed to the hand) is the same wrench.
+    pub fn estimate_wrench(
+        &self,
+        q: &[f64],
+        link: usize,
+        tau: &[f64],
+        damping: f64,
+    ) -> (Vector3<f64>, Vector3<f64>) {
+        let poses = self.forward_kinematics(q);
+        let dof_of = dof_indices(self);
+        // Columns S_j (about the root origin) of the joints between the root and `link`.
+        let mut jacobian = nalgebra::DMatrix::zeros(6, q.len());
+        let mut at = link;
+        while at != self.root {
+            let Some(j) = self.joints.iter().position(|j| j.child == at) else {
+                break;
+            };
+            let joint = &self.joints[j];
+            if let Some(k) = dof_of[j] {
+                let s = motion_axis(joint, &poses[joint.child]);
+                jacobian.fixed_view_mut::<3, 1>(0, k).copy_from(&s.0);
+                jacobian.fixed_view_mut::<3, 1>(3, k).copy_from(&s.1);
+            }
+            at = joint.parent;
+        }
+        let tau = nalgebra::DVector::from_column_slice(tau);
+        let normal = &jacobian * jacobian.transpose()
+            + nalgebra::DMatrix::identity(6, 6) * (damping * damping);
+        let rhs = &jacobian * tau;
+        let w = normal
+            .lu()
+            .solve(&rhs)
+            .unwrap_or_else(|| nalgebra::DVector::zeros(6));
+        // (n_O, f) about the root origin → moment about the link origin o: n_o = n_O − o × f.
+        let (moment, force) = (
+            Vector3::new(w[0], w[1], w[2]),
+            Vector3::new(w[3], w[4], w[5]),
+        );
+        let origin = poses[link].translation.vector;
+        (force, moment - origin.cross(&force))
     }
 }

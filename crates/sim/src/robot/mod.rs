@@ -14,6 +14,7 @@ mod dynamics;
 pub mod inertia;
 mod loader;
 
+pub use dynamics::MomentumTerms;
 pub use inertia::{InertiaPolicy, InertiaRepair};
 use loader::Loader;
 
