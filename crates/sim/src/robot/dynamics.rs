@@ -21,7 +21,7 @@ pub struct MomentumTerms {
 }
 
 /// The DOF index of every joint, `None` for a fixed or locked one.
-fn dof_indices(model: &RobotModel) -> Vec<Option<usize>> {
+pub(super) fn dof_indices(model: &RobotModel) -> Vec<Option<usize>> {
     let mut k = 0;
     model
         .joints

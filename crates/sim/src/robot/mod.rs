@@ -228,20 +228,16 @@ impl RobotModel {
         let mut poses = vec![Isometry3::identity(); self.links.len()];
         let mut done = vec![false; self.links.len()];
         done[self.root] = true;
-        let positions: BTreeMap<&str, f64> = self
-            .dofs()
-            .map(|j| j.name.as_str())
-            .zip(q.iter().copied())
-            .collect();
+        let dof_of = dynamics::dof_indices(self);
         // Joints may come in any order: sweep until every reachable link is placed.
         let mut progress = true;
         while progress {
             progress = false;
-            for j in &self.joints {
+            for (index, j) in self.joints.iter().enumerate() {
                 if done[j.parent] && !done[j.child] {
                     let q = j
                         .locked_at
-                        .or_else(|| positions.get(j.name.as_str()).copied())
+                        .or_else(|| dof_of[index].and_then(|k| q.get(k).copied()))
                         .unwrap_or(0.0);
                     poses[j.child] = poses[j.parent] * j.transform(q);
                     done[j.child] = true;
