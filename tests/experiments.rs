@@ -172,15 +172,29 @@ fn arm_recording_has_the_documented_entities() {
     tddob::run_scene(&scene, &options).expect("run");
     let paths =
         tddob::recording::entity_paths(&dir.join("recording.rrd")).expect("readable recording");
-    let mut expected: Vec<String> = [
-        "tracking/q",
-        "tracking/q_ref",
-        "error/e",
-        "torque/tau",
-        "disturbance/d_hat",
-        "disturbance/d_lumped",
-        "disturbance/tau_ext",
-        "disturbance/tau_ext_hat",
+    // One entity per joint and signal (`/<group>/<joint>/<signal>`), the ±torque limits (the
+    // URDF's 60 and 30 N·m), the arm's links and shapes.
+    let mut expected: Vec<String> = Vec::new();
+    for joint in ["shoulder", "elbow"] {
+        for signal in [
+            "tracking/{j}/q",
+            "tracking/{j}/q_ref",
+            "error/{j}/e",
+            "torque/{j}/tau",
+            "torque/{j}/limit_upper",
+            "torque/{j}/limit_lower",
+            "disturbance/{j}/d_hat",
+            "disturbance/{j}/d_lumped",
+            "disturbance/{j}/tau_ext",
+            "disturbance/{j}/tau_ext_hat",
+            "estimation_error/{j}/d_hat_minus_d_lumped",
+            "estimation_error/{j}/tau_ext_hat_minus_tau_ext",
+            "saturation/{j}/saturated",
+        ] {
+            expected.push(format!("/{}", signal.replace("{j}", joint)));
+        }
+    }
+    for p in [
         "world/payload",
         "world/contacts",
         "world/arm/base",
@@ -188,10 +202,9 @@ fn arm_recording_has_the_documented_entities() {
         "world/arm/link2",
         "world/arm/link1/visual_0",
         "world/arm/link2/visual_0",
-    ]
-    .iter()
-    .map(|p| format!("/{p}"))
-    .collect();
+    ] {
+        expected.push(format!("/{p}"));
+    }
     expected.sort();
     let found: Vec<String> = paths
         .into_iter()
@@ -326,8 +339,144 @@ fn recording_draws_the_estimated_contact_force_when_the_scene_names_a_link() {
     for entity in [
         "/world/contact_estimate",
         "/world/contacts",
-        "/disturbance/tau_ext_hat",
+        "/disturbance/panda_joint4/tau_ext_hat",
+        "/contact/force",
     ] {
         assert!(paths.contains(entity), "{entity} missing: {paths:?}");
     }
+}
+
+#[test]
+fn recording_blueprint_has_a_tab_per_joint_and_frames_the_arm() {
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("press_blueprint");
+    let options = tddob::RunOptions {
+        overrides: vec!["duration=0.1".into()],
+        out: dir.clone(),
+        recording: true,
+        viewer: tddob::recording::Viewer::None,
+    };
+    let scene = tddob_tests::scene_path(PANDA_PRESS);
+    tddob::run_scene(&scene, &options).expect("run");
+    let views = tddob::recording::readback::views(&dir.join("recording.rrd")).expect("blueprint");
+    // Every joint has its tab's views, each over that joint's entities only.
+    for j in 1..=7 {
+        let joint = format!("panda_joint{j}");
+        let contents: Vec<&String> = views
+            .values()
+            .filter(|v| v.class == "TimeSeries" && v.name.ends_with(&format!("— {joint}")))
+            .flat_map(|v| &v.contents)
+            .collect();
+        for query in [
+            format!("/tracking/{joint}/**"),
+            format!("/error/{joint}/**"),
+            format!("/torque/{joint}/**"),
+            format!("/disturbance/{joint}/**"),
+            format!("/estimation_error/{joint}/**"),
+            format!("/saturation/{joint}/saturated"),
+            "/contact/force".to_string(),
+        ] {
+            assert!(
+                contents.contains(&&query),
+                "{joint}: no view of {query}: {contents:?}"
+            );
+        }
+    }
+    // The 3D eye looks at the arm from where its whole bounding box (with the table) is in
+    // view: every corner within half the framing field of view of the line of sight.
+    let arm_views: Vec<_> = views.values().filter(|v| v.class == "3D").collect();
+    assert_eq!(arm_views.len(), 1);
+    let eye = arm_views[0].eye.expect("eye set");
+    let loaded = tddob::scene::load(&scene, &[]).expect("scene");
+    let (_, plant) = tddob::experiment::build(&loaded).expect("builds");
+    let (lo, hi) = tddob::recording::blueprint::bounds(plant.arm().expect("arm"));
+    assert!(hi.z - lo.z > 0.8, "the box holds the arm: {lo:?} … {hi:?}");
+    let sight = (eye.look_target - eye.position).normalize();
+    for corner in 0..8 {
+        let pick = |bit: usize, a: f64, b: f64| if corner >> bit & 1 == 1 { b } else { a };
+        let c = nalgebra::Vector3::new(
+            pick(0, lo.x, hi.x),
+            pick(1, lo.y, hi.y),
+            pick(2, lo.z, hi.z),
+        );
+        let angle = (c - eye.position).normalize().dot(&sight).acos();
+        // f32 in the blueprint: a little slack on the exact tangent.
+        assert!(
+            angle < 0.5 * tddob::recording::blueprint::FRAMING_FOV + 1e-4,
+            "corner {c:?} at {angle} rad off the line of sight"
+        );
+    }
+}
+
+#[test]
+fn comparison_recording_holds_every_controller_bit_for_bit_and_overlays_them_per_joint() {
+    let out = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("comparison");
+    let scene = tddob_tests::scene_path("scenes/arms/planar-paper.toml");
+    let controllers = ["pd".to_string(), "td-delayed".to_string()];
+    tddob::compare::run(&scene, &controllers, &["duration=0.3".into()], &out, true)
+        .expect("compare");
+    let rrd = out.join(tddob::compare::COMPARISON);
+    let series = tddob::recording::readback::scalars(&rrd).expect("readable");
+    for controller in &controllers {
+        let csv = std::fs::read_to_string(out.join(controller).join("trajectory.csv")).unwrap();
+        let mut lines = csv.lines();
+        let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+        let rows: Vec<Vec<f64>> = lines
+            .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+            .collect();
+        for (group, signal) in [
+            ("tracking", "q"),
+            ("error", "e"),
+            ("torque", "tau"),
+            ("disturbance", "d_hat"),
+        ] {
+            for joint in ["shoulder", "elbow"] {
+                let entity = format!("/compare/{controller}/{group}/{joint}/{signal}");
+                let recorded = &series[&entity];
+                if signal == "e" {
+                    // e is not a CSV column: q_ref − q of it.
+                    let (r, q) = (
+                        header
+                            .iter()
+                            .position(|h| *h == format!("q_ref.{joint}"))
+                            .unwrap(),
+                        header
+                            .iter()
+                            .position(|h| *h == format!("q.{joint}"))
+                            .unwrap(),
+                    );
+                    for (row, (_, v)) in rows.iter().zip(recorded) {
+                        assert_eq!(v.to_bits(), (row[r] - row[q]).to_bits(), "{entity}");
+                    }
+                    continue;
+                }
+                let column = header
+                    .iter()
+                    .position(|h| *h == format!("{signal}.{joint}"))
+                    .unwrap();
+                assert_eq!(recorded.len(), rows.len(), "{entity}");
+                for (row, (t, v)) in rows.iter().zip(recorded) {
+                    assert_eq!(v.to_bits(), row[column].to_bits(), "{entity} at {t} ns");
+                }
+            }
+        }
+    }
+    let views = tddob::recording::readback::views(&rrd).expect("blueprint");
+    for joint in ["shoulder", "elbow"] {
+        let error = views
+            .values()
+            .find(|v| v.name == format!("e = q_ref − q — {joint}"))
+            .expect("error view");
+        for controller in &controllers {
+            assert!(
+                error
+                    .contents
+                    .contains(&format!("/compare/{controller}/error/{joint}/**")),
+                "{:?}",
+                error.contents
+            );
+        }
+    }
+    let arm = views.values().find(|v| v.class == "3D").expect("3D view");
+    assert_eq!(arm.contents.len(), 2, "both arms: {:?}", arm.contents);
+    assert!(arm.eye.is_some());
 }

@@ -985,7 +985,7 @@ fn ctrl_c_leaves_a_readable_recording_and_trajectory() {
     assert!(metrics["interrupted_at"].as_f64().unwrap() > 0.0);
     let entities =
         tddob::recording::entity_paths(&dir.join("recording.rrd")).expect("readable recording");
-    assert!(entities.contains("/tracking/q"), "{entities:?}");
+    assert!(entities.contains("/tracking/y/q"), "{entities:?}");
 }
 
 /// Every file below `dir`, by relative path, with its bytes.

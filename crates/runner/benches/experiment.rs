@@ -74,14 +74,14 @@ fn loops(c: &mut Criterion) {
     });
     group.bench_function("recording_setup_and_flush_only", |b| {
         b.iter_with_setup(
-            || experiment::build(&scene).expect("build").1,
-            |plant| {
+            || experiment::build(&scene).expect("build"),
+            |(experiment, plant)| {
                 let rerun = RerunSink::create(
                     &dir.join("setup.rrd"),
                     "bench",
                     plant.as_ref(),
                     &Viewer::None,
-                    None,
+                    &tddob::recording::Layout::of(&experiment),
                 )
                 .expect("recording");
                 rerun.finish().expect("flush");
@@ -98,7 +98,7 @@ fn loops(c: &mut Criterion) {
                     "bench",
                     plant.as_ref(),
                     &Viewer::None,
-                    None,
+                    &tddob::recording::Layout::of(&experiment),
                 )
                 .expect("recording");
                 experiment

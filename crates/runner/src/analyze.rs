@@ -524,6 +524,7 @@ pub fn figures(
                 y: c.magnitude.clone(),
                 dashed: false,
                 colour: k,
+                points: false,
             });
             series.push(Series {
                 label: String::new(),
@@ -531,6 +532,7 @@ pub fn figures(
                 y: c.continuous_magnitude.clone(),
                 dashed: true,
                 colour: k,
+                points: false,
             });
         }
         series.push(Series {
@@ -539,6 +541,7 @@ pub fn figures(
             y: Vec::new(),
             dashed: true,
             colour: 7,
+            points: false,
         });
         let stem = dir.join("disturbance_to_error");
         write(
@@ -553,6 +556,7 @@ pub fn figures(
                 log_y: true,
                 series,
                 legend: crate::figures::SeriesLabelPosition::UpperRight,
+                markers: Vec::new(),
             },
             &stem,
         )?;
@@ -586,6 +590,7 @@ pub fn figures(
                         y: along.iter().map(|c| c.contraction_radius).collect(),
                         dashed: false,
                         colour: 0,
+                        points: false,
                     },
                     Series {
                         label: "limiting mode, closed loop".into(),
@@ -593,6 +598,7 @@ pub fn figures(
                         y: limiting,
                         dashed: false,
                         colour: 3,
+                        points: false,
                     },
                     Series {
                         label: "stability limit".into(),
@@ -600,9 +606,11 @@ pub fn figures(
                         y: vec![1.0, 1.0],
                         dashed: true,
                         colour: 7,
+                        points: false,
                     },
                 ],
                 legend: crate::figures::SeriesLabelPosition::LowerRight,
+                markers: Vec::new(),
             },
             &stem,
         )?;

@@ -1,11 +1,53 @@
-//! `tddob compare`: one scene under several controllers, metrics side by side.
+//! `tddob compare`: one scene under several controllers, metrics side by side, and (with the
+//! recordings) `comparison.rrd`: every controller under `/compare/<controller>`, overlaid per
+//! joint.
 
 use std::path::{Path, PathBuf};
 
 use crate::error::Error;
 use crate::metrics::Metrics;
-use crate::recording::Viewer;
-use crate::{run_scene_metrics, RunOptions};
+use crate::recording::{self, blueprint, Viewer};
+use crate::{run_scene_metrics, run_scene_shared, RunOptions, SharedRecording};
+
+/// The comparison recording's file name in the comparison folder.
+pub const COMPARISON: &str = "comparison.rrd";
+
+/// The entity prefix of one controller in `comparison.rrd`.
+pub fn prefix(controller: &str) -> String {
+    format!("compare/{controller}")
+}
+
+/// Opens `comparison.rrd` and sends its blueprint (the layout of the scene under the first
+/// controller; the eye framed on its arm).
+fn open_comparison(
+    scene: &Path,
+    controllers: &[String],
+    overrides: &[String],
+    path: &Path,
+) -> Result<rerun::RecordingStream, Error> {
+    let mut set = overrides.to_vec();
+    set.push(format!("controller.variant={}", controllers[0]));
+    let loaded = crate::scene::load(scene, &set)?;
+    let (experiment, plant) = crate::experiment::build(&loaded)?;
+    if let Some(parent) = path.parent() {
+        std::fs::create_dir_all(parent).map_err(|e| Error::io(parent, e))?;
+    }
+    let rec = recording::open(
+        path,
+        &format!("{} comparison", loaded.name()),
+        &Viewer::None,
+    )?;
+    let prefixes: Vec<String> = controllers.iter().map(|c| prefix(c)).collect();
+    let layout = recording::Layout::of(&experiment);
+    let eye = plant.arm().map(blueprint::eye_for);
+    blueprint::send(
+        &rec,
+        &blueprint::comparison(&layout, &prefixes, plant.arm().is_some()),
+        eye.as_slice(),
+    )
+    .map_err(|e| recording::recording_error(path, e))?;
+    Ok(rec)
+}
 
 /// One controller's run of the scene (`None` metrics when it diverged).
 #[derive(Clone, Debug, PartialEq)]
@@ -27,6 +69,10 @@ pub fn run(
             "--controllers: name at least one variant".into(),
         ));
     }
+    let comparison = out.join(COMPARISON);
+    let shared = recording
+        .then(|| open_comparison(scene, controllers, overrides, &comparison))
+        .transpose()?;
     let mut entries = Vec::new();
     for controller in controllers {
         let mut set = overrides.to_vec();
@@ -37,12 +83,27 @@ pub fn run(
             recording,
             viewer: Viewer::None,
         };
-        let metrics = run_scene_metrics(scene, &options)?;
+        let metrics = match &shared {
+            Some(rec) => run_scene_shared(
+                scene,
+                &options,
+                &SharedRecording {
+                    rec,
+                    path: &comparison,
+                    prefix: prefix(controller),
+                },
+            )?,
+            None => run_scene_metrics(scene, &options)?,
+        };
         let metrics = (!metrics.diverged).then_some(metrics);
         entries.push(Entry {
             controller: controller.clone(),
             metrics,
         });
+    }
+    if let Some(rec) = shared {
+        rec.flush_blocking()
+            .map_err(|e| recording::recording_error(&comparison, e))?;
     }
     Ok(entries)
 }

@@ -35,8 +35,8 @@ fn transform(pose: &Isometry3<f64>, scale: Option<&Vector3<f64>>) -> Transform3D
     }
 }
 
-fn link_entity(link: &str) -> String {
-    format!("{WORLD}/arm/{link}")
+fn link_entity(root: &str, link: &str) -> String {
+    format!("{root}/arm/{link}")
 }
 
 /// Logs one geometry as static data on `entity`.
@@ -83,7 +83,7 @@ fn log_shape(rec: &RecordingStream, entity: &str, shape: &Shape) -> Result<(), S
 }
 
 /// Logs the arm's geometry and the obstacles once, as static data.
-pub fn log_static(rec: &RecordingStream, arm: &Arm) -> Result<(), String> {
+pub fn log_static(rec: &RecordingStream, root: &str, arm: &Arm) -> Result<(), String> {
     for link in &arm.model.links {
         let shapes = if link.visuals.is_empty() {
             &link.collisions
@@ -93,7 +93,7 @@ pub fn log_static(rec: &RecordingStream, arm: &Arm) -> Result<(), String> {
         for (k, shape) in shapes.iter().enumerate() {
             log_shape(
                 rec,
-                &format!("{}/visual_{k}", link_entity(&link.name)),
+                &format!("{}/visual_{k}", link_entity(root, &link.name)),
                 shape,
             )?;
         }
@@ -103,7 +103,7 @@ pub fn log_static(rec: &RecordingStream, arm: &Arm) -> Result<(), String> {
             origin: *pose,
             geometry: geometry.clone(),
         };
-        log_shape(rec, &format!("{WORLD}/obstacles/{k}"), &shape)?;
+        log_shape(rec, &format!("{root}/obstacles/{k}"), &shape)?;
     }
     Ok(())
 }
@@ -123,6 +123,8 @@ pub struct Frames {
     contacts: bool,
     /// Link and λ of the estimated contact force `F̂ = (Jᵀ)⁺τ̂_ext`, drawn at the link origin.
     contact_estimate: Option<(usize, f64)>,
+    /// Entity path of the world (`world`, or `compare/<controller>/world` in a comparison).
+    root: String,
 }
 
 fn point(p: &Vector3<f64>) -> [f32; 3] {
@@ -130,14 +132,14 @@ fn point(p: &Vector3<f64>) -> [f32; 3] {
 }
 
 impl Frames {
-    pub fn new(arm: &Arm, contact_estimate: Option<(usize, f64)>) -> Self {
+    pub fn new(arm: &Arm, root: &str, contact_estimate: Option<(usize, f64)>) -> Self {
         let n = arm.model.links.len();
         Frames {
             entities: arm
                 .model
                 .links
                 .iter()
-                .map(|l| link_entity(&l.name))
+                .map(|l| link_entity(root, &l.name))
                 .collect(),
             times: Vec::new(),
             translations: vec![Vec::new(); n],
@@ -145,6 +147,7 @@ impl Frames {
             payloads: None,
             contacts: true,
             contact_estimate,
+            root: root.to_string(),
         }
     }
 
@@ -176,7 +179,7 @@ impl Frames {
         }
         if payload_changed {
             rec.log(
-                format!("{WORLD}/payload"),
+                format!("{}/payload", self.root),
                 &Points3D::new(payloads.clone()).with_radii([0.03]),
             )
             .map_err(e)?;
@@ -189,7 +192,7 @@ impl Frames {
                 .map(|c| point(&(c.force * f64::from(FORCE_SCALE))))
                 .collect();
             rec.log(
-                format!("{WORLD}/contacts"),
+                format!("{}/contacts", self.root),
                 &Arrows3D::from_vectors(vectors).with_origins(origins),
             )
             .map_err(e)?;
@@ -201,7 +204,7 @@ impl Frames {
             let (force, _, origin) = arm.estimate_wrench(&q, link, &tau, damping);
             rec.set_duration_secs(crate::recording::TIMELINE, time);
             rec.log(
-                format!("{WORLD}/contact_estimate"),
+                format!("{}/contact_estimate", self.root),
                 &Arrows3D::from_vectors([point(&(force * f64::from(FORCE_SCALE)))])
                     .with_origins([point(&origin)]),
             )

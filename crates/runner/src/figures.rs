@@ -21,6 +21,22 @@ pub struct Series {
     pub dashed: bool,
     /// Index into the palette; curves that belong together share it.
     pub colour: usize,
+    /// Drawn as points, not a line (e.g. diverged runs of a sweep).
+    pub points: bool,
+}
+
+impl Series {
+    /// A solid line.
+    pub fn line(label: impl Into<String>, x: Vec<f64>, y: Vec<f64>, colour: usize) -> Self {
+        Series {
+            label: label.into(),
+            x,
+            y,
+            dashed: false,
+            colour,
+            points: false,
+        }
+    }
 }
 
 /// A figure with one panel.
@@ -34,6 +50,23 @@ pub struct Figure {
     pub series: Vec<Series>,
     /// Where the legend sits: a corner the curves leave free.
     pub legend: SeriesLabelPosition,
+    /// Vertical dashed lines at these x with their labels (events: DOB on, payload, contact).
+    pub markers: Vec<(f64, String)>,
+}
+
+/// A map of a value over two grid axes (a two-axis sweep): one cell per grid point, coloured
+/// by `log10(value)`; `None` cells (diverged runs) are hatched grey.
+#[derive(Clone, Debug)]
+pub struct Map {
+    pub title: String,
+    pub x_label: String,
+    pub y_label: String,
+    /// The grid values of each axis, as written in the sweep.
+    pub x: Vec<String>,
+    pub y: Vec<String>,
+    /// `values[i][j]` at `x[i]`, `y[j]`.
+    pub values: Vec<Vec<Option<f64>>>,
+    pub value_label: String,
 }
 
 /// Pixels of every figure.
@@ -128,7 +161,20 @@ where
                 let style = colour.stroke_width(2);
                 // A series without a label stays out of the legend.
                 let labelled = !s.label.is_empty();
-                if s.dashed {
+                if s.points {
+                    let drawn = chart
+                        .draw_series(
+                            points
+                                .iter()
+                                .map(|p| Cross::new(*p, 6, colour.stroke_width(2))),
+                        )
+                        .map_err(|e| e.to_string())?;
+                    if labelled {
+                        drawn.label(&s.label).legend(move |(x, y)| {
+                            Cross::new((x + 10, y), 6, colour.stroke_width(2))
+                        });
+                    }
+                } else if s.dashed {
                     let drawn = chart
                         .draw_series(DashedLineSeries::new(points, 6, 4, style))
                         .map_err(|e| e.to_string())?;
@@ -153,6 +199,28 @@ where
                     }
                 }
             }
+            for (k, (at, label)) in figure.markers.iter().enumerate() {
+                let colour = RGBColor(90, 90, 90);
+                let drawn = chart
+                    .draw_series(DashedLineSeries::new(
+                        [(*at, y.0), (*at, y.1)],
+                        3,
+                        3,
+                        colour.stroke_width(1),
+                    ))
+                    .map_err(|e| e.to_string())?;
+                // One legend entry per distinct label.
+                if figure.markers[..k].iter().all(|(_, l)| l != label) {
+                    drawn.label(label.as_str()).legend(move |(x, y)| {
+                        plotters::element::DashedPathElement::new(
+                            [(x, y), (x + 20, y)],
+                            3,
+                            3,
+                            colour.stroke_width(1),
+                        )
+                    });
+                }
+            }
             chart
                 .configure_series_labels()
                 .position(figure.legend.clone())
@@ -171,30 +239,201 @@ where
         (false, true) => plot!(builder.build_cartesian_2d(x.0..x.1, (y.0..y.1).log_scale())),
         (false, false) => plot!(builder.build_cartesian_2d(x.0..x.1, y.0..y.1)),
     }
+    // The caller presents the whole picture once (an SVG is written at its first present).
+    Ok(())
+}
+
+/// Draws `panels` stacked in one picture.
+fn draw_panels<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    panels: &[Figure],
+) -> Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    for (area, figure) in root
+        .split_evenly((panels.len().max(1), 1))
+        .iter()
+        .zip(panels)
+    {
+        draw(area, figure)?;
+    }
     root.present().map_err(|e| e.to_string())
+}
+
+/// Pixels of a picture of `panels` stacked panels: 960 wide, 300 per panel (600 at least).
+pub fn size_of(panels: usize) -> (u32, u32) {
+    (SIZE.0, (300 * panels as u32).max(SIZE.1))
+}
+
+/// Writes `panels` to `path`, SVG or PNG by its extension.
+pub fn render(panels: &[Figure], path: &Path) -> Result<(), Error> {
+    render_with(
+        path,
+        size_of(panels.len()),
+        |root| draw_panels(root, panels),
+        |root| draw_panels(root, panels),
+    )
+}
+
+/// Writes a map to `path`, SVG or PNG by its extension.
+pub fn render_map(map: &Map, path: &Path) -> Result<(), Error> {
+    render_with(
+        path,
+        SIZE,
+        |root| draw_map(root, map),
+        |root| draw_map(root, map),
+    )
+}
+
+fn render_with(
+    path: &Path,
+    size: (u32, u32),
+    svg: impl FnOnce(&DrawingArea<SVGBackend, Shift>) -> Result<(), String>,
+    bitmap: impl FnOnce(&DrawingArea<BitMapBackend, Shift>) -> Result<(), String>,
+) -> Result<(), Error> {
+    register_font();
+    match path.extension().and_then(|e| e.to_str()) {
+        Some("svg") => {
+            let root = SVGBackend::new(path, size).into_drawing_area();
+            svg(&root).map_err(|e| figure_error(path, e))
+        }
+        Some("png") => {
+            let mut pixels = vec![0u8; (size.0 * size.1 * 3) as usize];
+            {
+                let root = BitMapBackend::with_buffer(&mut pixels, size).into_drawing_area();
+                bitmap(&root).map_err(|e| figure_error(path, e))?;
+            }
+            let file = std::fs::File::create(path).map_err(|e| figure_error(path, e))?;
+            let mut encoder = png::Encoder::new(std::io::BufWriter::new(file), size.0, size.1);
+            encoder.set_color(png::ColorType::Rgb);
+            encoder.set_depth(png::BitDepth::Eight);
+            encoder
+                .write_header()
+                .and_then(|mut w| w.write_image_data(&pixels))
+                .map_err(|e| figure_error(path, e))
+        }
+        _ => Err(Error::Usage(format!(
+            "{}: a figure is written as .svg or .png",
+            path.display()
+        ))),
+    }
 }
 
 /// Writes `stem.svg` and `stem.png`; returns both paths.
 pub fn write(figure: &Figure, stem: &Path) -> Result<[PathBuf; 2], Error> {
-    register_font();
+    let panels = std::slice::from_ref(figure);
     let svg = stem.with_extension("svg");
-    {
-        let root = SVGBackend::new(&svg, SIZE).into_drawing_area();
-        draw(&root, figure).map_err(|e| figure_error(&svg, e))?;
-    }
+    render(panels, &svg)?;
     let png = stem.with_extension("png");
-    let mut pixels = vec![0u8; (SIZE.0 * SIZE.1 * 3) as usize];
-    {
-        let root = BitMapBackend::with_buffer(&mut pixels, SIZE).into_drawing_area();
-        draw(&root, figure).map_err(|e| figure_error(&png, e))?;
-    }
-    let file = std::fs::File::create(&png).map_err(|e| figure_error(&png, e))?;
-    let mut encoder = png::Encoder::new(std::io::BufWriter::new(file), SIZE.0, SIZE.1);
-    encoder.set_color(png::ColorType::Rgb);
-    encoder.set_depth(png::BitDepth::Eight);
-    encoder
-        .write_header()
-        .and_then(|mut w| w.write_image_data(&pixels))
-        .map_err(|e| figure_error(&png, e))?;
+    render(panels, &png)?;
     Ok([svg, png])
+}
+
+/// Colour of `t` in [0, 1] on a blue → yellow ramp (viridis-like).
+fn ramp(t: f64) -> RGBColor {
+    let t = t.clamp(0.0, 1.0);
+    let lerp = |a: f64, b: f64| (a + (b - a) * t) as u8;
+    RGBColor(lerp(68.0, 253.0), lerp(1.0, 231.0), lerp(84.0, 37.0))
+}
+
+fn draw_map<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, map: &Map) -> Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    let (nx, ny) = (map.x.len().max(1), map.y.len().max(1));
+    let logs: Vec<f64> = map
+        .values
+        .iter()
+        .flatten()
+        .flatten()
+        .filter(|v| v.is_finite() && **v > 0.0)
+        .map(|v| v.log10())
+        .collect();
+    let (lo, hi) = logs
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+            (a.min(*v), b.max(*v))
+        });
+    let span = if hi > lo { hi - lo } else { 1.0 };
+    let (plot, bar) = root.split_horizontally(SIZE.0 - 140);
+    let mut chart = ChartBuilder::on(&plot)
+        .caption(&map.title, ("sans-serif", 22))
+        .margin(16)
+        .x_label_area_size(48)
+        .y_label_area_size(80)
+        .build_cartesian_2d(0.0..nx as f64, 0.0..ny as f64)
+        .map_err(|e| e.to_string())?;
+    let (xs, ys) = (map.x.clone(), map.y.clone());
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .x_desc(&map.x_label)
+        .y_desc(&map.y_label)
+        .x_labels(nx * 2 + 1)
+        .y_labels(ny * 2 + 1)
+        .x_label_formatter(&|v| label_at(&xs, *v))
+        .y_label_formatter(&|v| label_at(&ys, *v))
+        .label_style(("sans-serif", 13))
+        .axis_desc_style(("sans-serif", 16))
+        .draw()
+        .map_err(|e| e.to_string())?;
+    for (i, column) in map.values.iter().enumerate() {
+        for (j, v) in column.iter().enumerate() {
+            let cell = [(i as f64, j as f64), (i as f64 + 1.0, j as f64 + 1.0)];
+            let colour = match v {
+                Some(v) if v.is_finite() && *v > 0.0 => ramp((v.log10() - lo) / span).filled(),
+                _ => RGBColor(200, 200, 200).filled(),
+            };
+            chart
+                .draw_series([Rectangle::new(cell, colour)])
+                .map_err(|e| e.to_string())?;
+            if v.is_none() {
+                let centre = (i as f64 + 0.5, j as f64 + 0.5);
+                chart
+                    .draw_series([Cross::new(centre, 8, RGBColor(170, 0, 0).stroke_width(2))])
+                    .map_err(|e| e.to_string())?;
+            }
+        }
+    }
+    // Colour bar: log10 of the value; the crossed grey cells diverged.
+    let mut scale = ChartBuilder::on(&bar)
+        .margin(16)
+        .margin_top(60)
+        .y_label_area_size(50)
+        .caption(&map.value_label, ("sans-serif", 13))
+        .build_cartesian_2d(0.0..1.0, lo..lo + span)
+        .map_err(|e| e.to_string())?;
+    scale
+        .configure_mesh()
+        .disable_mesh()
+        .disable_x_axis()
+        .y_label_formatter(&|v| format!("{:.2e}", 10f64.powf(*v)))
+        .label_style(("sans-serif", 12))
+        .draw()
+        .map_err(|e| e.to_string())?;
+    let steps = 50;
+    for k in 0..steps {
+        let a = lo + span * k as f64 / steps as f64;
+        let b = lo + span * (k + 1) as f64 / steps as f64;
+        scale
+            .draw_series([Rectangle::new(
+                [(0.0, a), (1.0, b)],
+                ramp(k as f64 / steps as f64).filled(),
+            )])
+            .map_err(|e| e.to_string())?;
+    }
+    root.present().map_err(|e| e.to_string())
+}
+
+/// The grid value whose cell centre is at `v` (cells are `[i, i+1)`), or nothing between them.
+fn label_at(values: &[String], v: f64) -> String {
+    let i = v - 0.5;
+    if (i - i.round()).abs() < 1e-6 && i >= -1e-6 {
+        values.get(i.round() as usize).cloned().unwrap_or_default()
+    } else {
+        String::new()
+    }
 }

@@ -17,6 +17,7 @@ pub mod inspect;
 pub mod metrics;
 pub mod output;
 pub mod paper;
+pub mod plot;
 pub mod recording;
 pub mod scene;
 pub mod sweep;
@@ -52,7 +53,7 @@ pub struct RunReport {
 /// Runs the scene at `path` and writes its outputs into `options.out`. A diverged run still
 /// writes every output up to the divergence and then returns [`Error::Diverged`].
 pub fn run_scene(path: &Path, options: &RunOptions) -> Result<RunReport, Error> {
-    let (metrics, outcome) = run_and_write(path, options)?;
+    let (metrics, outcome) = run_and_write(path, options, None)?;
     if let Some((time, message)) = outcome.divergence {
         return Err(Error::Diverged {
             scene: path.to_path_buf(),
@@ -70,7 +71,26 @@ pub fn run_scene(path: &Path, options: &RunOptions) -> Result<RunReport, Error> 
 /// As [`run_scene`], for batch runs (check, sweep, compare, paper): a divergence is a result,
 /// `metrics.diverged`, not an error. An interrupt still is one.
 pub fn run_scene_metrics(path: &Path, options: &RunOptions) -> Result<Metrics, Error> {
-    let (metrics, outcome) = run_and_write(path, options)?;
+    let (metrics, outcome) = run_and_write(path, options, None)?;
+    interrupted(path, &outcome)?;
+    Ok(metrics)
+}
+
+/// A shared recording a run also writes into, under `prefix` (`compare/<controller>`).
+pub struct SharedRecording<'a> {
+    pub rec: &'a rerun::RecordingStream,
+    /// The file it writes, for error messages.
+    pub path: &'a Path,
+    pub prefix: String,
+}
+
+/// As [`run_scene_metrics`], also writing the run into `shared`.
+pub fn run_scene_shared(
+    path: &Path,
+    options: &RunOptions,
+    shared: &SharedRecording,
+) -> Result<Metrics, Error> {
+    let (metrics, outcome) = run_and_write(path, options, Some(shared))?;
     interrupted(path, &outcome)?;
     Ok(metrics)
 }
@@ -92,6 +112,7 @@ fn interrupted(path: &Path, outcome: &experiment::Outcome) -> Result<(), Error> 
 fn run_and_write(
     path: &Path,
     options: &RunOptions,
+    shared: Option<&SharedRecording>,
 ) -> Result<(Metrics, experiment::Outcome), Error> {
     let scene = scene::load(path, &options.overrides)?;
     let (mut experiment, mut plant) = experiment::build(&scene)?;
@@ -103,21 +124,28 @@ fn run_and_write(
     let staged = output::Staged::new(&options.out)?;
     let dir = staged.path().to_path_buf();
     let mut csv = CsvSink::create(&dir.join("trajectory.csv"), &experiment.joints)?;
+    let layout = recording::Layout::of(&experiment);
     let mut rerun = if options.recording {
         Some(RerunSink::create(
             &dir.join("recording.rrd"),
             &scene.name(),
             plant.as_ref(),
             &viewer,
-            experiment.estimator.contact_force_link(),
+            &layout,
         )?)
     } else {
         None
     };
+    let mut shared = shared
+        .map(|s| RerunSink::attach(s.rec.clone(), s.path, &s.prefix, plant.as_ref(), &layout))
+        .transpose()?;
     let mut metrics = MetricsSink::new(&experiment);
     let outcome = {
         let mut sinks: Vec<&mut dyn RowSink> = vec![&mut csv, &mut metrics];
         if let Some(r) = rerun.as_mut() {
+            sinks.push(r);
+        }
+        if let Some(r) = shared.as_mut() {
             sinks.push(r);
         }
         experiment.run(plant.as_mut(), &mut sinks)
@@ -125,9 +153,11 @@ fn run_and_write(
     // Flush what was recorded even when the run failed part-way.
     let csv_done = csv.finish();
     let rerun_done = rerun.map_or(Ok(()), RerunSink::finish);
+    let shared_done = shared.map_or(Ok(()), RerunSink::finish);
     let outcome = outcome?;
     csv_done?;
     rerun_done?;
+    shared_done?;
     let metrics = metrics.metrics(&experiment, &outcome);
     let json = serde_json::to_string_pretty(&metrics).expect("metrics serialise to JSON");
     let metrics_path = dir.join("metrics.json");

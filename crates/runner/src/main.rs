@@ -153,7 +153,23 @@ enum Command {
         #[arg(long, default_value_t = 20)]
         samples: usize,
     },
-    /// The paper's Section 3: every plant scene under every DOB variant, as a table.
+    /// Static figures (SVG or PNG) of a run, comparison or sweep folder.
+    Plot {
+        /// A folder written by run, compare or sweep.
+        dir: PathBuf,
+        /// Output file, .svg or .png [default: DIR/plot.svg and DIR/plot.png].
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Joints to draw, comma-separated [default: all up to three, else the three with the
+        /// largest RMS error].
+        #[arg(long, value_delimiter = ',')]
+        joints: Vec<String>,
+        /// Time window START,END in s [default: the whole run].
+        #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+        window: Vec<f64>,
+    },
+    /// The paper's Section 3: every plant scene under every DOB variant, as a table, and the
+    /// four-plant figure (OUT/figure.svg, OUT/figure.png).
     Paper {
         /// Folder of the plant scenes.
         #[arg(long, default_value = "scenes/paper")]
@@ -391,6 +407,26 @@ fn run(cli: Cli) -> Result<Done, Error> {
             }
             Ok(Done::Ok)
         }
+        Command::Plot {
+            dir,
+            out,
+            joints,
+            window,
+        } => {
+            let options = tddob::plot::PlotOptions {
+                joints,
+                window: match window.as_slice() {
+                    [] => None,
+                    [a, b] => Some((*a, *b)),
+                    _ => return Err(Error::Usage("--window: give START,END".into())),
+                },
+                out,
+            };
+            for file in tddob::plot::plot(&dir, &options)? {
+                eprintln!("wrote {}", file.display());
+            }
+            Ok(Done::Ok)
+        }
         Command::Paper {
             scenes,
             out,
@@ -399,11 +435,14 @@ fn run(cli: Cli) -> Result<Done, Error> {
         } => {
             let rows = paper::run(&PaperOptions {
                 scenes,
-                out,
+                out: out.clone(),
                 q_bandwidth,
                 recording: !no_recording,
             })?;
             print!("{}", paper::table(&rows));
+            for file in tddob::plot::paper_figure(&out, &rows)? {
+                eprintln!("wrote {}", file.display());
+            }
             Ok(Done::Ok)
         }
     }

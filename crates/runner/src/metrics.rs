@@ -76,7 +76,17 @@ pub struct Metrics {
     /// The external-torque estimator, its collision detection and contact wrench.
     #[serde(default)]
     pub estimator: Option<EstimatorMetrics>,
+    /// Every event of the run (DOB on, payloads, first contact, detections), in order.
+    #[serde(default)]
+    pub events: Vec<EventRecord>,
     pub joints: BTreeMap<String, JointMetrics>,
+}
+
+/// An event at a time, s.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+pub struct EventRecord {
+    pub time: f64,
+    pub text: String,
 }
 
 /// How the `[estimator]` did.
@@ -146,6 +156,7 @@ pub struct MetricsSink {
     forces: Vec<([f64; 3], [f64; 3])>,
     first_contact: Option<f64>,
     detections: Vec<f64>,
+    events: Vec<EventRecord>,
 }
 
 impl MetricsSink {
@@ -160,6 +171,10 @@ impl MetricsSink {
 
 impl RowSink for MetricsSink {
     fn event(&mut self, time: f64, text: &str) -> Result<(), Error> {
+        self.events.push(EventRecord {
+            time,
+            text: text.to_string(),
+        });
         match text {
             "first contact" => self.first_contact = self.first_contact.or(Some(time)),
             "collision detected" => self.detections.push(time),
@@ -267,6 +282,7 @@ impl MetricsSink {
             contraction: experiment.contraction.clone(),
             prediction: experiment.prediction.clone(),
             estimator: Some(self.estimator_metrics(experiment)),
+            events: self.events.clone(),
             joints,
         }
     }

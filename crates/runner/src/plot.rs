@@ -1,0 +1,535 @@
+//! `tddob plot DIR`: static figures of a run, a comparison or a sweep folder, drawn from the
+//! files the runs wrote (`trajectory.csv`, `metrics.json`, `summary.json`).
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use crate::error::Error;
+use crate::figures::{self, Figure, Map, Series, SeriesLabelPosition};
+use crate::metrics::Metrics;
+use crate::sweep::Summary;
+
+/// What to draw.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct PlotOptions {
+    /// Joints to draw; empty: every joint up to three, else the three with the largest RMS e.
+    pub joints: Vec<String>,
+    /// Time window `[start, end]`, s; `None`: the whole run.
+    pub window: Option<(f64, f64)>,
+    /// Output file (`.svg` or `.png`); `None`: `DIR/plot.svg` and `DIR/plot.png`.
+    pub out: Option<PathBuf>,
+}
+
+/// A `trajectory.csv` in memory: column name → values.
+struct Trajectory {
+    t: Vec<f64>,
+    columns: BTreeMap<String, Vec<f64>>,
+    joints: Vec<String>,
+}
+
+fn read_trajectory(path: &Path) -> Result<Trajectory, Error> {
+    let mut reader = csv::Reader::from_path(path).map_err(|e| Error::io(path, e))?;
+    let header: Vec<String> = reader
+        .headers()
+        .map_err(|e| Error::io(path, e))?
+        .iter()
+        .map(str::to_string)
+        .collect();
+    let mut values: Vec<Vec<f64>> = vec![Vec::new(); header.len()];
+    for (line, record) in reader.records().enumerate() {
+        let record = record.map_err(|e| Error::io(path, e))?;
+        for (k, field) in record.iter().enumerate().take(header.len()) {
+            let v: f64 = field.parse().map_err(|_| {
+                Error::io(
+                    path,
+                    format!(
+                        "row {}: `{field}` in column {} is not a number",
+                        line + 2,
+                        header[k]
+                    ),
+                )
+            })?;
+            values[k].push(v);
+        }
+    }
+    if header.first().map(String::as_str) != Some("t") {
+        return Err(Error::io(
+            path,
+            "not a tddob trajectory (first column is not t)",
+        ));
+    }
+    let joints = header
+        .iter()
+        .filter_map(|h| h.strip_prefix("q.").map(str::to_string))
+        .collect();
+    let mut columns: BTreeMap<String, Vec<f64>> = header.into_iter().zip(values).collect();
+    let t = columns.remove("t").unwrap_or_default();
+    Ok(Trajectory { t, columns, joints })
+}
+
+fn read_metrics(dir: &Path) -> Option<Metrics> {
+    let text = std::fs::read_to_string(dir.join("metrics.json")).ok()?;
+    serde_json::from_str(&text).ok()
+}
+
+impl Trajectory {
+    /// (t, column) inside the window.
+    fn series(&self, column: &str, window: Option<(f64, f64)>) -> (Vec<f64>, Vec<f64>) {
+        let Some(values) = self.columns.get(column) else {
+            return (Vec::new(), Vec::new());
+        };
+        self.t
+            .iter()
+            .zip(values)
+            .filter(|(t, _)| window.is_none_or(|(a, b)| **t >= a && **t <= b))
+            .map(|(t, v)| (*t, *v))
+            .unzip()
+    }
+
+    fn error(&self, joint: &str, window: Option<(f64, f64)>) -> (Vec<f64>, Vec<f64>) {
+        let (t, r) = self.series(&format!("q_ref.{joint}"), window);
+        let (_, y) = self.series(&format!("q.{joint}"), window);
+        (t, r.iter().zip(&y).map(|(r, y)| r - y).collect())
+    }
+
+    fn rms_error(&self, joint: &str) -> f64 {
+        let (_, e) = self.error(joint, None);
+        (e.iter().map(|v| v * v).sum::<f64>() / e.len().max(1) as f64).sqrt()
+    }
+}
+
+/// The joints asked for (each must exist), or the default choice.
+fn chosen_joints(
+    trajectory: &Trajectory,
+    asked: &[String],
+    file: &Path,
+) -> Result<Vec<String>, Error> {
+    if !asked.is_empty() {
+        for j in asked {
+            if !trajectory.joints.contains(j) {
+                return Err(Error::Usage(format!(
+                    "--joints: unknown joint `{j}` in {}; its joints are {}",
+                    file.display(),
+                    trajectory.joints.join(", ")
+                )));
+            }
+        }
+        return Ok(asked.to_vec());
+    }
+    let mut joints = trajectory.joints.clone();
+    if joints.len() > 3 {
+        joints.sort_by(|a, b| trajectory.rms_error(b).total_cmp(&trajectory.rms_error(a)));
+        joints.truncate(3);
+        joints.sort_by_key(|j| trajectory.joints.iter().position(|x| x == j));
+    }
+    Ok(joints)
+}
+
+/// The unit of a joint's position and torque in axis labels.
+const POSITION: &str = "rad (m)";
+const TORQUE: &str = "N·m (N)";
+
+fn panel(title: String, y_label: &str, series: Vec<Series>, markers: &[(f64, String)]) -> Figure {
+    Figure {
+        title,
+        x_label: "time (s)".into(),
+        y_label: y_label.into(),
+        log_x: false,
+        log_y: false,
+        legend: freest_corner(&series),
+        series,
+        markers: markers.to_vec(),
+    }
+}
+
+/// The corner whose box (the outer 40 % × 40 % of the plot) holds the fewest curve points: the
+/// legend goes there, so it hides as little as it can.
+fn freest_corner(series: &[Series]) -> SeriesLabelPosition {
+    let points = || {
+        series
+            .iter()
+            .flat_map(|s| s.x.iter().zip(&s.y))
+            .filter(|(x, y)| x.is_finite() && y.is_finite())
+    };
+    let (x0, x1, y0, y1) = points().fold(
+        (
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ),
+        |(a, b, c, d), (x, y)| (a.min(*x), b.max(*x), c.min(*y), d.max(*y)),
+    );
+    if !(x1 > x0 && y1 > y0) {
+        return SeriesLabelPosition::UpperRight;
+    }
+    let count = |right: bool, upper: bool| {
+        points()
+            .filter(|(x, y)| {
+                let fx = (*x - x0) / (x1 - x0);
+                let fy = (*y - y0) / (y1 - y0);
+                (if right { fx > 0.6 } else { fx < 0.4 })
+                    && (if upper { fy > 0.6 } else { fy < 0.4 })
+            })
+            .count()
+    };
+    [
+        (SeriesLabelPosition::UpperRight, count(true, true)),
+        (SeriesLabelPosition::UpperLeft, count(false, true)),
+        (SeriesLabelPosition::LowerRight, count(true, false)),
+        (SeriesLabelPosition::LowerLeft, count(false, false)),
+    ]
+    .into_iter()
+    .min_by_key(|(_, n)| *n)
+    .map_or(SeriesLabelPosition::UpperRight, |(corner, _)| corner)
+}
+
+fn markers(metrics: Option<&Metrics>, window: Option<(f64, f64)>) -> Vec<(f64, String)> {
+    metrics
+        .map(|m| {
+            m.events
+                .iter()
+                .filter(|e| window.is_none_or(|(a, b)| e.time >= a && e.time <= b))
+                .map(|e| (e.time, e.text.clone()))
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+/// A run: per joint, r and y, the error e, and d̂ against d and τ_ext (the paper's figures).
+fn run_panels(dir: &Path, options: &PlotOptions) -> Result<Vec<Figure>, Error> {
+    let file = dir.join("trajectory.csv");
+    let trajectory = read_trajectory(&file)?;
+    let metrics = read_metrics(dir);
+    let name = metrics
+        .as_ref()
+        .map_or_else(String::new, |m| format!("{} ({}): ", m.scene, m.variant));
+    let marks = markers(metrics.as_ref(), options.window);
+    let w = options.window;
+    let mut panels = Vec::new();
+    for joint in chosen_joints(&trajectory, &options.joints, &file)? {
+        let line = |label: &str, column: &str, colour: usize| {
+            let (t, v) = trajectory.series(&format!("{column}.{joint}"), w);
+            Series::line(label, t, v, colour)
+        };
+        panels.push(panel(
+            format!("{name}{joint}: reference r and output y"),
+            POSITION,
+            vec![line("r (q_ref)", "q_ref", 7), line("y (q)", "q", 0)],
+            &marks,
+        ));
+        let (t, e) = trajectory.error(&joint, w);
+        panels.push(panel(
+            format!("{name}{joint}: tracking error e = r − y"),
+            POSITION,
+            vec![Series::line("e", t, e, 3)],
+            &marks,
+        ));
+        panels.push(panel(
+            format!("{name}{joint}: disturbance estimate"),
+            TORQUE,
+            vec![
+                line("d = τ − m̂·q̈ (d_lumped)", "d_lumped", 7),
+                line("d_hat (the DOB's estimate)", "d_hat", 1),
+                line("τ_ext (true external)", "tau_ext", 2),
+                line("τ_ext_hat (estimator)", "tau_ext_hat", 4),
+            ],
+            &marks,
+        ));
+    }
+    Ok(panels)
+}
+
+/// The controller folders of a comparison (subfolders with a `trajectory.csv`), sorted.
+fn controllers(dir: &Path) -> Vec<(String, PathBuf)> {
+    let mut out: Vec<(String, PathBuf)> = std::fs::read_dir(dir)
+        .into_iter()
+        .flatten()
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.join("trajectory.csv").is_file())
+        .filter_map(|p| Some((p.file_name()?.to_string_lossy().into_owned(), p)))
+        .collect();
+    out.sort();
+    out
+}
+
+/// A comparison: per joint, every controller's e, τ and d̂ overlaid.
+fn compare_panels(dir: &Path, options: &PlotOptions) -> Result<Vec<Figure>, Error> {
+    let runs = controllers(dir);
+    let w = options.window;
+    let mut trajectories = Vec::new();
+    for (name, path) in &runs {
+        trajectories.push((name.clone(), read_trajectory(&path.join("trajectory.csv"))?));
+    }
+    let Some((_, first)) = trajectories.first() else {
+        return Err(Error::Usage(format!(
+            "{}: no controller folders",
+            dir.display()
+        )));
+    };
+    let joints = chosen_joints(first, &options.joints, &runs[0].1.join("trajectory.csv"))?;
+    let marks = read_metrics(&runs[0].1)
+        .map(|m| {
+            // Events of the scene (payloads), not of one controller (DOB on, detections).
+            m.events
+                .into_iter()
+                .filter(|e| e.text.starts_with("payload"))
+                .filter(|e| w.is_none_or(|(a, b)| e.time >= a && e.time <= b))
+                .map(|e| (e.time, e.text))
+                .collect::<Vec<_>>()
+        })
+        .unwrap_or_default();
+    let mut panels = Vec::new();
+    for joint in &joints {
+        let overlay = |column: Option<&str>| -> Vec<Series> {
+            trajectories
+                .iter()
+                .enumerate()
+                .map(|(k, (name, tr))| {
+                    let (t, v) = match column {
+                        Some(c) => tr.series(&format!("{c}.{joint}"), w),
+                        None => tr.error(joint, w),
+                    };
+                    Series::line(name.as_str(), t, v, k)
+                })
+                .collect()
+        };
+        panels.push(panel(
+            format!("{joint}: tracking error e, per controller"),
+            POSITION,
+            overlay(None),
+            &marks,
+        ));
+        panels.push(panel(
+            format!("{joint}: torque τ, per controller"),
+            TORQUE,
+            overlay(Some("tau")),
+            &marks,
+        ));
+        panels.push(panel(
+            format!("{joint}: disturbance estimate d_hat, per controller"),
+            TORQUE,
+            overlay(Some("d_hat")),
+            &marks,
+        ));
+    }
+    Ok(panels)
+}
+
+/// True when the positive values of an axis grow geometrically (a log axis suits them).
+fn geometric(values: &[f64]) -> bool {
+    values.len() >= 3
+        && values.iter().all(|v| *v > 0.0)
+        && values.iter().copied().fold(f64::NEG_INFINITY, f64::max)
+            / values.iter().copied().fold(f64::INFINITY, f64::min)
+            >= 20.0
+}
+
+enum SweepFigure {
+    Line(Figure),
+    Map(Map),
+}
+
+/// A sweep: one axis → the worst joint's max|e| and RMS e against the parameter, diverged runs
+/// marked; two axes → a map of RMS e with the diverged cells crossed.
+fn sweep_figure(dir: &Path) -> Result<SweepFigure, Error> {
+    let path = dir.join("summary.json");
+    let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
+    let summary: Summary = serde_json::from_str(&text)
+        .map_err(|e| Error::io(&path, format!("not a sweep summary: {e}")))?;
+    let grid = &summary.sweep.grid;
+    let scene = summary
+        .sweep
+        .scene
+        .file_stem()
+        .map_or_else(String::new, |s| s.to_string_lossy().into_owned());
+    let number = |s: &str| s.parse::<f64>().ok();
+    match grid.as_slice() {
+        [(key, values)] => {
+            let xs: Vec<f64> = values.iter().filter_map(|v| number(v)).collect();
+            if xs.len() != values.len() {
+                return Err(Error::Usage(format!(
+                    "{}: the axis {key} is not numeric; plot draws numeric axes",
+                    path.display()
+                )));
+            }
+            let mut runs: Vec<_> = summary.runs.iter().collect();
+            runs.sort_by(|a, b| {
+                let x = |r: &&crate::sweep::SweepRow| {
+                    r.values.get(key).and_then(|v| number(v)).unwrap_or(0.0)
+                };
+                x(a).total_cmp(&x(b))
+            });
+            let x_of = |r: &crate::sweep::SweepRow| r.values.get(key).and_then(|v| number(v));
+            let stable: Vec<_> = runs.iter().filter(|r| !r.diverged).collect();
+            let line = |label: &str, f: fn(&crate::sweep::SweepRow) -> Option<f64>, colour| {
+                let (x, y): (Vec<f64>, Vec<f64>) = stable
+                    .iter()
+                    .filter_map(|r| Some((x_of(r)?, f(r)?)))
+                    .unzip();
+                Series::line(label, x, y, colour)
+            };
+            let top = stable
+                .iter()
+                .filter_map(|r| r.max_abs_error)
+                .fold(f64::MIN_POSITIVE, f64::max);
+            let diverged: Vec<f64> = runs
+                .iter()
+                .filter(|r| r.diverged)
+                .filter_map(|r| x_of(r))
+                .collect();
+            let mut series = vec![
+                line("max |e| (worst joint)", |r| r.max_abs_error, 3),
+                line("RMS e (worst joint)", |r| r.rms_error, 0),
+            ];
+            if !diverged.is_empty() {
+                series.push(Series {
+                    label: "diverged".into(),
+                    y: vec![top; diverged.len()],
+                    x: diverged,
+                    dashed: false,
+                    colour: 7,
+                    points: true,
+                });
+            }
+            Ok(SweepFigure::Line(Figure {
+                title: format!("{scene}: tracking error against {key}"),
+                x_label: key.clone(),
+                y_label: format!("error, {POSITION}"),
+                log_x: geometric(&xs),
+                log_y: true,
+                series,
+                legend: SeriesLabelPosition::UpperLeft,
+                markers: Vec::new(),
+            }))
+        }
+        [(kx, vx), (ky, vy)] => {
+            let cell = |x: &str, y: &str| {
+                summary
+                    .runs
+                    .iter()
+                    .find(|r| {
+                        r.values.get(kx).map(String::as_str) == Some(x)
+                            && r.values.get(ky).map(String::as_str) == Some(y)
+                    })
+                    .and_then(|r| (!r.diverged).then_some(r.rms_error).flatten())
+            };
+            Ok(SweepFigure::Map(Map {
+                title: format!("{scene}: RMS e (× diverged)"),
+                x_label: kx.clone(),
+                y_label: ky.clone(),
+                x: vx.clone(),
+                y: vy.clone(),
+                values: vx
+                    .iter()
+                    .map(|x| vy.iter().map(|y| cell(x, y)).collect())
+                    .collect(),
+                value_label: "RMS e (worst joint)".into(),
+            }))
+        }
+        _ => Err(Error::Usage(format!(
+            "{}: plot draws sweeps over one or two axes, this one has {}",
+            path.display(),
+            grid.len()
+        ))),
+    }
+}
+
+/// Draws the figure of `dir` (a run, comparison or sweep folder); returns the files written.
+pub fn plot(dir: &Path, options: &PlotOptions) -> Result<Vec<PathBuf>, Error> {
+    if let Some((a, b)) = options.window {
+        if !(a.is_finite() && b.is_finite() && a < b) {
+            return Err(Error::Usage(format!(
+                "--window: must be START,END with START < END, got {a},{b}"
+            )));
+        }
+    }
+    let targets = match &options.out {
+        Some(path) => vec![path.clone()],
+        None => vec![dir.join("plot.svg"), dir.join("plot.png")],
+    };
+    let draw = |panels: &[Figure]| -> Result<(), Error> {
+        for t in &targets {
+            figures::render(panels, t)?;
+        }
+        Ok(())
+    };
+    if dir.join("summary.json").is_file() {
+        match sweep_figure(dir)? {
+            SweepFigure::Line(f) => draw(std::slice::from_ref(&f))?,
+            SweepFigure::Map(m) => {
+                for t in &targets {
+                    figures::render_map(&m, t)?;
+                }
+            }
+        }
+    } else if dir.join("trajectory.csv").is_file() {
+        draw(&run_panels(dir, options)?)?;
+    } else if !controllers(dir).is_empty() {
+        draw(&compare_panels(dir, options)?)?;
+    } else {
+        return Err(Error::Usage(format!(
+            "{}: not a run, comparison or sweep folder (no trajectory.csv, controller folders or summary.json)",
+            dir.display()
+        )));
+    }
+    Ok(targets)
+}
+
+/// The paper's four-plant figure from a `tddob paper` folder: per plant, the tracking error of
+/// every variant from [`PAPER_FROM`] on (the step response has settled; DOB off, then on at the
+/// switch-on), one panel each; diverged runs left out and named in the title. Writes
+/// `out/figure.svg` and `out/figure.png`.
+/// Where the paper figure starts, s: after the initial step has settled, before the DOB is on.
+pub const PAPER_FROM: f64 = 2.0;
+
+pub fn paper_figure(out: &Path, rows: &[crate::paper::PaperRow]) -> Result<Vec<PathBuf>, Error> {
+    let mut plants: Vec<&str> = rows.iter().map(|r| r.plant.as_str()).collect();
+    plants.dedup();
+    let mut panels = Vec::new();
+    for plant in plants {
+        let mut series = Vec::new();
+        let mut diverged = Vec::new();
+        let mut marks = Vec::new();
+        for (k, row) in rows.iter().filter(|r| r.plant == plant).enumerate() {
+            let dir = out.join(plant).join(row.variant.label);
+            if row.diverged {
+                diverged.push(row.variant.label);
+                continue;
+            }
+            let trajectory = read_trajectory(&dir.join("trajectory.csv"))?;
+            let joint = trajectory.joints.first().cloned().unwrap_or_default();
+            let (t, e) = trajectory.error(&joint, Some((PAPER_FROM, f64::INFINITY)));
+            series.push(Series::line(
+                format!("{} ({})", row.variant.label, row.variant.figure),
+                t,
+                e,
+                k,
+            ));
+            if marks.is_empty() {
+                marks = markers(read_metrics(&dir).as_ref(), None)
+                    .into_iter()
+                    .filter(|(_, text)| text.starts_with("DOB on"))
+                    .map(|(t, _)| (t, "DOB on".to_string()))
+                    .collect();
+            }
+        }
+        let note = if diverged.is_empty() {
+            String::new()
+        } else {
+            format!(" (diverged: {})", diverged.join(", "))
+        };
+        panels.push(panel(
+            format!("{plant}: tracking error e, every variant{note}"),
+            "e (m)",
+            series,
+            &marks,
+        ));
+    }
+    let targets = vec![out.join("figure.svg"), out.join("figure.png")];
+    for t in &targets {
+        figures::render(&panels, t)?;
+    }
+    Ok(targets)
+}
