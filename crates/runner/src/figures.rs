@@ -99,6 +99,27 @@ fn figure_error(path: &Path, e: impl std::fmt::Display) -> Error {
     }
 }
 
+/// A tick label in at most four significant digits: `0.001`, `2.5`, `1.2e-5`.
+fn tick(v: f64) -> String {
+    if v == 0.0 {
+        return "0".into();
+    }
+    let magnitude = v.abs();
+    if !(1e-3..1e5).contains(&magnitude) {
+        return format!("{v:.1e}");
+    }
+    let text = format!(
+        "{:.*}",
+        (3 - magnitude.log10().floor() as i32).max(0) as usize,
+        v
+    );
+    if text.contains('.') {
+        text.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        text
+    }
+}
+
 /// The range of the finite (and, on a log axis, positive) values, padded a little.
 fn range(values: impl Iterator<Item = f64>, log: bool) -> (f64, f64) {
     let (lo, hi) = values
@@ -145,6 +166,10 @@ where
                 .configure_mesh()
                 .x_desc(&figure.x_label)
                 .y_desc(&figure.y_label)
+                .x_labels(if figure.log_x { 6 } else { 10 })
+                .y_labels(8)
+                .x_label_formatter(&|v| tick(*v))
+                .y_label_formatter(&|v| tick(*v))
                 .label_style(("sans-serif", 14))
                 .axis_desc_style(("sans-serif", 16))
                 .draw()
