@@ -461,6 +461,12 @@ const CASES: &[Case] = &[
         expect: &["obstacle[0].half_extents[1]"],
     },
     Case {
+        name: "hull of three vertices",
+        edit: None,
+        args: &["run", PANDA, "--set", "plant.hull_vertices=3"],
+        expect: &["plant.hull_vertices", "at least 4"],
+    },
+    Case {
         name: "unknown estimator",
         edit: None,
         args: &["run", PANDA, "--set", "estimator.type=\"kalman\""],

@@ -3,6 +3,8 @@
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
+use std::sync::mpsc::{sync_channel, SyncSender};
+use std::thread::JoinHandle;
 
 use crate::error::Error;
 use tddob_sim::Plant;
@@ -22,15 +24,45 @@ pub const JOINT_COLUMNS: [&str; 9] = [
     "tau_ext_hat",
 ];
 
+/// Rows handed to the writer thread at a time.
+const BLOCK: usize = 1000;
+
 /// Streams rows to a CSV file. Numbers are written in their shortest round-trip form (ryu),
 /// so equal files mean bit-identical runs. The header goes through the csv crate (a joint name
-/// may need quoting); the rows are numbers only and are written straight into the buffer.
+/// may need quoting); the rows are numbers only. Formatting and writing happen on a writer
+/// thread, in blocks of [`BLOCK`] rows, so they overlap the simulation on a second core.
 pub struct CsvSink {
     path: PathBuf,
-    writer: BufWriter<File>,
-    number: ryu::Buffer,
-    /// One row, reused.
-    line: Vec<u8>,
+    /// Numbers per row: `t` and the joint columns.
+    width: usize,
+    /// The block being filled, row-major.
+    block: Vec<f64>,
+    sender: Option<SyncSender<Vec<f64>>>,
+    writer: Option<JoinHandle<Result<(), String>>>,
+}
+
+/// The writer thread: formats every row of every block it receives, then flushes.
+fn write_rows(
+    mut out: BufWriter<File>,
+    blocks: std::sync::mpsc::Receiver<Vec<f64>>,
+    width: usize,
+) -> Result<(), String> {
+    let mut number = ryu::Buffer::new();
+    let mut line: Vec<u8> = Vec::with_capacity(32 * width);
+    for block in blocks {
+        for row in block.chunks_exact(width) {
+            line.clear();
+            for (i, v) in row.iter().enumerate() {
+                if i > 0 {
+                    line.push(b',');
+                }
+                line.extend_from_slice(number.format(*v).as_bytes());
+            }
+            line.push(b'\n');
+            out.write_all(&line).map_err(|e| e.to_string())?;
+        }
+    }
+    out.flush().map_err(|e| e.to_string())
 }
 
 impl CsvSink {
@@ -48,24 +80,67 @@ impl CsvSink {
             csv.write_record(header).map_err(|e| Error::io(path, e))?;
             csv.flush().map_err(|e| Error::io(path, e))?;
         }
+        let width = 1 + JOINT_COLUMNS.len() * joints.len();
+        // Two blocks in flight at most: the simulation waits rather than buffering without end.
+        let (sender, blocks) = sync_channel(2);
+        let thread = std::thread::Builder::new()
+            .name("csv-writer".into())
+            .spawn(move || write_rows(writer, blocks, width))
+            .map_err(|e| Error::io(path, format!("cannot start the writer: {e}")))?;
         Ok(CsvSink {
             path: path.to_path_buf(),
-            writer,
-            number: ryu::Buffer::new(),
-            line: Vec::with_capacity(64 * (1 + JOINT_COLUMNS.len() * joints.len())),
+            width,
+            block: Vec::with_capacity(BLOCK * width),
+            sender: Some(sender),
+            writer: Some(thread),
         })
     }
 
-    /// Flushes everything written so far.
+    /// Hands the filled block to the writer; an error if the writer has stopped.
+    fn send_block(&mut self) -> Result<(), Error> {
+        let block = std::mem::replace(&mut self.block, Vec::with_capacity(BLOCK * self.width));
+        let sent = self.sender.as_ref().map(|s| s.send(block));
+        match sent {
+            Some(Ok(())) | None => Ok(()),
+            // The writer only stops early on an I/O error: report it.
+            Some(Err(_)) => self
+                .join()
+                .and(Err(Error::io(&self.path, "the writer stopped"))),
+        }
+    }
+
+    /// Closes the channel and waits for the writer; its I/O error, if any.
+    fn join(&mut self) -> Result<(), Error> {
+        self.sender = None;
+        match self.writer.take().map(JoinHandle::join) {
+            None | Some(Ok(Ok(()))) => Ok(()),
+            Some(Ok(Err(e))) => Err(Error::io(&self.path, e)),
+            Some(Err(_)) => Err(Error::io(&self.path, "the writer thread panicked")),
+        }
+    }
+
+    /// Writes and flushes everything recorded so far.
     pub fn finish(mut self) -> Result<(), Error> {
-        self.writer.flush().map_err(|e| Error::io(&self.path, e))
+        self.send_block()?;
+        self.join()
+    }
+}
+
+impl Drop for CsvSink {
+    /// A sink dropped without `finish` (an early return) still writes what it was given.
+    fn drop(&mut self) {
+        if self.writer.is_some() {
+            let _ = self.send_block();
+            let _ = self.join();
+        }
     }
 }
 
 impl RowSink for CsvSink {
     fn record(&mut self, time: f64, joints: &[JointRow], _plant: &dyn Plant) -> Result<(), Error> {
-        let values = joints.iter().flat_map(|r| {
-            [
+        self.block.push(time);
+        for r in joints {
+            self.block.extend_from_slice(&[
                 r.q,
                 r.qd,
                 r.qdd,
@@ -75,19 +150,72 @@ impl RowSink for CsvSink {
                 r.d_lumped,
                 r.tau_ext,
                 r.tau_ext_hat,
-            ]
-        });
-        self.line.clear();
-        for (i, v) in std::iter::once(time).chain(values).enumerate() {
-            if i > 0 {
-                self.line.push(b',');
-            }
-            self.line
-                .extend_from_slice(self.number.format(v).as_bytes());
+            ]);
         }
-        self.line.push(b'\n');
-        self.writer
-            .write_all(&self.line)
-            .map_err(|e| Error::io(&self.path, e))
+        if self.block.len() >= BLOCK * self.width {
+            self.send_block()?;
+        }
+        Ok(())
+    }
+}
+
+#[cfg(all(test, target_os = "linux"))]
+mod tests {
+    use super::*;
+
+    fn plant() -> tddob_sim::LinearPlant {
+        tddob_sim::LinearPlant {
+            model: tddob_sim::LinearPlantModel {
+                joint: "j".into(),
+                mass: 1.0,
+                damping: 0.0,
+                stiffness: 0.0,
+                disturbance: Vec::new(),
+            },
+            state: tddob_sim::LinearPlantState::default(),
+        }
+    }
+
+    #[test]
+    fn a_full_disk_at_the_start_is_an_error_naming_the_file() {
+        // /dev/full accepts the open and fails every write with ENOSPC: the header's flush.
+        let error = CsvSink::create(Path::new("/dev/full"), &["j".to_string()])
+            .err()
+            .expect("an error");
+        assert!(error.to_string().contains("/dev/full"), "{error}");
+    }
+
+    #[test]
+    fn a_write_failing_in_the_writer_thread_is_reported_by_record_or_finish() {
+        // A FIFO whose reader leaves after the header: the rows' writes fail with EPIPE on the
+        // writer thread, and the sink reports it, naming the file.
+        let dir = std::env::temp_dir().join(format!("tddob-fifo-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let fifo = dir.join("trajectory.csv");
+        let _ = std::fs::remove_file(&fifo);
+        assert!(std::process::Command::new("mkfifo")
+            .arg(&fifo)
+            .status()
+            .unwrap()
+            .success());
+        let reader = {
+            let fifo = fifo.clone();
+            std::thread::spawn(move || {
+                let mut f = File::open(&fifo).unwrap();
+                let mut header = [0u8; 16];
+                std::io::Read::read(&mut f, &mut header).unwrap();
+            })
+        };
+        let mut sink = CsvSink::create(&fifo, &["j".to_string()]).expect("opens");
+        reader.join().unwrap();
+        let plant = plant();
+        let row = [JointRow::default()];
+        let recorded = (0..100 * BLOCK).try_for_each(|k| sink.record(k as f64, &row, &plant));
+        let error = match recorded {
+            Err(e) => e,
+            Ok(()) => sink.finish().expect_err("the writes fail"),
+        };
+        assert!(error.to_string().contains("trajectory.csv"), "{error}");
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }

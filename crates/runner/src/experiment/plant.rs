@@ -119,6 +119,7 @@ fn build_arm(scene: &LoadedScene, spec: &UrdfSpec) -> Result<Arm, Error> {
         // would only cost their bounding boxes every step (11 % of a Panda run).
         colliders: spec.colliders && !s.obstacle.is_empty(),
         mass_scale: spec.mass_scale,
+        hull_vertex_cap: (spec.hull_vertices > 0).then_some(spec.hull_vertices),
     };
     let mut arm = Arm::new(model, options).map_err(|e| sim_error(scene, e))?;
     let joints = arm.joint_names();

@@ -256,6 +256,15 @@ fn urdf(scene: &LoadedScene, spec: &UrdfSpec, samples: f64) -> Result<(), Error>
             ),
         ));
     }
+    if (1..4).contains(&spec.hull_vertices) {
+        return Err(scene.error(
+            "plant.hull_vertices",
+            format!(
+                "a hull needs at least 4 vertices (0 keeps the full hull), got {}",
+                spec.hull_vertices
+            ),
+        ));
+    }
     positive(scene, "plant.mass_scale", spec.mass_scale)?;
     positive(scene, "plant.inertia_floor", spec.inertia_floor)?;
     if spec.inertia_floor >= 1.0 {

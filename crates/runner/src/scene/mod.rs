@@ -91,6 +91,10 @@ pub struct EstimatorSpec {
     pub wrench_damping: f64,
 }
 
+fn default_hull_vertices() -> usize {
+    tddob_sim::arm::DEFAULT_HULL_VERTEX_CAP
+}
+
 fn default_estimator() -> EstimatorKind {
     EstimatorKind::Momentum
 }
@@ -184,6 +188,9 @@ pub struct UrdfSpec {
     pub ideal_joints: bool,
     #[serde(default = "default_true")]
     pub colliders: bool,
+    /// Vertices a mesh collision hull keeps (farthest-point sampled); 0: the full hull.
+    #[serde(default = "default_hull_vertices")]
+    pub hull_vertices: usize,
     /// Multiplies every simulated link mass (the controller keeps the nominal model).
     #[serde(default = "default_one")]
     pub mass_scale: f64,

@@ -33,7 +33,36 @@ pub fn mass_properties(inertial: &Inertial) -> MassProperties {
     )
 }
 
-fn collider(geometry: &Geometry) -> Result<ColliderBuilder, String> {
+/// `cap` of `points` chosen by farthest-point sampling (deterministic: it starts at the point
+/// farthest from their centroid, then always adds the point farthest from those chosen). Their
+/// hull lies inside the original one and keeps its extremes.
+fn farthest_points(points: &[Vector], cap: usize) -> Vec<Vector> {
+    let centroid = points.iter().fold(Vector::ZERO, |a, p| a + *p) / points.len() as f64;
+    let farthest = |distance: &[f64]| {
+        distance
+            .iter()
+            .enumerate()
+            .max_by(|a, b| a.1.total_cmp(b.1))
+            .map_or(0, |(i, _)| i)
+    };
+    let mut distance: Vec<f64> = points.iter().map(|p| (*p - centroid).length()).collect();
+    let mut chosen = Vec::with_capacity(cap);
+    while chosen.len() < cap.min(points.len()) {
+        let next = points[farthest(&distance)];
+        chosen.push(next);
+        for (d, p) in distance.iter_mut().zip(points) {
+            *d = d.min((*p - next).length());
+        }
+    }
+    chosen
+}
+
+/// A collider for `geometry`; a mesh becomes its convex hull, reduced to at most
+/// `hull_vertex_cap` vertices when one is set.
+fn collider(
+    geometry: &Geometry,
+    hull_vertex_cap: Option<usize>,
+) -> Result<ColliderBuilder, String> {
     Ok(match geometry {
         Geometry::Box { size } => ColliderBuilder::cuboid(size.x / 2.0, size.y / 2.0, size.z / 2.0),
         Geometry::Sphere { radius } => ColliderBuilder::ball(*radius),
@@ -62,8 +91,19 @@ fn collider(geometry: &Geometry) -> Result<ColliderBuilder, String> {
                     )
                 })
                 .collect();
-            ColliderBuilder::convex_hull(&points)
-                .ok_or_else(|| format!("{}: mesh has no convex hull", path.display()))?
+            let hull = ColliderBuilder::convex_hull(&points)
+                .ok_or_else(|| format!("{}: mesh has no convex hull", path.display()))?;
+            let vertices: Vec<Vector> = hull
+                .shape
+                .as_convex_polyhedron()
+                .map_or_else(Vec::new, |p| p.points().to_vec());
+            match hull_vertex_cap {
+                Some(cap) if vertices.len() > cap => {
+                    ColliderBuilder::convex_hull(&farthest_points(&vertices, cap))
+                        .ok_or_else(|| format!("{}: mesh has no convex hull", path.display()))?
+                }
+                _ => hull,
+            }
         }
     })
 }
@@ -115,7 +155,7 @@ impl Arm {
             let handle = world.bodies.insert(body);
             if options.colliders {
                 for (k, shape) in link.collisions.iter().enumerate() {
-                    let c = collider(&shape.geometry)
+                    let c = collider(&shape.geometry, options.hull_vertex_cap)
                         .map_err(|m| parameter(&format!("link {} collision {k}", link.name), m))?
                         .position(pose(&shape.origin))
                         .density(0.0)
@@ -185,6 +225,7 @@ impl Arm {
             obstacles: Vec::new(),
             contact_torque: vec![0.0; n],
             contact_force: 0.0,
+            contacts: Vec::new(),
         };
         arm.set_joint_dynamics();
         Ok(arm)

@@ -40,7 +40,12 @@ impl Arm {
 
     /// Contacts of the last physics step on the arm: the normal and the friction impulse of
     /// every solver point, as a mean force over the step.
-    pub fn contacts(&self) -> Vec<Contact> {
+    pub fn contacts(&self) -> &[Contact] {
+        &self.contacts
+    }
+
+    /// Reads the contacts of the last physics step from the solver.
+    fn read_contacts(&self) -> Vec<Contact> {
         let mut out = Vec::new();
         let dt = self.options.dt;
         for pair in self.world.contact_pairs() {
@@ -85,7 +90,8 @@ impl Arm {
     pub(super) fn update_contact_torque(&mut self) {
         let mut tau = DVector::zeros(self.dofs.len());
         let mut total = 0.0;
-        for c in self.contacts() {
+        self.contacts = self.read_contacts();
+        for c in &self.contacts {
             total += c.force.norm();
             if let Some(j) = self.point_jacobian(c.link, &c.point) {
                 tau += j.transpose() * c.force;

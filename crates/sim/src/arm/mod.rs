@@ -41,7 +41,13 @@ pub struct ArmOptions {
     /// Every link's mass and inertia are multiplied by this (model mismatch: the simulated
     /// arm differs from the URDF a controller's nominal model is taken from).
     pub mass_scale: f64,
+    /// Mesh collision hulls keep at most this many vertices (farthest-point sampled); `None`:
+    /// the full hull. Contact detection and every step's bounding boxes scale with it.
+    pub hull_vertex_cap: Option<usize>,
 }
+
+/// Vertices a mesh collision hull keeps by default (the Panda's hulls have 102–152).
+pub const DEFAULT_HULL_VERTEX_CAP: usize = 64;
 
 impl Default for ArmOptions {
     fn default() -> Self {
@@ -53,6 +59,7 @@ impl Default for ArmOptions {
             base_pose: Isometry3::identity(),
             colliders: true,
             mass_scale: 1.0,
+            hull_vertex_cap: Some(DEFAULT_HULL_VERTEX_CAP),
         }
     }
 }
@@ -107,8 +114,10 @@ pub struct Arm {
     obstacles: Vec<Obstacle>,
     /// Joint-space torque of the contacts of the last physics step, N·m (N), DOF order.
     contact_torque: Vec<f64>,
-    /// Sum of contact normal force magnitudes of the last physics step, N.
+    /// Sum of contact force magnitudes (normal and friction) of the last physics step, N.
     contact_force: f64,
+    /// The contacts of the last physics step, read once from the solver.
+    contacts: Vec<Contact>,
 }
 
 /// A payload carried by a link over a time window.
