@@ -310,3 +310,43 @@ impl Arm {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Points on the unit sphere, spread evenly (Fibonacci lattice).
+    fn sphere(n: usize) -> Vec<Vector> {
+        let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
+        (0..n)
+            .map(|i| {
+                let z = 1.0 - 2.0 * (i as f64 + 0.5) / n as f64;
+                let r = (1.0 - z * z).sqrt();
+                let a = golden * i as f64;
+                Vector::new(r * a.cos(), r * a.sin(), z)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn farthest_points_keep_the_cap_cover_the_shape_and_repeat() {
+        let points = sphere(600);
+        let chosen = farthest_points(&points, 64);
+        assert_eq!(chosen.len(), 64);
+        assert_eq!(chosen, farthest_points(&points, 64), "deterministic");
+        // 64 caps of the sphere's area 4π each span ~0.44 rad: every input point lies within
+        // that of a chosen one (greedy farthest-point sampling covers within twice the optimum).
+        let cover = points
+            .iter()
+            .map(|p| {
+                chosen
+                    .iter()
+                    .map(|c| (*p - *c).length())
+                    .fold(f64::INFINITY, f64::min)
+            })
+            .fold(0.0, f64::max);
+        assert!(cover < 0.45, "covering radius {cover}");
+        // Fewer points than the cap: all of them.
+        assert_eq!(farthest_points(&points[..10], 64).len(), 10);
+    }
+}
