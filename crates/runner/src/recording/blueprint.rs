@@ -8,16 +8,14 @@
 //! (`view/<id>/EyeControls3D`, `view/<id>/PlotLegend`), found by their class and name.
 
 use nalgebra::Vector3;
-use rerun::blueprint::components::{Corner2D, PanelState, ViewClass};
+use rerun::blueprint::components::{Corner2D, PanelState};
 use rerun::blueprint::{
     Blueprint, BlueprintActivation, BlueprintPanel, ContainerLike, Grid, Horizontal,
     SelectionPanel, Spatial3DView, Tabs, TextLogView, TimePanel, TimeSeriesView, Vertical,
 };
 use rerun::components::Visible;
 use rerun::external::re_log_types::{BlueprintActivationCommand, LogMsg, StoreId};
-use rerun::external::re_sdk_types::blueprint::archetypes::{
-    EyeControls3D, PlotLegend, ViewBlueprint,
-};
+use rerun::external::re_sdk_types::blueprint::archetypes::{EyeControls3D, PlotLegend};
 use rerun::log::{Chunk, RowId};
 use rerun::{EntityPath, RecordingStream, RecordingStreamBuilder, TimePoint, Timeline};
 use tddob_sim::Arm;
@@ -262,46 +260,6 @@ pub fn comparison(layout: &Layout, prefixes: &[String], with_arm: bool) -> Bluep
     panels(Blueprint::new(Tabs::new(tabs)))
 }
 
-/// The view ids and what they are, from a rendered blueprint: (id, class, name).
-fn views(msgs: &[LogMsg]) -> Vec<(String, String, String)> {
-    let class = ViewBlueprint::descriptor_class_identifier().component;
-    let name = ViewBlueprint::descriptor_display_name().component;
-    let mut out = Vec::new();
-    for msg in msgs {
-        let LogMsg::ArrowMsg(_, arrow) = msg else {
-            continue;
-        };
-        let Ok(chunk) = Chunk::from_arrow_msg(arrow) else {
-            continue;
-        };
-        let parts: Vec<String> = chunk
-            .entity_path()
-            .iter()
-            .map(|p| p.unescaped_str().to_string())
-            .collect();
-        let [view, id] = parts.as_slice() else {
-            continue;
-        };
-        if view != "view" {
-            continue;
-        }
-        let first = |c| {
-            chunk
-                .iter_component::<rerun::components::Name>(c)
-                .next()
-                .and_then(|v| v.first().map(|n| n.as_str().to_string()))
-        };
-        let kind = chunk
-            .iter_component::<ViewClass>(class)
-            .next()
-            .and_then(|v| v.first().map(|c| c.0.as_str().to_string()));
-        if let (Some(kind), Some(title)) = (kind, first(name)) {
-            out.push((id.clone(), kind, title));
-        }
-    }
-    out
-}
-
 fn property(
     store: &StoreId,
     path: String,
@@ -349,7 +307,15 @@ pub fn send(rec: &RecordingStream, blueprint: &Blueprint, eyes: &[Eye]) -> Resul
         .filter(|m| !matches!(m, LogMsg::BlueprintActivationCommand(_)))
         .filter(|m| *m.store_id() == store)
         .collect();
-    for (id, class, name) in views(&out) {
+    let chunks: Vec<Chunk> = out
+        .iter()
+        .filter_map(|m| match m {
+            LogMsg::ArrowMsg(_, arrow) => Chunk::from_arrow_msg(arrow).ok(),
+            _ => None,
+        })
+        .collect();
+    for (id, view) in super::readback::view_summaries(&chunks) {
+        let (class, name) = (view.class, view.name);
         let path = |p: &str| format!("view/{id}/{p}");
         match class.as_str() {
             "3D" => {

@@ -79,6 +79,16 @@ pub struct ViewSummary {
 
 /// The views of the blueprint store, by view id.
 pub fn views(path: &Path) -> Result<BTreeMap<String, ViewSummary>, Error> {
+    let blueprint: Vec<Chunk> = chunks(path)?
+        .into_iter()
+        .filter(|(kind, _)| *kind == StoreKind::Blueprint)
+        .map(|(_, c)| c)
+        .collect();
+    Ok(view_summaries(&blueprint))
+}
+
+/// The views described by blueprint chunks, by view id (`view/<id>/...` entities).
+pub(super) fn view_summaries(chunks: &[Chunk]) -> BTreeMap<String, ViewSummary> {
     let mut out: BTreeMap<String, ViewSummary> = BTreeMap::new();
     let class = ViewBlueprint::descriptor_class_identifier().component;
     let name = ViewBlueprint::descriptor_display_name().component;
@@ -86,10 +96,7 @@ pub fn views(path: &Path) -> Result<BTreeMap<String, ViewSummary>, Error> {
     let position = EyeControls3D::descriptor_position().component;
     let target = EyeControls3D::descriptor_look_target().component;
     let up = EyeControls3D::descriptor_eye_up().component;
-    for (kind, chunk) in chunks(path)? {
-        if kind != StoreKind::Blueprint {
-            continue;
-        }
+    for chunk in chunks {
         let parts: Vec<String> = chunk
             .entity_path()
             .iter()
@@ -137,5 +144,5 @@ pub fn views(path: &Path) -> Result<BTreeMap<String, ViewSummary>, Error> {
             _ => {}
         }
     }
-    Ok(out)
+    out
 }
