@@ -270,8 +270,10 @@ impl RobotModel {
     ) -> (Vector3<f64>, Vector3<f64>) {
         let poses = self.forward_kinematics(q);
         let dof_of = dof_indices(self);
-        // Columns S_j (about the root origin) of the joints between the root and `link`.
-        let mut jacobian = nalgebra::DMatrix::zeros(6, q.len());
+        // Jᵀ W = τ with the columns S_j (about the root origin) of the joints between the root
+        // and `link`: the normal equations (Σ S_j S_jᵀ + λ²I) W = Σ S_j τ_j, 6×6 and SPD.
+        let mut normal = nalgebra::Matrix6::identity() * (damping * damping);
+        let mut rhs = nalgebra::Vector6::zeros();
         let mut at = link;
         while at != self.root {
             let Some(j) = self.joints.iter().position(|j| j.child == at) else {
@@ -279,20 +281,19 @@ impl RobotModel {
             };
             let joint = &self.joints[j];
             if let Some(k) = dof_of[j] {
-                let s = motion_axis(joint, &poses[joint.child]);
-                jacobian.fixed_view_mut::<3, 1>(0, k).copy_from(&s.0);
-                jacobian.fixed_view_mut::<3, 1>(3, k).copy_from(&s.1);
+                let (w, v) = motion_axis(joint, &poses[joint.child]);
+                let s = nalgebra::Vector6::new(w.x, w.y, w.z, v.x, v.y, v.z);
+                normal += s * s.transpose();
+                rhs += s * tau[k];
             }
             at = joint.parent;
         }
-        let tau = nalgebra::DVector::from_column_slice(tau);
-        let normal = &jacobian * jacobian.transpose()
-            + nalgebra::DMatrix::identity(6, 6) * (damping * damping);
-        let rhs = &jacobian * tau;
-        let w = normal
-            .lu()
-            .solve(&rhs)
-            .unwrap_or_else(|| nalgebra::DVector::zeros(6));
+        let w = match normal.cholesky() {
+            Some(c) => c.solve(&rhs),
+            // Only without damping at a singular configuration: the least-squares solution is
+            // not unique there; report none rather than an arbitrary one.
+            None => nalgebra::Vector6::zeros(),
+        };
         // (n_O, f) about the root origin → moment about the link origin o: n_o = n_O − o × f.
         let (moment, force) = (
             Vector3::new(w[0], w[1], w[2]),
