@@ -91,10 +91,6 @@ pub struct EstimatorSpec {
     pub wrench_damping: f64,
 }
 
-fn default_hull_vertices() -> usize {
-    tddob_sim::arm::DEFAULT_HULL_VERTEX_CAP
-}
-
 fn default_estimator() -> EstimatorKind {
     EstimatorKind::Momentum
 }
@@ -188,8 +184,9 @@ pub struct UrdfSpec {
     pub ideal_joints: bool,
     #[serde(default = "default_true")]
     pub colliders: bool,
-    /// Vertices a mesh collision hull keeps (farthest-point sampled); 0: the full hull.
-    #[serde(default = "default_hull_vertices")]
+    /// Vertices a mesh collision hull keeps (farthest-point sampled); 0 (the default): the full
+    /// hull. 64 saves ~8 % of a Panda contact run for at most 5.5 mm of hull.
+    #[serde(default)]
     pub hull_vertices: usize,
     /// Multiplies every simulated link mass (the controller keeps the nominal model).
     #[serde(default = "default_one")]

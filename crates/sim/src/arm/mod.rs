@@ -41,13 +41,11 @@ pub struct ArmOptions {
     /// Every link's mass and inertia are multiplied by this (model mismatch: the simulated
     /// arm differs from the URDF a controller's nominal model is taken from).
     pub mass_scale: f64,
-    /// Mesh collision hulls keep at most this many vertices (farthest-point sampled); `None`:
-    /// the full hull. Contact detection and every step's bounding boxes scale with it.
+    /// Mesh collision hulls keep at most this many vertices (farthest-point sampled); `None`
+    /// (the default): the full hull, so contact runs reproduce bit for bit. Contact detection
+    /// and every step's bounding boxes scale with it (the Panda's hulls have 102–152).
     pub hull_vertex_cap: Option<usize>,
 }
-
-/// Vertices a mesh collision hull keeps by default (the Panda's hulls have 102–152).
-pub const DEFAULT_HULL_VERTEX_CAP: usize = 64;
 
 impl Default for ArmOptions {
     fn default() -> Self {
@@ -59,7 +57,7 @@ impl Default for ArmOptions {
             base_pose: Isometry3::identity(),
             colliders: true,
             mass_scale: 1.0,
-            hull_vertex_cap: Some(DEFAULT_HULL_VERTEX_CAP),
+            hull_vertex_cap: None,
         }
     }
 }
