@@ -178,3 +178,23 @@ fn compensating_with_the_momentum_observer_removes_most_of_the_payload_error() {
         "RMS e {with} with vs {without} without"
     );
 }
+
+#[test]
+fn reduced_hulls_press_the_same_table_with_the_same_force() {
+    // 64-vertex hulls lie at most 5.5 mm inside the Panda's full ones: the press still closes
+    // and the quasi-static contact force (set by the joint PD, not the geometry) barely moves.
+    let force = |vertices: &str| {
+        let (_, m) = run_file_with_metrics(
+            "scenes/arms/panda-press.toml",
+            &["duration=3.5", &format!("plant.hull_vertices={vertices}")],
+        );
+        let wrench = m.estimator.and_then(|e| e.contact_wrench).expect("wrench");
+        wrench.windows["pressing"].force[2]
+    };
+    let (full, reduced) = (force("0"), force("64"));
+    assert!(full > 50.0 && reduced > 50.0, "{full} N, {reduced} N");
+    assert!(
+        (full - reduced).abs() < 0.05 * full,
+        "full hulls {full} N, 64 vertices {reduced} N"
+    );
+}
