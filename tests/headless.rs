@@ -461,6 +461,12 @@ const CASES: &[Case] = &[
         expect: &["obstacle[0].half_extents[1]"],
     },
     Case {
+        name: "huge wrench damping",
+        edit: None,
+        args: &["run", PANDA, "--set", "estimator.wrench_damping=1e300"],
+        expect: &["estimator.wrench_damping", "at most"],
+    },
+    Case {
         name: "hull of three vertices",
         edit: None,
         args: &["run", PANDA, "--set", "plant.hull_vertices=3"],

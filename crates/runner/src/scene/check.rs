@@ -18,6 +18,9 @@ pub const MAX_SUBSTEPS: f64 = 1e4;
 pub const MAX_SOLVER_ITERATIONS: usize = 64;
 /// Longest actuation delay, control samples (it is a buffer of that many torques per joint).
 pub const MAX_ACTUATION_DELAY: usize = 10_000;
+/// Largest λ of the contact wrench's damped pseudo-inverse, N·m: far above it the damping,
+/// not the torques, sets the estimate (it shrinks to 0, and λ² overflows beyond ~1e154).
+pub const MAX_WRENCH_DAMPING: f64 = 1e3;
 /// Most entries in each list of a scene (disturbances, payloads, obstacles, wrenches,
 /// waypoints, windows).
 pub const MAX_ENTRIES: usize = 1_000;
@@ -141,6 +144,15 @@ pub fn ranges(scene: &LoadedScene) -> Result<(), Error> {
         "estimator.wrench_damping",
         s.estimator.wrench_damping,
     )?;
+    if s.estimator.wrench_damping > MAX_WRENCH_DAMPING {
+        return Err(scene.error(
+            "estimator.wrench_damping",
+            format!(
+                "must be at most {MAX_WRENCH_DAMPING} N·m (it only regularises the pseudo-inverse near a singularity), got {:e}",
+                s.estimator.wrench_damping
+            ),
+        ));
+    }
     for (name, [start, end]) in &s.metrics.windows {
         let field = format!("metrics.windows.{name}");
         if start >= end {
