@@ -7,7 +7,9 @@ use serde::{Deserialize, Serialize};
 use crate::error::Error;
 use tddob_sim::Plant;
 
-use crate::experiment::{Experiment, JointRow, Outcome, RowSink};
+use crate::experiment::{
+    Experiment, JointRow, Outcome, RowSink, COLLISION_DETECTED, FIRST_CONTACT,
+};
 
 /// Tracking error over one window.
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
@@ -154,8 +156,6 @@ pub struct MetricsSink {
     contact_link: Option<(usize, f64)>,
     /// Per row: (true, estimated) contact force, N.
     forces: Vec<([f64; 3], [f64; 3])>,
-    first_contact: Option<f64>,
-    detections: Vec<f64>,
     events: Vec<EventRecord>,
 }
 
@@ -175,11 +175,6 @@ impl RowSink for MetricsSink {
             time,
             text: text.to_string(),
         });
-        match text {
-            "first contact" => self.first_contact = self.first_contact.or(Some(time)),
-            "collision detected" => self.detections.push(time),
-            _ => {}
-        }
         Ok(())
     }
 
@@ -290,14 +285,22 @@ impl MetricsSink {
     fn estimator_metrics(&self, experiment: &Experiment) -> EstimatorMetrics {
         let e = &experiment.estimator;
         let collision = e.detects_collisions().then(|| {
-            let before = |t: &&f64| self.first_contact.is_none_or(|c| **t < c);
+            let times = |text: &str| -> Vec<f64> {
+                self.events
+                    .iter()
+                    .filter(|ev| ev.text == text)
+                    .map(|ev| ev.time)
+                    .collect()
+            };
+            let first_contact = times(FIRST_CONTACT).first().copied();
+            let detections = times(COLLISION_DETECTED);
+            let before = |t: &&f64| first_contact.is_none_or(|c| **t < c);
             CollisionMetrics {
-                first_contact: self.first_contact,
-                detections: self.detections.clone(),
-                detection_delay: self
-                    .first_contact
-                    .and_then(|c| self.detections.iter().find(|t| **t >= c).map(|t| t - c)),
-                false_positives: self.detections.iter().filter(before).count(),
+                first_contact,
+                detection_delay: first_contact
+                    .and_then(|c| detections.iter().find(|t| **t >= c).map(|t| t - c)),
+                false_positives: detections.iter().filter(before).count(),
+                detections,
             }
         });
         let contact_wrench = e.contact_link.as_ref().map(|(_, name)| WrenchMetrics {

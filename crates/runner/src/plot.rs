@@ -269,17 +269,11 @@ fn compare_panels(dir: &Path, options: &PlotOptions) -> Result<Vec<Figure>, Erro
         )));
     };
     let joints = chosen_joints(first, &options.joints, &runs[0].1.join("trajectory.csv"))?;
-    let marks = read_metrics(&runs[0].1)
-        .map(|m| {
-            // Events of the scene (payloads), not of one controller (DOB on, detections).
-            m.events
-                .into_iter()
-                .filter(|e| e.text.starts_with("payload"))
-                .filter(|e| w.is_none_or(|(a, b)| e.time >= a && e.time <= b))
-                .map(|e| (e.time, e.text))
-                .collect::<Vec<_>>()
-        })
-        .unwrap_or_default();
+    // Events of the scene (payloads), not of one controller (DOB on, detections).
+    let marks: Vec<(f64, String)> = markers(read_metrics(&runs[0].1).as_ref(), w)
+        .into_iter()
+        .filter(|(_, text)| text.starts_with("payload"))
+        .collect();
     let mut panels = Vec::new();
     for joint in &joints {
         let overlay = |column: Option<&str>| -> Vec<Series> {

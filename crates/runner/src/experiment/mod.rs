@@ -16,6 +16,11 @@ mod reference;
 
 pub use build::build;
 pub use reference::reference_at;
+/// The event when the arm first touches an obstacle (at the row after the contact).
+pub const FIRST_CONTACT: &str = "first contact";
+/// The event when the estimator's collision detection starts.
+pub const COLLISION_DETECTED: &str = "collision detected";
+
 /// Velocity magnitude past which a run counts as diverged, rad/s (m/s).
 pub const DIVERGENCE_VELOCITY: f64 = 1e4;
 
@@ -231,7 +236,7 @@ impl Experiment {
                 .update(&mut estimate, plant, &samples, &torques)
             {
                 for sink in sinks.iter_mut() {
-                    sink.event(t, "collision detected")?;
+                    sink.event(t, COLLISION_DETECTED)?;
                 }
             }
             let tau_ext_hat = &estimate.observer.estimate;
@@ -279,7 +284,7 @@ impl Experiment {
             let contact = plant.arm().is_some_and(|a| a.contact_force() > 0.0);
             if contact && !touching {
                 for sink in sinks.iter_mut() {
-                    sink.event(t + self.period, "first contact")?;
+                    sink.event(t + self.period, FIRST_CONTACT)?;
                 }
             }
             touching |= contact;

@@ -20,7 +20,7 @@ use rerun::log::{Chunk, RowId};
 use rerun::{EntityPath, RecordingStream, RecordingStreamBuilder, TimePoint, Timeline};
 use tddob_sim::Arm;
 
-use super::{join, signal_entity, Layout, EVENTS};
+use super::{join, joint_group, signal_entity, Layout, CONTACT_FORCE, EVENTS};
 use crate::drawing;
 
 /// The application id of every recording (blueprints are matched to recordings by it).
@@ -131,10 +131,7 @@ fn joint_views(layout: &Layout, joint: &str, prefixes: &[&str]) -> Vec<Container
     let group = |g: &str| -> Vec<String> {
         prefixes
             .iter()
-            .map(|p| {
-                let path = signal_entity(p, g, joint, "x");
-                subtree(&path.parent().unwrap_or(path))
-            })
+            .map(|p| subtree(&joint_group(p, g, joint)))
             .collect()
     };
     let only = |g: &str, s: &str| -> Vec<String> {
@@ -165,7 +162,7 @@ fn joint_views(layout: &Layout, joint: &str, prefixes: &[&str]) -> Vec<Container
             format!("contact force |F| (N) — {joint}"),
             prefixes
                 .iter()
-                .map(|p| format!("/{}", join(p, "contact/force")))
+                .map(|p| format!("/{}", join(p, CONTACT_FORCE)))
                 .collect(),
         ));
     }

@@ -65,17 +65,21 @@ pub const SIGNALS: [Signal; 11] = [
     }),
 ];
 
-/// The entity of one signal of one joint, under `prefix` (empty, or `compare/<controller>`).
-pub fn signal_entity(prefix: &str, group: &str, joint: &str, signal: &str) -> EntityPath {
-    let mut parts: Vec<rerun::EntityPathPart> = EntityPath::parse_forgiving(prefix)
-        .iter()
-        .cloned()
-        .collect();
-    parts.extend([group, joint, signal].map(rerun::EntityPathPart::from));
-    EntityPath::new(parts)
+/// The subtree of one joint's signals of a group, `/<prefix>/<group>/<joint>`, under `prefix`
+/// (empty, or `compare/<controller>`); the joint name is one path part, escaped as needed.
+pub fn joint_group(prefix: &str, group: &str, joint: &str) -> EntityPath {
+    EntityPath::parse_forgiving(&join(prefix, group)).join(&EntityPath::new(vec![joint.into()]))
 }
 
-/// The entity of a run-wide signal (e.g. `contact/force`) under `prefix`.
+/// The entity of one signal of one joint, under `prefix`.
+pub fn signal_entity(prefix: &str, group: &str, joint: &str, signal: &str) -> EntityPath {
+    joint_group(prefix, group, joint).join(&EntityPath::new(vec![signal.into()]))
+}
+
+/// The run-wide contact force magnitude's entity (below a prefix), N.
+pub const CONTACT_FORCE: &str = "contact/force";
+
+/// The entity of a run-wide signal (e.g. [`CONTACT_FORCE`]) under `prefix`.
 fn run_entity(prefix: &str, path: &str) -> EntityPath {
     EntityPath::parse_forgiving(&join(prefix, path))
 }
@@ -243,7 +247,7 @@ impl RerunSink {
         log_torque_limits(&rec, prefix, layout).map_err(fail)?;
         if layout.contact {
             rec.log_static(
-                run_entity(prefix, "contact/force"),
+                run_entity(prefix, CONTACT_FORCE),
                 &SeriesLines::new().with_names([label("|F| contact", "")]),
             )
             .map_err(fail)?;
@@ -296,7 +300,7 @@ impl RerunSink {
                 .map_err(failed(&path))?;
             self.rec
                 .send_columns(
-                    run_entity(&self.prefix, "contact/force"),
+                    run_entity(&self.prefix, CONTACT_FORCE),
                     [time.clone()],
                     columns,
                 )

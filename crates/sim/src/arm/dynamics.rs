@@ -142,9 +142,8 @@ impl Arm {
         tau: &[f64],
         damping: f64,
     ) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
-        let (force, moment) = self.model.estimate_wrench(q, link, tau, damping);
+        let (force, moment, at) = self.model.estimate_wrench(q, link, tau, damping);
         let base = &self.options.base_pose;
-        let at = self.model.forward_kinematics(q)[link].translation.vector;
         let origin = (base * nalgebra::Point3::from(at)).coords;
         (base.rotation * force, base.rotation * moment, origin)
     }

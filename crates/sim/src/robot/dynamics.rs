@@ -257,7 +257,8 @@ impl RobotModel {
 
 impl RobotModel {
     /// The wrench on link `link` (force, N, and moment about the link origin, N·m, root frame)
-    /// that best explains the joint torques `tau` (DOF order) at positions `q`: the damped
+    /// that best explains the joint torques `tau` (DOF order) at positions `q`, and that origin
+    /// (m, root frame): the damped
     /// least squares `W = (J Jᵀ + λ²I)⁻¹ J τ` of `Jᵀ W = τ`, J the link's 6×n Jacobian.
     /// λ (`damping`, in the units of τ) only matters near a singularity; a wrench that acts
     /// on a link further out (e.g. a finger fixed to the hand) is the same wrench.
@@ -267,7 +268,7 @@ impl RobotModel {
         link: usize,
         tau: &[f64],
         damping: f64,
-    ) -> (Vector3<f64>, Vector3<f64>) {
+    ) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
         let poses = self.forward_kinematics(q);
         let dof_of = dof_indices(self);
         // Jᵀ W = τ with the columns S_j (about the root origin) of the joints between the root
@@ -300,6 +301,6 @@ impl RobotModel {
             Vector3::new(w[3], w[4], w[5]),
         );
         let origin = poses[link].translation.vector;
-        (force, moment - origin.cross(&force))
+        (force, moment - origin.cross(&force), origin)
     }
 }
