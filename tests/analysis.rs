@@ -1,11 +1,11 @@
 //! The simulation checks the analysis: what `tddob analyze` predicts from the paper's structure
 //! (stability boundaries, frequency responses, eq 24, arm modes) is what the simulated plants do.
 
-use tddob::analyze::{analyze, Report};
-use tddob::experiment;
-use tddob::scene;
 use tddob_analysis::single::ClosedLoop;
 use tddob_analysis::{continuous, LinearPlant, Response};
+use tddob_lab::analysis::{analyze, Report};
+use tddob_lab::experiment;
+use tddob_lab::scene;
 use tddob_tests::{run_file, scene_path, Rows};
 
 const PLANTS: [&str; 4] = [
@@ -29,8 +29,8 @@ fn variant(name: &str) -> Vec<String> {
 fn report_of(relative: &str, overrides: &[String]) -> Report {
     let path = scene_path(relative);
     let loaded = scene::load(&path, overrides).unwrap_or_else(|e| panic!("{e}"));
-    let (experiment, mut plant) = experiment::build(&loaded).unwrap_or_else(|e| panic!("{e}"));
-    analyze(&experiment, plant.as_mut(), 1)
+    let (experiment, _plant) = experiment::build(&loaded).unwrap_or_else(|e| panic!("{e}"));
+    analyze(&experiment, 1)
 }
 
 fn strs(v: &[String]) -> Vec<&str> {
@@ -209,7 +209,7 @@ fn eq_24_the_reference_response_becomes_the_nominal_loop_of_any_plant_as_t_vanis
             let loaded = scene::load(&scene_path(&relative), &o).unwrap();
             let (experiment, _) = experiment::build(&loaded).unwrap();
             let law = experiment.controller.joints[0].law;
-            let lp = tddob::analyze::linear_plant(&experiment).unwrap();
+            let lp = tddob_lab::analysis::linear_plant(&experiment).unwrap();
             let l = ClosedLoop::new(&lp, &law, period, 0).unwrap();
             let gap = frequencies
                 .iter()

@@ -24,3 +24,30 @@ pub fn scratch(name: &str) -> PathBuf {
     std::fs::create_dir_all(&dir).unwrap();
     dir
 }
+
+/// Waits until a file called `name` of at least `min_bytes` exists anywhere below `dir`
+/// (staging folders included): a run's own progress, not a guess of how long it takes.
+pub fn wait_for_file(dir: &Path, name: &str, min_bytes: u64) {
+    fn found(dir: &Path, name: &str, min_bytes: u64) -> bool {
+        let Ok(entries) = std::fs::read_dir(dir) else {
+            return false;
+        };
+        entries.flatten().any(|e| {
+            let path = e.path();
+            if path.is_dir() {
+                found(&path, name, min_bytes)
+            } else {
+                e.file_name() == name && e.metadata().is_ok_and(|m| m.len() >= min_bytes)
+            }
+        })
+    }
+    let start = std::time::Instant::now();
+    while !found(dir, name, min_bytes) {
+        assert!(
+            start.elapsed() < std::time::Duration::from_secs(120),
+            "no {name} of {min_bytes} bytes below {} after 120 s",
+            dir.display()
+        );
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+}

@@ -1,6 +1,7 @@
 //! The `tddob` binary end to end: outputs of a run, and clear errors on bad input.
 
 #[path = "binary.rs"]
+#[allow(dead_code)] // shared with headless.rs, which also waits on runs
 mod binary;
 
 use binary::{root, scratch, tddob};
@@ -17,13 +18,18 @@ fn run_writes_trajectory_metrics_and_recording() {
     let mut lines = csv.lines();
     assert_eq!(
         lines.next().unwrap(),
-        "t,q.y,qd.y,qdd.y,q_ref.y,tau.y,d_hat.y,d_lumped.y,tau_ext.y,tau_ext_hat.y"
+        "t,q.y,qd.y,qdd.y,q_ref.y,e.y,tau.y,d_hat.y,d_lumped.y,tau_ext.y,tau_ext_hat.y"
     );
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
     assert_eq!(
-        lines.count(),
+        rows.len(),
         1000,
         "one row per control sample over 10 s at T = 0.01"
     );
+    // e is the tracking error q_ref − q (no wrapping on a linear joint).
+    assert!(rows.iter().all(|r| r[5] == r[4] - r[1]));
 
     let metrics: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();

@@ -959,7 +959,8 @@ fn every_bad_input_gets_one_clear_message_and_exit_code_2() {
 
 #[test]
 fn ctrl_c_leaves_a_readable_recording_and_trajectory() {
-    let dir = scratch("interrupt");
+    // The run stages its folder beside `dir`, so both live in a scratch folder of their own.
+    let dir = scratch("interrupt").join("run");
     let child = Command::new(env!("CARGO_BIN_EXE_tddob"))
         .args([
             "run",
@@ -974,8 +975,8 @@ fn ctrl_c_leaves_a_readable_recording_and_trajectory() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    // Let it run, then interrupt as a terminal would.
-    std::thread::sleep(std::time::Duration::from_millis(1500));
+    // Once rows reach the file (the writer's first block), interrupt as a terminal would.
+    binary::wait_for_file(dir.parent().unwrap(), "trajectory.csv", 70_000);
     let killed = Command::new("kill")
         .args(["-INT", &child.id().to_string()])
         .status()
@@ -989,7 +990,7 @@ fn ctrl_c_leaves_a_readable_recording_and_trajectory() {
     let rows = csv.lines().count() - 1;
     assert!(rows > 10, "{rows} rows");
     assert!(
-        csv.lines().last().unwrap().split(',').count() == 10,
+        csv.lines().last().unwrap().split(',').count() == 11,
         "last row is complete"
     );
     let metrics: serde_json::Value =
@@ -1309,7 +1310,8 @@ fn ctrl_c_in_a_sweep_writes_the_summary_of_the_runs_that_finished() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    std::thread::sleep(std::time::Duration::from_millis(1200));
+    // Once the first run has finished (its metrics written), interrupt.
+    binary::wait_for_file(&dir, "metrics.json", 1);
     let killed = Command::new("kill")
         .args(["-INT", &child.id().to_string()])
         .status()

@@ -2,8 +2,8 @@
 
 use std::path::Path;
 
-use tddob::experiment::{self, JointRow, Outcome, RowSink};
-use tddob::scene;
+use tddob_lab::experiment::{self, JointRow, Outcome, Row, RowSink};
+use tddob_lab::scene;
 
 /// Every row of a run, in memory.
 #[derive(Default)]
@@ -16,15 +16,10 @@ pub struct Rows {
 }
 
 impl RowSink for Rows {
-    fn record(
-        &mut self,
-        time: f64,
-        joints: &[JointRow],
-        _plant: &dyn tddob_sim::Plant,
-    ) -> Result<(), tddob::Error> {
-        self.t.push(time);
-        self.joint.push(joints[0]);
-        self.all.push(joints.to_vec());
+    fn record(&mut self, row: &Row) -> Result<(), tddob_lab::Error> {
+        self.t.push(row.time);
+        self.joint.push(row.joints[0]);
+        self.all.push(row.joints.clone());
         Ok(())
     }
 }
@@ -91,9 +86,8 @@ fn run_scene_text(path: &Path, text: &str, overrides: &[&str]) -> (Rows, Outcome
     let loaded = scene::parse(path, text, &overrides).expect("scene parses");
     let (experiment, mut plant) = experiment::build(&loaded).expect("scene builds");
     let mut rows = Rows::default();
-    let outcome = experiment
-        .run(plant.as_mut(), &mut [&mut rows])
-        .expect("run completes");
+    let outcome =
+        experiment::run(&experiment, plant.as_mut(), &mut [&mut rows]).expect("run completes");
     (rows, outcome, (experiment, plant))
 }
 
@@ -101,17 +95,17 @@ fn run_scene_text(path: &Path, text: &str, overrides: &[&str]) -> (Rows, Outcome
 pub fn run_file_with_metrics(
     relative: &str,
     overrides: &[&str],
-) -> (Rows, tddob::metrics::Metrics) {
+) -> (Rows, tddob_lab::metrics::Metrics) {
     let path = scene_path(relative);
     let text = std::fs::read_to_string(&path).expect("shipped scene is readable");
     let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
     let loaded = scene::parse(&path, &text, &overrides).expect("scene parses");
     let (experiment, mut plant) = experiment::build(&loaded).expect("scene builds");
     let mut rows = Rows::default();
-    let mut metrics = tddob::metrics::MetricsSink::new(&experiment);
-    let outcome = experiment
-        .run(plant.as_mut(), &mut [&mut rows, &mut metrics])
+    let mut metrics = tddob_lab::metrics::MetricsSink::new();
+    let outcome = experiment::run(&experiment, plant.as_mut(), &mut [&mut rows, &mut metrics])
         .expect("run completes");
-    let m = metrics.metrics(&experiment, &outcome);
+    let forecast = tddob_lab::analysis::forecast(&experiment);
+    let m = metrics.metrics(&experiment, &forecast, &outcome, &[]);
     (rows, m)
 }

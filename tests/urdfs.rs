@@ -271,18 +271,19 @@ fn a_heavy_payload_warns_of_the_slow_observer_mode_and_records_its_contraction()
     let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
     let loaded = tddob::scene::parse(&path, &text, &overrides).unwrap();
     let (experiment, _) = tddob::experiment::build(&loaded).unwrap();
-    let c = &experiment.contraction;
+    let forecast = tddob_lab::analysis::forecast(&experiment);
+    let c = &forecast.contraction;
     assert_eq!(c.len(), 2, "{c:?}");
     assert_eq!(c[1].at, "payload0 attached");
     assert!(c[1].lambda_min < 0.1 * c[0].lambda_min, "{c:?}");
     assert!(c[1].spectral_radius < 1.0 && c[1].spectral_radius > c[0].spectral_radius);
     assert!(c[1].slowest_time_constant > c[1].outer_loop_time_constant);
     assert!(
-        experiment
+        forecast
             .warnings
             .iter()
             .any(|w| w.contains("payload0 attached") && w.contains("T/λ_min")),
         "{:?}",
-        experiment.warnings
+        forecast.warnings
     );
 }

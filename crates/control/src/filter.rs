@@ -160,11 +160,6 @@ impl DiscreteQ {
         }
     }
 
-    /// True for `Q(s) = 1`.
-    pub fn is_identity(&self) -> bool {
-        self.low_pass.is_none()
-    }
-
     /// Advances the filter by one period with input `v` and returns `Q·v` at this sample.
     pub fn filter(&self, state: &mut FilterState, v: f64) -> f64 {
         match &self.low_pass {

@@ -46,10 +46,13 @@ fn loops(c: &mut Criterion) {
         b.iter_with_setup(
             || experiment::build(&scene).expect("build"),
             |(experiment, mut plant)| {
-                let mut metrics = MetricsSink::new(&experiment);
-                experiment
-                    .run(plant.as_mut(), &mut [&mut metrics as &mut dyn RowSink])
-                    .expect("run");
+                let mut metrics = MetricsSink::new();
+                experiment::run(
+                    &experiment,
+                    plant.as_mut(),
+                    &mut [&mut metrics as &mut dyn RowSink],
+                )
+                .expect("run");
             },
         )
     });
@@ -59,15 +62,15 @@ fn loops(c: &mut Criterion) {
         b.iter_with_setup(
             || experiment::build(&scene).expect("build"),
             |(experiment, mut plant)| {
-                let mut metrics = MetricsSink::new(&experiment);
+                let mut metrics = MetricsSink::new();
                 let mut csv =
                     CsvSink::create(&dir.join("bench.csv"), &experiment.joints).expect("csv");
-                experiment
-                    .run(
-                        plant.as_mut(),
-                        &mut [&mut metrics as &mut dyn RowSink, &mut csv],
-                    )
-                    .expect("run");
+                experiment::run(
+                    &experiment,
+                    plant.as_mut(),
+                    &mut [&mut metrics as &mut dyn RowSink, &mut csv],
+                )
+                .expect("run");
                 csv.finish().expect("flush");
             },
         )
@@ -79,7 +82,7 @@ fn loops(c: &mut Criterion) {
                 let rerun = RerunSink::create(
                     &dir.join("setup.rrd"),
                     "bench",
-                    plant.as_ref(),
+                    plant.arm(),
                     &Viewer::None,
                     &tddob::recording::Layout::of(&experiment),
                 )
@@ -92,21 +95,21 @@ fn loops(c: &mut Criterion) {
         b.iter_with_setup(
             || experiment::build(&scene).expect("build"),
             |(experiment, mut plant)| {
-                let mut metrics = MetricsSink::new(&experiment);
+                let mut metrics = MetricsSink::new();
                 let mut rerun = RerunSink::create(
                     &dir.join("bench.rrd"),
                     "bench",
-                    plant.as_ref(),
+                    plant.arm(),
                     &Viewer::None,
                     &tddob::recording::Layout::of(&experiment),
                 )
                 .expect("recording");
-                experiment
-                    .run(
-                        plant.as_mut(),
-                        &mut [&mut metrics as &mut dyn RowSink, &mut rerun],
-                    )
-                    .expect("run");
+                experiment::run(
+                    &experiment,
+                    plant.as_mut(),
+                    &mut [&mut metrics as &mut dyn RowSink, &mut rerun],
+                )
+                .expect("run");
                 rerun.finish().expect("flush");
             },
         )

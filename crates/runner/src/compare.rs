@@ -10,7 +10,7 @@ use crate::recording::{self, blueprint, Viewer};
 use crate::{run_scene_metrics, run_scene_shared, RunOptions, SharedRecording};
 
 /// The comparison recording's file name in the comparison folder.
-pub const COMPARISON: &str = "comparison.rrd";
+pub use crate::output::COMPARISON;
 
 /// The entity prefix of one controller in `comparison.rrd`.
 pub fn prefix(controller: &str) -> String {

@@ -1,31 +1,27 @@
-//! The `tddob` runner: reads scene files, wires a plant from `tddob-sim` to a controller from
-//! `tddob-control`, runs the experiment loop and writes its outputs.
+//! The `tddob` runner, on top of the lab (`tddob-lab`): the CLI, the outputs of a run, the
+//! studies (check, sweep, compare, paper) and the reports (analyze, figures, plot, inspect).
 //!
 //! Outputs of one run, in its output folder:
-//! - `trajectory.csv` (see [`trajectory::JOINT_COLUMNS`]),
+//! - `trajectory.csv` (see [`trajectory`] and [`tddob_lab::signals`]),
 //! - `metrics.json` ([`metrics::Metrics`]),
 //! - `recording.rrd`, a Rerun recording ([`recording`]).
 
 pub mod analyze;
 pub mod check;
 pub mod compare;
-pub mod drawing;
-pub mod error;
-pub mod experiment;
 pub mod figures;
 pub mod inspect;
-pub mod metrics;
 pub mod output;
 pub mod paper;
 pub mod plot;
 pub mod recording;
-pub mod scene;
 pub mod sweep;
 pub mod trajectory;
 
 use std::path::{Path, PathBuf};
 
-pub use error::Error;
+pub use tddob_lab::{analysis, error, experiment, metrics, scene, signals, Error};
+
 use experiment::RowSink;
 use metrics::{Metrics, MetricsSink};
 use recording::{RerunSink, Viewer};
@@ -53,7 +49,7 @@ pub struct RunReport {
 /// Runs the scene at `path` and writes its outputs into `options.out`. A diverged run still
 /// writes every output up to the divergence and then returns [`Error::Diverged`].
 pub fn run_scene(path: &Path, options: &RunOptions) -> Result<RunReport, Error> {
-    let (metrics, outcome) = run_and_write(path, options, None)?;
+    let (metrics, outcome) = run_and_write(path, options, None, &mut [])?;
     if let Some((time, message)) = outcome.divergence {
         return Err(Error::Diverged {
             scene: path.to_path_buf(),
@@ -71,7 +67,7 @@ pub fn run_scene(path: &Path, options: &RunOptions) -> Result<RunReport, Error> 
 /// As [`run_scene`], for batch runs (check, sweep, compare, paper): a divergence is a result,
 /// `metrics.diverged`, not an error. An interrupt still is one.
 pub fn run_scene_metrics(path: &Path, options: &RunOptions) -> Result<Metrics, Error> {
-    let (metrics, outcome) = run_and_write(path, options, None)?;
+    let (metrics, outcome) = run_and_write(path, options, None, &mut [])?;
     interrupted(path, &outcome)?;
     Ok(metrics)
 }
@@ -90,9 +86,19 @@ pub fn run_scene_shared(
     options: &RunOptions,
     shared: &SharedRecording,
 ) -> Result<Metrics, Error> {
-    let (metrics, outcome) = run_and_write(path, options, Some(shared))?;
+    let (metrics, outcome) = run_and_write(path, options, Some(shared), &mut [])?;
     interrupted(path, &outcome)?;
     Ok(metrics)
+}
+
+/// As [`run_scene_metrics`], also streaming every row to `sink` (e.g. a Python caller's
+/// in-memory trajectory). Returns the metrics and how the run ended.
+pub fn run_scene_with_sink(
+    path: &Path,
+    options: &RunOptions,
+    sink: &mut dyn RowSink,
+) -> Result<(Metrics, experiment::Outcome), Error> {
+    run_and_write(path, options, None, &mut [sink])
 }
 
 fn interrupted(path: &Path, outcome: &experiment::Outcome) -> Result<(), Error> {
@@ -113,23 +119,27 @@ fn run_and_write(
     path: &Path,
     options: &RunOptions,
     shared: Option<&SharedRecording>,
+    extra: &mut [&mut dyn RowSink],
 ) -> Result<(Metrics, experiment::Outcome), Error> {
     let scene = scene::load(path, &options.overrides)?;
-    let (mut experiment, mut plant) = experiment::build(&scene)?;
+    let (experiment, mut plant) = experiment::build(&scene)?;
+    let forecast = analysis::forecast(&experiment);
+    let mut warnings = Vec::new();
     let viewer = if options.recording {
-        recording::reachable_viewer(&options.viewer, &mut experiment.warnings)?
+        recording::reachable_viewer(&options.viewer, &mut warnings)?
     } else {
         Viewer::None
     };
     let staged = output::Staged::new(&options.out)?;
     let dir = staged.path().to_path_buf();
-    let mut csv = CsvSink::create(&dir.join("trajectory.csv"), &experiment.joints)?;
+    let mut csv = CsvSink::create(&dir.join(output::TRAJECTORY), &experiment.joints)?;
     let layout = recording::Layout::of(&experiment);
+    let arm = plant.arm();
     let mut rerun = if options.recording {
         Some(RerunSink::create(
-            &dir.join("recording.rrd"),
-            &scene.name(),
-            plant.as_ref(),
+            &dir.join(output::RECORDING),
+            &experiment.name,
+            arm,
             &viewer,
             &layout,
         )?)
@@ -137,9 +147,9 @@ fn run_and_write(
         None
     };
     let mut shared = shared
-        .map(|s| RerunSink::attach(s.rec.clone(), s.path, &s.prefix, plant.as_ref(), &layout))
+        .map(|s| RerunSink::attach(s.rec.clone(), s.path, &s.prefix, arm, &layout))
         .transpose()?;
-    let mut metrics = MetricsSink::new(&experiment);
+    let mut metrics = MetricsSink::new();
     let outcome = {
         let mut sinks: Vec<&mut dyn RowSink> = vec![&mut csv, &mut metrics];
         if let Some(r) = rerun.as_mut() {
@@ -148,7 +158,10 @@ fn run_and_write(
         if let Some(r) = shared.as_mut() {
             sinks.push(r);
         }
-        experiment.run(plant.as_mut(), &mut sinks)
+        for sink in extra.iter_mut() {
+            sinks.push(&mut **sink);
+        }
+        experiment::run(&experiment, plant.as_mut(), &mut sinks)
     };
     // Flush what was recorded even when the run failed part-way.
     let csv_done = csv.finish();
@@ -158,9 +171,9 @@ fn run_and_write(
     csv_done?;
     rerun_done?;
     shared_done?;
-    let metrics = metrics.metrics(&experiment, &outcome);
+    let metrics = metrics.metrics(&experiment, &forecast, &outcome, &warnings);
     let json = serde_json::to_string_pretty(&metrics).expect("metrics serialise to JSON");
-    let metrics_path = dir.join("metrics.json");
+    let metrics_path = dir.join(output::METRICS);
     std::fs::write(&metrics_path, json + "\n").map_err(|e| Error::io(&metrics_path, e))?;
     staged.commit()?;
     Ok((metrics, outcome))

@@ -128,8 +128,8 @@ enum Command {
         #[arg(long)]
         json: bool,
         /// Which link inertias are repaired: off, degenerate or all (as plant.inertia_repair).
-        #[arg(long, value_enum, default_value_t = RepairArg::Degenerate)]
-        inertia_repair: RepairArg,
+        #[arg(long, default_value = "degenerate", value_parser = repair_policy)]
+        inertia_repair: tddob_sim::robot::InertiaRepair,
         /// Relative floor of the principal moments (as plant.inertia_floor).
         #[arg(long, default_value_t = tddob_sim::robot::inertia::DEFAULT_INERTIA_FLOOR)]
         inertia_floor: f64,
@@ -186,12 +186,12 @@ enum Command {
     },
 }
 
-/// `--inertia-repair`.
-#[derive(Clone, Copy, Debug, clap::ValueEnum)]
-enum RepairArg {
-    Off,
-    Degenerate,
-    All,
+/// `--inertia-repair`, spelled as `plant.inertia_repair` is in a scene.
+fn repair_policy(value: &str) -> Result<tddob_sim::robot::InertiaRepair, String> {
+    serde::Deserialize::deserialize(
+        serde::de::value::StrDeserializer::<serde::de::value::Error>::new(value),
+    )
+    .map_err(|_| format!("`{value}`: expected off, degenerate or all"))
 }
 
 /// `-j N`, or the number of cores.
@@ -317,7 +317,7 @@ fn run(cli: Cli) -> Result<Done, Error> {
                 out: out.clone(),
             })?;
             print!("{}", sweep::report(&rows));
-            println!("wrote {}", out.join("summary.csv").display());
+            println!("wrote {}", out.join(tddob::output::SUMMARY_CSV).display());
             Ok(Done::Ok)
         }
         Command::Merge { out, shards } => {
@@ -356,11 +356,7 @@ fn run(cli: Cli) -> Result<Done, Error> {
                 )));
             }
             let inertia = tddob_sim::robot::InertiaPolicy {
-                repair: match inertia_repair {
-                    RepairArg::Off => tddob_sim::robot::InertiaRepair::Off,
-                    RepairArg::Degenerate => tddob_sim::robot::InertiaRepair::Degenerate,
-                    RepairArg::All => tddob_sim::robot::InertiaRepair::All,
-                },
+                repair: inertia_repair,
                 floor: inertia_floor,
             };
             let report = inspect::inspect(&urdf, &package_paths, &locked, &q, &qd, inertia)?;
@@ -387,12 +383,12 @@ fn run(cli: Cli) -> Result<Done, Error> {
                 )));
             }
             let scene = scene::load(&path, &overrides)?;
-            let (experiment, mut plant) = tddob::experiment::build(&scene)?;
-            let report = tddob::analyze::analyze(&experiment, plant.as_mut(), samples.max(1));
+            let (experiment, _plant) = tddob::experiment::build(&scene)?;
+            let report = tddob::analysis::analyze(&experiment, samples.max(1));
             let text = serde_json::to_string_pretty(&report).expect("report serialises");
             if let Some(dir) = out {
                 let staged = tddob::output::Staged::new(&dir)?;
-                let file = staged.path().join("report.json");
+                let file = staged.path().join(tddob::output::REPORT);
                 std::fs::write(&file, format!("{text}\n")).map_err(|e| Error::Io {
                     path: file.clone(),
                     message: e.to_string(),

@@ -7,19 +7,36 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use crate::error::Error;
 
+/// A run's rows, one per control sample.
+pub const TRAJECTORY: &str = "trajectory.csv";
+/// A run's figures.
+pub const METRICS: &str = "metrics.json";
+/// A run's Rerun recording.
+pub const RECORDING: &str = "recording.rrd";
+/// A sweep's runs, one row each.
+pub const SUMMARY_JSON: &str = "summary.json";
+pub const SUMMARY_CSV: &str = "summary.csv";
+/// A comparison's controllers in one recording.
+pub const COMPARISON: &str = "comparison.rrd";
+/// `tddob analyze --out`'s report.
+pub const REPORT: &str = "report.json";
+/// `tddob analyze --out`'s figures (stems; each written as `.svg` and `.png`).
+pub const DISTURBANCE_TO_ERROR: &str = "disturbance_to_error";
+pub const RADIUS_ALONG_THE_RUN: &str = "radius_along_the_run";
+
 /// Names a tddob output folder may hold; a folder with anything else is not replaced.
 const OUTPUT_FILES: [&str; 11] = [
-    "report.json",
+    REPORT,
     "disturbance_to_error.svg",
     "disturbance_to_error.png",
     "radius_along_the_run.svg",
     "radius_along_the_run.png",
-    "trajectory.csv",
-    "metrics.json",
-    "recording.rrd",
-    "summary.csv",
-    "summary.json",
-    "comparison.rrd",
+    TRAJECTORY,
+    METRICS,
+    RECORDING,
+    SUMMARY_CSV,
+    SUMMARY_JSON,
+    COMPARISON,
 ];
 
 /// Marks a folder written by tddob, so a rerun may replace it.

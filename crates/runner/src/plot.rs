@@ -68,7 +68,7 @@ fn read_trajectory(path: &Path) -> Result<Trajectory, Error> {
 }
 
 fn read_metrics(dir: &Path) -> Option<Metrics> {
-    let text = std::fs::read_to_string(dir.join("metrics.json")).ok()?;
+    let text = std::fs::read_to_string(dir.join(crate::output::METRICS)).ok()?;
     serde_json::from_str(&text).ok()
 }
 
@@ -198,7 +198,7 @@ fn markers(metrics: Option<&Metrics>, window: Option<(f64, f64)>) -> Vec<(f64, S
 
 /// A run: per joint, r and y, the error e, and d̂ against d and τ_ext (the paper's figures).
 fn run_panels(dir: &Path, options: &PlotOptions) -> Result<Vec<Figure>, Error> {
-    let file = dir.join("trajectory.csv");
+    let file = dir.join(crate::output::TRAJECTORY);
     let trajectory = read_trajectory(&file)?;
     let metrics = read_metrics(dir);
     let name = metrics
@@ -247,7 +247,7 @@ fn controllers(dir: &Path) -> Vec<(String, PathBuf)> {
         .flatten()
         .flatten()
         .map(|e| e.path())
-        .filter(|p| p.join("trajectory.csv").is_file())
+        .filter(|p| p.join(crate::output::TRAJECTORY).is_file())
         .filter_map(|p| Some((p.file_name()?.to_string_lossy().into_owned(), p)))
         .collect();
     out.sort();
@@ -260,7 +260,10 @@ fn compare_panels(dir: &Path, options: &PlotOptions) -> Result<Vec<Figure>, Erro
     let w = options.window;
     let mut trajectories = Vec::new();
     for (name, path) in &runs {
-        trajectories.push((name.clone(), read_trajectory(&path.join("trajectory.csv"))?));
+        trajectories.push((
+            name.clone(),
+            read_trajectory(&path.join(crate::output::TRAJECTORY))?,
+        ));
     }
     let Some((_, first)) = trajectories.first() else {
         return Err(Error::Usage(format!(
@@ -268,7 +271,11 @@ fn compare_panels(dir: &Path, options: &PlotOptions) -> Result<Vec<Figure>, Erro
             dir.display()
         )));
     };
-    let joints = chosen_joints(first, &options.joints, &runs[0].1.join("trajectory.csv"))?;
+    let joints = chosen_joints(
+        first,
+        &options.joints,
+        &runs[0].1.join(crate::output::TRAJECTORY),
+    )?;
     // Events of the scene (payloads), not of one controller (DOB on, detections).
     let marks: Vec<(f64, String)> = markers(read_metrics(&runs[0].1).as_ref(), w)
         .into_iter()
@@ -328,7 +335,7 @@ enum SweepFigure {
 /// A sweep: one axis → the worst joint's max|e| and RMS e against the parameter, diverged runs
 /// marked; two axes → a map of RMS e with the diverged cells crossed.
 fn sweep_figure(dir: &Path) -> Result<SweepFigure, Error> {
-    let path = dir.join("summary.json");
+    let path = dir.join(crate::output::SUMMARY_JSON);
     let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
     let summary: Summary = serde_json::from_str(&text)
         .map_err(|e| Error::io(&path, format!("not a sweep summary: {e}")))?;
@@ -449,7 +456,7 @@ pub fn plot(dir: &Path, options: &PlotOptions) -> Result<Vec<PathBuf>, Error> {
         }
         Ok(())
     };
-    if dir.join("summary.json").is_file() {
+    if dir.join(crate::output::SUMMARY_JSON).is_file() {
         match sweep_figure(dir)? {
             SweepFigure::Line(f) => draw(std::slice::from_ref(&f))?,
             SweepFigure::Map(m) => {
@@ -458,7 +465,7 @@ pub fn plot(dir: &Path, options: &PlotOptions) -> Result<Vec<PathBuf>, Error> {
                 }
             }
         }
-    } else if dir.join("trajectory.csv").is_file() {
+    } else if dir.join(crate::output::TRAJECTORY).is_file() {
         draw(&run_panels(dir, options)?)?;
     } else if !controllers(dir).is_empty() {
         draw(&compare_panels(dir, options)?)?;
@@ -492,7 +499,7 @@ pub fn paper_figure(out: &Path, rows: &[crate::paper::PaperRow]) -> Result<Vec<P
                 diverged.push(row.variant.label);
                 continue;
             }
-            let trajectory = read_trajectory(&dir.join("trajectory.csv"))?;
+            let trajectory = read_trajectory(&dir.join(crate::output::TRAJECTORY))?;
             let joint = trajectory.joints.first().cloned().unwrap_or_default();
             let (t, e) = trajectory.error(&joint, Some((PAPER_FROM, f64::INFINITY)));
             series.push(Series::line(

@@ -236,10 +236,10 @@ pub fn run(options: &SweepOptions) -> Result<Vec<SweepRow>, Error> {
 /// Writes `summary.json` and `summary.csv` (one row per run, grid values then figures).
 pub fn write_summary(out: &Path, summary: &Summary) -> Result<(), Error> {
     let rows = &summary.runs;
-    let json_path = out.join("summary.json");
+    let json_path = out.join(crate::output::SUMMARY_JSON);
     let json = serde_json::to_string_pretty(summary).expect("summary serialises");
     std::fs::write(&json_path, json + "\n").map_err(|e| Error::io(&json_path, e))?;
-    let csv_path = out.join("summary.csv");
+    let csv_path = out.join(crate::output::SUMMARY_CSV);
     let mut writer = csv::Writer::from_path(&csv_path).map_err(|e| Error::io(&csv_path, e))?;
     let keys: Vec<String> = rows
         .first()
@@ -279,7 +279,7 @@ pub fn merge(shards: &[PathBuf], out: &Path) -> Result<Vec<SweepRow>, Error> {
     }
     let mut parts: Vec<(PathBuf, Summary)> = Vec::new();
     for dir in shards {
-        let path = dir.join("summary.json");
+        let path = dir.join(crate::output::SUMMARY_JSON);
         let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
         let part: Summary = serde_json::from_str(&text)
             .map_err(|e| Error::io(&path, format!("not a sweep summary: {e}")))?;

@@ -1,4 +1,5 @@
-//! `trajectory.csv`: one row per control sample, `t` then nine columns per joint.
+//! `trajectory.csv`: one row per control sample, `t` then a column per joint and signal
+//! (`q.<joint>`, `qd.<joint>`, ...; see [`tddob_lab::signals`]).
 
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -6,23 +7,21 @@ use std::path::{Path, PathBuf};
 use std::sync::mpsc::{sync_channel, SyncSender};
 use std::thread::JoinHandle;
 
+use tddob_lab::signals::csv_signals;
+
 use crate::error::Error;
-use tddob_sim::Plant;
+use crate::experiment::{Row, RowSink};
 
-use crate::experiment::{JointRow, RowSink};
-
-/// Column names per joint, in order (`q.<joint>`, `qd.<joint>`, ...).
-pub const JOINT_COLUMNS: [&str; 9] = [
-    "q",
-    "qd",
-    "qdd",
-    "q_ref",
-    "tau",
-    "d_hat",
-    "d_lumped",
-    "tau_ext",
-    "tau_ext_hat",
-];
+/// The header of a trajectory of `joints`: `t`, then each joint's signals.
+pub fn header(joints: &[String]) -> Vec<String> {
+    std::iter::once("t".to_string())
+        .chain(
+            joints
+                .iter()
+                .flat_map(|j| csv_signals().map(move |c| format!("{}.{j}", c.name))),
+        )
+        .collect()
+}
 
 /// Rows handed to the writer thread at a time.
 const BLOCK: usize = 1000;
@@ -70,17 +69,13 @@ impl CsvSink {
         let file =
             File::create(path).map_err(|e| Error::io(path, format!("cannot create: {e}")))?;
         let mut writer = BufWriter::with_capacity(1 << 16, file);
-        let header = std::iter::once("t".to_string()).chain(
-            joints
-                .iter()
-                .flat_map(|j| JOINT_COLUMNS.iter().map(move |c| format!("{c}.{j}"))),
-        );
+        let header = header(joints);
         {
             let mut csv = csv::Writer::from_writer(&mut writer);
-            csv.write_record(header).map_err(|e| Error::io(path, e))?;
+            csv.write_record(&header).map_err(|e| Error::io(path, e))?;
             csv.flush().map_err(|e| Error::io(path, e))?;
         }
-        let width = 1 + JOINT_COLUMNS.len() * joints.len();
+        let width = header.len();
         // Two blocks in flight at most: the simulation waits rather than buffering without end.
         let (sender, blocks) = sync_channel(2);
         let thread = std::thread::Builder::new()
@@ -137,20 +132,10 @@ impl Drop for CsvSink {
 }
 
 impl RowSink for CsvSink {
-    fn record(&mut self, time: f64, joints: &[JointRow], _plant: &dyn Plant) -> Result<(), Error> {
-        self.block.push(time);
-        for r in joints {
-            self.block.extend_from_slice(&[
-                r.q,
-                r.qd,
-                r.qdd,
-                r.q_ref,
-                r.tau,
-                r.d_hat,
-                r.d_lumped,
-                r.tau_ext,
-                r.tau_ext_hat,
-            ]);
+    fn record(&mut self, row: &Row) -> Result<(), Error> {
+        self.block.push(row.time);
+        for r in &row.joints {
+            self.block.extend(csv_signals().map(|s| (s.value)(r)));
         }
         if self.block.len() >= BLOCK * self.width {
             self.send_block()?;
@@ -162,19 +147,6 @@ impl RowSink for CsvSink {
 #[cfg(all(test, target_os = "linux"))]
 mod tests {
     use super::*;
-
-    fn plant() -> tddob_sim::LinearPlant {
-        tddob_sim::LinearPlant {
-            model: tddob_sim::LinearPlantModel {
-                joint: "j".into(),
-                mass: 1.0,
-                damping: 0.0,
-                stiffness: 0.0,
-                disturbance: Vec::new(),
-            },
-            state: tddob_sim::LinearPlantState::default(),
-        }
-    }
 
     #[test]
     fn a_full_disk_at_the_start_is_an_error_naming_the_file() {
@@ -208,9 +180,13 @@ mod tests {
         };
         let mut sink = CsvSink::create(&fifo, &["j".to_string()]).expect("opens");
         reader.join().unwrap();
-        let plant = plant();
-        let row = [JointRow::default()];
-        let recorded = (0..100 * BLOCK).try_for_each(|k| sink.record(k as f64, &row, &plant));
+        let recorded = (0..100 * BLOCK).try_for_each(|k| {
+            sink.record(&Row {
+                time: k as f64,
+                joints: vec![crate::experiment::JointRow::default()],
+                ..Row::default()
+            })
+        });
         let error = match recorded {
             Err(e) => e,
             Ok(()) => sink.finish().expect_err("the writes fail"),

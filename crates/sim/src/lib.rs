@@ -1,17 +1,16 @@
 //! Plants for disturbance experiments, in joint space: the paper's linear second-order plants,
 //! and (module `arm`) URDF arms simulated by Rapier in f64.
 //!
-//! Every plant is read as [`JointState`]s and driven by joint torques held over a control
-//! period (zero-order hold). The crate knows nothing of observers or controllers.
+//! Every plant is read as [`JointState`]s, its true state (what sensors make of it is the
+//! experiment's business), and driven by joint torques held over a control period
+//! (zero-order hold). The crate knows nothing of observers or controllers.
 
 pub mod arm;
-pub mod instruments;
 pub mod linear;
 pub mod profile;
 pub mod robot;
 
 pub use arm::{Arm, ArmOptions, Contact, Obstacle, ObstacleShape, ScheduledPayload, WrenchPulse};
-pub use instruments::{Instrumented, SensorNoise};
 pub use linear::{LinearPlantModel, LinearPlantState};
 pub use profile::TorqueProfile;
 pub use robot::{LoadOptions, MomentumTerms, RobotError, RobotModel};
@@ -29,14 +28,14 @@ pub fn on_grid(t: f64, step: f64) -> f64 {
     }
 }
 
-/// What the sensors of one joint read at a sample. SI units: rad or m, N·m or N.
+/// The true state of one joint at a sample. SI units: rad or m, N·m or N.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct JointState {
     /// q.
     pub position: f64,
     /// q̇.
     pub velocity: f64,
-    /// q̈ as an acceleration sensor reads it at the sample.
+    /// q̈ at the sample: the mean over the last physics step (what an ideal accelerometer reads).
     pub acceleration: f64,
     /// The true external disturbance torque τ_ext acting on the joint.
     pub external_torque: f64,
@@ -53,12 +52,10 @@ pub enum SimError {
 
 /// A joint-space plant: read the sensors, hold torques over a step. Implemented by the linear
 /// plant and by Rapier arms, so one experiment loop drives both.
-pub trait Plant {
+pub trait Plant: Send {
     /// Joint names in joint order.
     fn joint_names(&self) -> Vec<String>;
-    /// Simulated time, s.
-    fn time(&self) -> f64;
-    /// Writes every joint's sensor reading into `out` (one per joint).
+    /// Writes every joint's true state into `out` (one per joint).
     fn read(&self, out: &mut [JointState]);
     /// Holds `torques` (N·m or N, one per joint) for `duration` s.
     fn step(&mut self, torques: &[f64], duration: f64) -> Result<(), SimError>;
@@ -84,10 +81,6 @@ impl Plant for LinearPlant {
         vec![self.model.joint.clone()]
     }
 
-    fn time(&self) -> f64 {
-        self.state.time
-    }
-
     fn read(&self, out: &mut [JointState]) {
         out[0] = self.model.read(&self.state);
     }
@@ -101,10 +94,6 @@ impl Plant for LinearPlant {
 impl<P: Plant + ?Sized> Plant for Box<P> {
     fn joint_names(&self) -> Vec<String> {
         (**self).joint_names()
-    }
-
-    fn time(&self) -> f64 {
-        (**self).time()
     }
 
     fn read(&self, out: &mut [JointState]) {

@@ -20,8 +20,9 @@ use rerun::log::{Chunk, RowId};
 use rerun::{EntityPath, RecordingStream, RecordingStreamBuilder, TimePoint, Timeline};
 use tddob_sim::Arm;
 
-use super::{join, joint_group, signal_entity, Layout, CONTACT_FORCE, EVENTS};
-use crate::drawing;
+use super::names::{
+    join, joint_group, signal_entity, Eye, Layout, CONTACT_FORCE, EVENTS, TIMELINE, WORLD,
+};
 
 /// The application id of every recording (blueprints are matched to recordings by it).
 pub const APPLICATION: &str = "tddob";
@@ -33,14 +34,6 @@ pub const FRAMING_FOV: f64 = 40.0 * std::f64::consts::PI / 180.0;
 /// Views whose names start with this show every joint: their legends are hidden (hovering a
 /// curve names it), the per-joint tabs carry the legends.
 const OVERVIEW: &str = "all joints: ";
-
-/// A 3D eye: where it is, what it looks at, which way is up (world frame, m).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Eye {
-    pub position: Vector3<f64>,
-    pub look_target: Vector3<f64>,
-    pub up: Vector3<f64>,
-}
 
 /// The bounding box (min, max) of the arm at its current state (link origins and centres of
 /// mass, padded by 0.1 m for the links' own size), its obstacles and payloads, m.
@@ -118,11 +111,7 @@ fn events(prefix: &str) -> ContainerLike {
 fn arm_view(name: &str, prefixes: &[&str]) -> ContainerLike {
     Spatial3DView::new(name)
         .with_origin("/")
-        .with_contents(
-            prefixes
-                .iter()
-                .map(|p| format!("/{}/**", join(p, drawing::WORLD))),
-        )
+        .with_contents(prefixes.iter().map(|p| format!("/{}/**", join(p, WORLD))))
         .into()
 }
 
@@ -192,7 +181,7 @@ fn panels(blueprint: Blueprint) -> Blueprint {
         .with_selection_panel(SelectionPanel::new().with_state(collapsed()))
         .with_time_panel(
             TimePanel::new()
-                .with_timeline(super::TIMELINE)
+                .with_timeline(TIMELINE)
                 .with_state(collapsed()),
         )
 }

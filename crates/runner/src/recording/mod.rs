@@ -9,28 +9,30 @@
 
 use std::path::{Path, PathBuf};
 
-use tddob_sim::Plant;
-
-use crate::drawing;
 use rerun::external::re_uri::ProxyUri;
 use rerun::sink::{FileSink, GrpcSink};
 use rerun::{
     EntityPath, RecordingStream, RecordingStreamBuilder, Scalars, SeriesLines, TextLog, TimeColumn,
 };
+use tddob_lab::signals::recorded_signals;
+use tddob_sim::Arm;
 
 use crate::error::Error;
-use crate::experiment::{Experiment, JointRow, RowSink};
+use crate::experiment::{Row, RowSink};
 
 pub mod blueprint;
+pub mod names;
 pub mod readback;
+pub mod world;
 
+pub use names::{
+    join, joint_group, recording_error, run_entity, signal_entity, Eye, Layout, CONTACT_FORCE,
+    EVENTS, TIMELINE, WORLD,
+};
 pub use readback::entity_paths;
 
 /// Rows per `send_columns` block (1 s of a 1 kHz loop).
 const BLOCK: usize = 1000;
-
-/// The timeline of every entity, s.
-pub const TIMELINE: &str = "sim_time";
 
 /// Where the recording goes besides the file.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -43,92 +45,8 @@ pub enum Viewer {
     Connect(String),
 }
 
-/// A signal: (group, signal, value of a row). Its entity is `/<group>/<joint>/<signal>`.
-pub type Signal = (&'static str, &'static str, fn(&JointRow) -> f64);
-pub const SIGNALS: [Signal; 11] = [
-    ("tracking", "q", |r| r.q),
-    ("tracking", "q_ref", |r| r.q_ref),
-    ("error", "e", |r| r.e),
-    ("torque", "tau", |r| r.tau),
-    ("disturbance", "d_hat", |r| r.d_hat),
-    ("disturbance", "d_lumped", |r| r.d_lumped),
-    ("disturbance", "tau_ext", |r| r.tau_ext),
-    ("disturbance", "tau_ext_hat", |r| r.tau_ext_hat),
-    ("estimation_error", "d_hat_minus_d_lumped", |r| {
-        r.d_hat - r.d_lumped
-    }),
-    ("estimation_error", "tau_ext_hat_minus_tau_ext", |r| {
-        r.tau_ext_hat - r.tau_ext
-    }),
-    ("saturation", "saturated", |r| {
-        f64::from(u8::from(r.saturated))
-    }),
-];
-
-/// The subtree of one joint's signals of a group, `/<prefix>/<group>/<joint>`, under `prefix`
-/// (empty, or `compare/<controller>`); the joint name is one path part, escaped as needed.
-pub fn joint_group(prefix: &str, group: &str, joint: &str) -> EntityPath {
-    EntityPath::parse_forgiving(&join(prefix, group)).join(&EntityPath::new(vec![joint.into()]))
-}
-
-/// The entity of one signal of one joint, under `prefix`.
-pub fn signal_entity(prefix: &str, group: &str, joint: &str, signal: &str) -> EntityPath {
-    joint_group(prefix, group, joint).join(&EntityPath::new(vec![signal.into()]))
-}
-
-/// The run-wide contact force magnitude's entity (below a prefix), N.
-pub const CONTACT_FORCE: &str = "contact/force";
-
-/// The entity of a run-wide signal (e.g. [`CONTACT_FORCE`]) under `prefix`.
-fn run_entity(prefix: &str, path: &str) -> EntityPath {
-    EntityPath::parse_forgiving(&join(prefix, path))
-}
-
-/// `prefix/path`, or `path` alone for an empty prefix.
-pub fn join(prefix: &str, path: &str) -> String {
-    if prefix.is_empty() {
-        path.to_string()
-    } else {
-        format!("{prefix}/{path}")
-    }
-}
-
-/// Entity of the event log.
-pub const EVENTS: &str = "events";
-
 /// Display rate of the 3D arm, frames per simulated second.
 const DISPLAY_RATE: f64 = 60.0;
-
-/// What a recording shows besides the rows: fixed per run.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Layout {
-    pub joints: Vec<String>,
-    /// |τ| limit per joint, N·m (N), drawn as ±lines on the torque plot; infinite: none.
-    pub torque_limits: Vec<f64>,
-    /// Length of the run, s.
-    pub duration: f64,
-    /// The scene has obstacles: the contact force magnitude is recorded and plotted.
-    pub contact: bool,
-    /// Link and λ of the contact force estimate drawn in 3D.
-    pub contact_estimate: Option<(usize, f64)>,
-}
-
-impl Layout {
-    pub fn of(experiment: &Experiment) -> Self {
-        Layout {
-            joints: experiment.joints.clone(),
-            torque_limits: experiment
-                .controller
-                .joints
-                .iter()
-                .map(|j| j.law.torque_limit)
-                .collect(),
-            duration: experiment.steps as f64 * experiment.period,
-            contact: !experiment.scene.scene.obstacle.is_empty(),
-            contact_estimate: experiment.estimator.contact_force_link(),
-        }
-    }
-}
 
 /// Streams rows into a Rerun recording in blocks.
 pub struct RerunSink {
@@ -141,7 +59,7 @@ pub struct RerunSink {
     /// Simulated time of the next 3D frame, s.
     next_frame: f64,
     /// Buffered 3D frames; `None` for a plant that is not an arm.
-    frames: Option<drawing::Frames>,
+    frames: Option<world::Frames>,
     times: Vec<f64>,
     /// Per signal, per joint, the buffered values.
     values: Vec<Vec<Vec<f64>>>,
@@ -149,13 +67,6 @@ pub struct RerunSink {
     contact: Option<Vec<f64>>,
     /// True when this sink owns the stream (and flushes it at the end).
     owner: bool,
-}
-
-pub(crate) fn recording_error(path: &Path, e: impl std::fmt::Display) -> Error {
-    Error::Recording {
-        path: path.to_path_buf(),
-        message: e.to_string(),
-    }
 }
 
 /// `recording_error` for `map_err`, whatever the error type.
@@ -187,24 +98,20 @@ pub fn open(path: &Path, name: &str, viewer: &Viewer) -> Result<RecordingStream,
 }
 
 impl RerunSink {
-    /// Creates `path` (and streams to `viewer`) for a run of `plant`, named `name`, with the
-    /// run's blueprint.
+    /// Creates `path` (and streams to `viewer`) for a run named `name`, with the run's
+    /// blueprint; `arm` (as built, before the run) gives the 3D scene and its framing.
     pub fn create(
         path: &Path,
         name: &str,
-        plant: &dyn Plant,
+        arm: Option<&Arm>,
         viewer: &Viewer,
         layout: &Layout,
     ) -> Result<Self, Error> {
         let rec = open(path, name, viewer)?;
-        let eye = plant.arm().map(blueprint::eye_for);
-        blueprint::send(
-            &rec,
-            &blueprint::run(layout, plant.arm().is_some()),
-            eye.as_slice(),
-        )
-        .map_err(|e| recording_error(path, e))?;
-        let mut sink = Self::attach(rec, path, "", plant, layout)?;
+        let eye = arm.map(blueprint::eye_for);
+        blueprint::send(&rec, &blueprint::run(layout, arm.is_some()), eye.as_slice())
+            .map_err(|e| recording_error(path, e))?;
+        let mut sink = Self::attach(rec, path, "", arm, layout)?;
         sink.owner = true;
         Ok(sink)
     }
@@ -214,16 +121,15 @@ impl RerunSink {
         rec: RecordingStream,
         path: &Path,
         prefix: &str,
-        plant: &dyn Plant,
+        arm: Option<&Arm>,
         layout: &Layout,
     ) -> Result<Self, Error> {
-        let entities: Vec<Vec<EntityPath>> = SIGNALS
-            .iter()
-            .map(|(group, signal, _)| {
+        let entities: Vec<Vec<EntityPath>> = recorded_signals()
+            .map(|(group, signal)| {
                 layout
                     .joints
                     .iter()
-                    .map(|j| signal_entity(prefix, group, j, signal))
+                    .map(|j| signal_entity(prefix, group, j, signal.name))
                     .collect()
             })
             .collect();
@@ -235,11 +141,11 @@ impl RerunSink {
                 format!("{s} {j} ({})", prefix.rsplit('/').next().unwrap_or(prefix))
             }
         };
-        for ((_, signal, _), per_joint) in SIGNALS.iter().zip(&entities) {
+        for ((_, signal), per_joint) in recorded_signals().zip(&entities) {
             for (joint, entity) in layout.joints.iter().zip(per_joint) {
                 rec.log_static(
                     entity.clone(),
-                    &SeriesLines::new().with_names([label(signal, joint)]),
+                    &SeriesLines::new().with_names([label(signal.name, joint)]),
                 )
                 .map_err(fail)?;
             }
@@ -252,9 +158,9 @@ impl RerunSink {
             )
             .map_err(fail)?;
         }
-        let root = join(prefix, drawing::WORLD);
-        if let Some(arm) = plant.arm() {
-            drawing::log_static(&rec, &root, arm).map_err(|e| recording_error(path, e))?;
+        let root = join(prefix, WORLD);
+        if let Some(arm) = arm {
+            world::log_static(&rec, &root, arm).map_err(|e| recording_error(path, e))?;
         }
         let joints = layout.joints.len();
         Ok(RerunSink {
@@ -263,11 +169,9 @@ impl RerunSink {
             prefix: prefix.to_string(),
             entities,
             next_frame: 0.0,
-            frames: plant
-                .arm()
-                .map(|arm| drawing::Frames::new(arm, &root, layout.contact_estimate)),
+            frames: arm.map(|arm| world::Frames::new(arm, &root)),
             times: Vec::with_capacity(BLOCK),
-            values: vec![vec![Vec::with_capacity(BLOCK); joints]; SIGNALS.len()],
+            values: vec![vec![Vec::with_capacity(BLOCK); joints]; recorded_signals().count()],
             contact: layout.contact.then(|| Vec::with_capacity(BLOCK)),
             owner: false,
         })
@@ -388,35 +292,45 @@ fn grpc_sink(path: &Path, url: &str) -> Result<GrpcSink, Error> {
     Ok(GrpcSink::new(uri))
 }
 
-impl RowSink for RerunSink {
-    fn record(&mut self, time: f64, joints: &[JointRow], plant: &dyn Plant) -> Result<(), Error> {
-        if let (Some(arm), Some(frames), true) =
-            (plant.arm(), self.frames.as_mut(), time >= self.next_frame)
-        {
-            frames
-                .push(&self.rec, arm, time, joints)
-                .map_err(|e| recording_error(&self.path, e))?;
-            self.next_frame = (time * DISPLAY_RATE).floor() / DISPLAY_RATE + 1.0 / DISPLAY_RATE;
-        }
-        self.times.push(time);
-        for ((_, _, value), per_joint) in SIGNALS.iter().zip(&mut self.values) {
-            for (store, row) in per_joint.iter_mut().zip(joints) {
-                store.push(value(row));
-            }
-        }
-        if let (Some(contact), Some(arm)) = (self.contact.as_mut(), plant.arm()) {
-            contact.push(arm.contact_force());
-        }
-        if self.times.len() >= BLOCK {
-            self.send_block()?;
-        }
-        Ok(())
-    }
-
+impl RerunSink {
     fn event(&mut self, time: f64, text: &str) -> Result<(), Error> {
         self.rec.set_duration_secs(TIMELINE, time);
         self.rec
             .log(join(&self.prefix, EVENTS), &TextLog::new(text))
             .map_err(|e| recording_error(&self.path, e))
+    }
+}
+
+impl RowSink for RerunSink {
+    fn record(&mut self, row: &Row) -> Result<(), Error> {
+        let time = row.time;
+        // An event after the row (the first contact at t + T) is logged after it.
+        for (at, text) in row.events.iter().filter(|(at, _)| *at <= time) {
+            self.event(*at, text)?;
+        }
+        if let (Some(frames), Some(world), true) =
+            (self.frames.as_mut(), &row.world, time >= self.next_frame)
+        {
+            frames
+                .push(&self.rec, time, world, row.contact.as_ref())
+                .map_err(|e| recording_error(&self.path, e))?;
+            self.next_frame = (time * DISPLAY_RATE).floor() / DISPLAY_RATE + 1.0 / DISPLAY_RATE;
+        }
+        self.times.push(time);
+        for ((_, signal), per_joint) in recorded_signals().zip(&mut self.values) {
+            for (store, joint) in per_joint.iter_mut().zip(&row.joints) {
+                store.push((signal.value)(joint));
+            }
+        }
+        if let (Some(contact), Some(sample)) = (self.contact.as_mut(), &row.contact) {
+            contact.push(sample.force_magnitude);
+        }
+        if self.times.len() >= BLOCK {
+            self.send_block()?;
+        }
+        for (at, text) in row.events.iter().filter(|(at, _)| *at > time) {
+            self.event(*at, text)?;
+        }
+        Ok(())
     }
 }

@@ -13,7 +13,7 @@ use rerun::external::re_sdk_types::blueprint::archetypes::{
 };
 use rerun::log::Chunk;
 
-use super::{recording_error, TIMELINE};
+use super::names::{recording_error, Eye, TIMELINE};
 use crate::error::Error;
 
 /// Every chunk of the file with the kind of store it belongs to.
@@ -74,7 +74,7 @@ pub struct ViewSummary {
     pub name: String,
     pub contents: Vec<String>,
     /// The 3D eye, if one was set.
-    pub eye: Option<super::blueprint::Eye>,
+    pub eye: Option<Eye>,
 }
 
 /// The views of the blueprint store, by view id.
@@ -134,7 +134,7 @@ pub(super) fn view_summaries(chunks: &[Chunk]) -> BTreeMap<String, ViewSummary> 
                     .and_then(|v| v.first().map(|v| Vector3::new(v.x(), v.y(), v.z())))
                     .map(|v| v.cast::<f64>());
                 if let (Some(p), Some(t), Some(u)) = (vector(position), vector(target), eye_up) {
-                    view.eye = Some(super::blueprint::Eye {
+                    view.eye = Some(Eye {
                         position: p,
                         look_target: t,
                         up: u,

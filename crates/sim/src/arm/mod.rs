@@ -365,10 +365,6 @@ impl Plant for Arm {
             .collect()
     }
 
-    fn time(&self) -> f64 {
-        self.time
-    }
-
     fn read(&self, out: &mut [JointState]) {
         let q = self.positions();
         let v = self.velocities();

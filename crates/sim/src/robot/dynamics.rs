@@ -3,7 +3,7 @@
 
 use nalgebra::{DMatrix, Isometry3, Matrix3, Vector3};
 
-use super::{JointKind, JointModel, RobotModel};
+use super::{Inertial, JointKind, JointModel, RobotModel};
 
 /// A spatial vector in Plücker coordinates about the root frame's origin: a motion
 /// `(ω, v_O)` or a force `(n_O, f)`. About one common point, subtree sums are plain sums.
@@ -88,6 +88,38 @@ impl RobotModel {
         qdd: &[f64],
         gravity: &Vector3<f64>,
     ) -> Vec<f64> {
+        self.inverse_dynamics_with(q, qd, qdd, gravity, |l| self.links[l].inertial)
+    }
+
+    /// `M(q)` (DOF order) with the link inertials `inertial(link)` in place of the model's,
+    /// e.g. a mass-scaled arm carrying a payload: column i is the inverse dynamics of the unit
+    /// acceleration of DOF i, at rest and without gravity.
+    pub fn mass_matrix_with(
+        &self,
+        q: &[f64],
+        inertial: impl Fn(usize) -> Option<Inertial>,
+    ) -> DMatrix<f64> {
+        let n = q.len();
+        let zero = vec![0.0; n];
+        let mut m = DMatrix::zeros(n, n);
+        for i in 0..n {
+            let mut unit = zero.clone();
+            unit[i] = 1.0;
+            let column = self.inverse_dynamics_with(q, &zero, &unit, &Vector3::zeros(), &inertial);
+            m.set_column(i, &nalgebra::DVector::from_vec(column));
+        }
+        m
+    }
+
+    /// [`RobotModel::inverse_dynamics`] with the link inertials `inertial(link)`.
+    pub fn inverse_dynamics_with(
+        &self,
+        q: &[f64],
+        qd: &[f64],
+        qdd: &[f64],
+        gravity: &Vector3<f64>,
+        inertial: impl Fn(usize) -> Option<Inertial>,
+    ) -> Vec<f64> {
         let poses = self.forward_kinematics(q);
         let n = self.links.len();
         let dof_of = dof_indices(self);
@@ -128,8 +160,8 @@ impl RobotModel {
         // Backward: the force and moment (about the link origin) each link needs, children first.
         let mut f = vec![Vector3::zeros(); n];
         let mut m = vec![Vector3::zeros(); n];
-        for (l, link) in self.links.iter().enumerate() {
-            let Some(i) = link.inertial else { continue };
+        for l in 0..n {
+            let Some(i) = inertial(l) else { continue };
             let rot = poses[l].rotation.to_rotation_matrix();
             let c = rot * i.com;
             let a_com = a[l] + dw[l].cross(&c) + w[l].cross(&w[l].cross(&c));

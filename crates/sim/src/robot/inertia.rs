@@ -16,7 +16,8 @@ use nalgebra::{Matrix3, SymmetricEigen, Vector3};
 pub const DEFAULT_INERTIA_FLOOR: f64 = 1e-6;
 
 /// Which link inertias the loader changes.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum InertiaRepair {
     /// None: a degenerate or impossible tensor is an error naming the link.
     Off,

@@ -6,7 +6,7 @@
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
 use crate::error::Error;
 
@@ -55,7 +55,7 @@ pub struct Scene {
 }
 
 /// What measures the external torque `τ̂_ext` written beside the true one.
-#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq, Eq)]
 #[serde(rename_all = "kebab-case")]
 pub enum EstimatorKind {
     /// The generalized-momentum observer (De Luca et al.): no acceleration needed.
@@ -89,6 +89,13 @@ pub struct EstimatorSpec {
     /// λ of the damped pseudo-inverse `(JJᵀ + λ²I)⁻¹J`, N·m.
     #[serde(default = "default_wrench_damping")]
     pub wrench_damping: f64,
+}
+
+impl EstimatorKind {
+    /// The name used in scene files.
+    pub fn name(self) -> String {
+        serde_name(&self)
+    }
 }
 
 fn default_estimator() -> EstimatorKind {
@@ -196,23 +203,10 @@ pub struct UrdfSpec {
     pub linear: Option<LinearJointSpec>,
     /// Which link inertias the loader repairs (see the README, "Bring your own arm").
     #[serde(default)]
-    pub inertia_repair: InertiaRepairSpec,
+    pub inertia_repair: tddob_sim::robot::InertiaRepair,
     /// Relative floor of the principal moments of inertia.
     #[serde(default = "default_inertia_floor")]
     pub inertia_floor: f64,
-}
-
-/// `plant.inertia_repair`.
-#[derive(Clone, Copy, Debug, Default, Deserialize, PartialEq, Eq)]
-#[serde(rename_all = "kebab-case")]
-pub enum InertiaRepairSpec {
-    /// Degenerate or impossible tensors are errors.
-    Off,
-    /// Degenerate tensors are raised to the floor; impossible ones are errors.
-    #[default]
-    Degenerate,
-    /// Impossible tensors are repaired too.
-    All,
 }
 
 fn default_inertia_floor() -> f64 {
@@ -374,7 +368,7 @@ pub enum ReferenceSpec {
 }
 
 /// The family member of the unified DOB used on every joint.
-#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq, PartialOrd, Ord)]
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq, Eq, PartialOrd, Ord)]
 #[serde(rename_all = "kebab-case")]
 pub enum Variant {
     /// PD alone.
@@ -409,17 +403,8 @@ impl Variant {
     ];
 
     /// The name used in scene files.
-    pub fn name(self) -> &'static str {
-        match self {
-            Variant::Pd => "pd",
-            Variant::InverseModel => "inverse-model",
-            Variant::TdIdeal => "td-ideal",
-            Variant::TdDelayed => "td-delayed",
-            Variant::TdDirect => "td-direct",
-            Variant::TdHighGain => "td-high-gain",
-            Variant::PdGravity => "pd-gravity",
-            Variant::ComputedTorque => "computed-torque",
-        }
+    pub fn name(self) -> String {
+        serde_name(&self)
     }
 
     /// True for the variants with a disturbance observer (explicit or, for the high-gain form,
@@ -607,5 +592,53 @@ impl LoadedScene {
             field: field.into(),
             message: message.into(),
         }
+    }
+
+    /// `name` is one of the plant's `joints`, or an error about `field` that lists them.
+    pub fn known_joint(&self, joints: &[String], field: &str, name: &str) -> Result<usize, Error> {
+        joints.iter().position(|j| j == name).ok_or_else(|| {
+            self.error(
+                field,
+                format!(
+                    "unknown joint `{name}`; the plant's joints are {}",
+                    joints.join(", ")
+                ),
+            )
+        })
+    }
+
+    /// One value per joint from a number or a table by joint name.
+    pub fn per_joint(
+        &self,
+        joints: &[String],
+        field: &str,
+        value: &PerJoint,
+    ) -> Result<Vec<f64>, Error> {
+        match value {
+            PerJoint::All(v) => Ok(vec![*v; joints.len()]),
+            PerJoint::Each(table) => {
+                for name in table.keys() {
+                    self.known_joint(joints, &format!("{field}.{name}"), name)?;
+                }
+                joints
+                    .iter()
+                    .map(|j| {
+                        table
+                            .get(j)
+                            .copied()
+                            .ok_or_else(|| self.error(field, format!("no value for joint `{j}`")))
+                    })
+                    .collect()
+            }
+        }
+    }
+}
+
+/// The name serde reads and writes for a unit variant (e.g. `"td-delayed"`), so that scene
+/// files, outputs and messages spell it one way.
+pub fn serde_name<T: serde::Serialize>(value: &T) -> String {
+    match serde_json::to_value(value) {
+        Ok(serde_json::Value::String(s)) => s,
+        _ => String::new(),
     }
 }

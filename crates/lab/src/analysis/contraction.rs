@@ -6,17 +6,9 @@
 //! the loop oscillates. Evaluated at `q0` and at each payload attach (at the reference
 //! configuration of that moment, with the payload), recorded in the metrics.
 
-use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
-use crate::analyze::Configuration;
-
-/// Eigenvalues of `M⁻¹M̂` for a diagonal M̂ > 0, ascending (see [`tddob_analysis::modes`]);
-/// empty for a singular `M`.
-pub fn inertia_ratio_eigenvalues(mass_matrix: &DMatrix<f64>, m_hat: &[f64]) -> Vec<f64> {
-    tddob_analysis::modes::modes(mass_matrix, m_hat)
-        .map_or_else(Vec::new, |modes| modes.iter().map(|m| m.lambda).collect())
-}
+use super::Configuration;
 
 /// The multi-joint TD-DOB's contraction at one moment of the run.
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
@@ -39,7 +31,7 @@ pub struct Contraction {
 }
 
 /// The contraction at the analysis's configurations (q0 and each payload attach, see
-/// [`crate::analyze::analyze`] with no reference samples), and the warnings they call for.
+/// [`super::analyze`] with no reference samples), and the warnings they call for.
 pub fn from_configurations(
     configurations: &[Configuration],
     period: f64,

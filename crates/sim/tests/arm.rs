@@ -9,7 +9,7 @@ use tddob_sim::robot::{self, LoadOptions, RobotError};
 use tddob_sim::{Arm, ArmOptions, Plant};
 
 fn robots() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../robots")
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../robots")
 }
 
 fn load(relative: &str) -> tddob_sim::RobotModel {

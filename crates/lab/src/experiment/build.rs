@@ -1,23 +1,47 @@
 //! Building an experiment from a scene: every field checked, the plant and controller wired.
 
+use tddob_analysis::LinearPlant;
 use tddob_sim::{JointState, Plant};
 
 use super::controller::{build_controller, nominal_inertia, torque_limits};
 use super::plant::build_plant;
-use super::{Event, Experiment, Window};
-use crate::analyze;
+use super::{ArmModel, Event, Experiment, NominalModel, PlantFacts, Sensors, Window};
 use crate::error::Error;
 use crate::scene::check::has_sample;
 use crate::scene::{InitialEstimate, LoadedScene, PlantSpec, ReferenceSpec, Scene};
 use tddob_sim::on_grid;
 
+/// The nominal model of a scene's plant: the URDF model as loaded (what the arm was built
+/// from, before its mass scale and payloads) and the paper plant's m, b, k.
+fn nominal_model(s: &Scene, plant: &dyn Plant) -> NominalModel {
+    let linear = match &s.plant {
+        PlantSpec::Linear(l) => Some((l.mass, l.damping, l.stiffness)),
+        PlantSpec::Urdf(u) => u.linear.as_ref().map(|l| (l.mass, l.damping, l.stiffness)),
+    };
+    NominalModel {
+        arm: plant.arm().map(|arm| {
+            let base_pose = arm.options.base_pose;
+            ArmModel {
+                robot: arm.model.clone(),
+                gravity: base_pose.rotation.inverse() * arm.options.gravity,
+                base_pose,
+            }
+        }),
+        linear: linear.map(|(mass, damping, stiffness)| LinearPlant {
+            mass,
+            damping,
+            stiffness,
+        }),
+    }
+}
+
 /// Builds the experiment and its plant from a scene, checking every field.
 pub fn build(scene: &LoadedScene) -> Result<(Experiment, Box<dyn Plant>), Error> {
     let s = &scene.scene;
-    let mut plant = build_plant(scene)?;
+    let (plant, payloads) = build_plant(scene)?;
     let joints = plant.joint_names();
     for name in s.reference.keys() {
-        known_joint(scene, &joints, &format!("reference.{name}"), name)?;
+        scene.known_joint(&joints, &format!("reference.{name}"), name)?;
     }
     let mut initial = vec![JointState::default(); joints.len()];
     plant.read(&mut initial);
@@ -40,7 +64,7 @@ pub fn build(scene: &LoadedScene) -> Result<(Experiment, Box<dyn Plant>), Error>
         return Err(scene.error(
             "controller.variant",
             format!(
-                "`{}` uses the simulator's model and needs a URDF plant",
+                "`{}` uses the URDF model and needs a URDF plant",
                 s.controller.variant.name()
             ),
         ));
@@ -58,53 +82,61 @@ pub fn build(scene: &LoadedScene) -> Result<(Experiment, Box<dyn Plant>), Error>
         &limits,
         &wraps,
     )?;
-    let estimator = super::estimator::build_estimator(scene, &joints, plant.as_ref())?;
+    let nominal = nominal_model(s, plant.as_ref());
+    let estimator = super::estimator::build_estimator(scene, &joints, &nominal)?;
     let steps = (s.duration / s.control_period).round() as usize;
-    let (windows, events) = windows_and_events(s);
+    let (windows, mut events) = windows_and_events(s);
+    let switch_on_time = on_grid(s.controller.switch_on_time, s.control_period);
+    if s.controller.variant.has_observer() {
+        events.push((
+            switch_on_time,
+            format!("DOB on ({})", s.controller.variant.name()),
+        ));
+    }
+    events.sort_by(|a, b| a.0.total_cmp(&b.0));
     warnings.extend(empty_window_warnings(s));
     let velocity_limits = match plant.arm() {
         Some(arm) => arm.model.dofs().map(|j| j.velocity_limit).collect(),
         None => vec![None; joints.len()],
     };
-    let mut experiment = Experiment {
-        scene: scene.clone(),
+    let facts = match &s.plant {
+        PlantSpec::Linear(_) => PlantFacts {
+            substeps: None,
+            mass_scale: 1.0,
+            obstacles: false,
+        },
+        PlantSpec::Urdf(u) => PlantFacts {
+            substeps: Some((s.control_period / u.physics_dt).round() as usize),
+            mass_scale: u.mass_scale,
+            obstacles: !s.obstacle.is_empty(),
+        },
+    };
+    let experiment = Experiment {
+        name: scene.name(),
+        scene_file: scene.path.clone(),
+        scene_hash: scene.hash.clone(),
         joints,
         period: s.control_period,
         steps,
+        duration: s.duration,
         variant: s.controller.variant,
         controller,
         references,
         nominal_inertia,
-        switch_on_time: on_grid(s.controller.switch_on_time, s.control_period),
+        nominal_scale: s.controller.nominal_scale,
+        switch_on_time,
         windows,
         velocity_limits,
         warnings,
         events,
-        contraction: Vec::new(),
         hold_torque: hold_torque(s, plant.as_ref(), &initial),
-        prediction: None,
         estimator,
+        nominal,
+        sensors: Sensors::of(&s.sensors),
+        payloads,
+        plant: facts,
+        initial_position: initial.iter().map(|st| st.position).collect(),
     };
-    if experiment.variant.has_observer() || analyze::linear_plant(&experiment).is_some() {
-        // One analysis pass (q0 and each payload attach for an arm) gives both the contraction
-        // metrics and the prediction.
-        let report = analyze::analyze(&experiment, plant.as_mut(), 0);
-        let mut warnings = Vec::new();
-        experiment.contraction = super::contraction::from_configurations(
-            &report.configurations,
-            s.control_period,
-            &mut warnings,
-        );
-        let prediction = analyze::Prediction::of(&report);
-        if !prediction.stable {
-            warnings.push(format!(
-                "controller: the analysis predicts an unstable loop (spectral radius {:.4} ≥ 1); see `tddob analyze`",
-                prediction.spectral_radius
-            ));
-        }
-        experiment.warnings.extend(warnings);
-        experiment.prediction = Some(prediction);
-    }
     Ok((experiment, plant))
 }
 
@@ -174,23 +206,4 @@ fn empty_window_warnings(s: &Scene) -> Vec<String> {
             )
         })
         .collect()
-}
-
-pub(super) fn known_joint(
-    scene: &LoadedScene,
-    joints: &[String],
-    field: &str,
-    name: &str,
-) -> Result<(), Error> {
-    if joints.iter().any(|j| j == name) {
-        Ok(())
-    } else {
-        Err(scene.error(
-            field,
-            format!(
-                "unknown joint `{name}`; the plant's joints are {}",
-                joints.join(", ")
-            ),
-        ))
-    }
 }

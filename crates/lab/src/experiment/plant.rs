@@ -1,20 +1,20 @@
-//! The plant of a scene: a linear plant or a Rapier arm, with its disturbances and instruments.
+//! The plant of a scene: a linear plant or a Rapier arm, with its disturbances.
 
 use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3};
-use tddob_sim::robot::{InertiaPolicy, InertiaRepair, Inertial, LoadOptions};
+use tddob_sim::robot::{InertiaPolicy, LoadOptions};
 use tddob_sim::{
-    Arm, ArmOptions, Instrumented, LinearPlant, LinearPlantModel, LinearPlantState, Obstacle,
-    ObstacleShape, Plant, ScheduledPayload, SensorNoise, TorqueProfile, WrenchPulse,
+    Arm, ArmOptions, LinearPlant, LinearPlantModel, LinearPlantState, Obstacle, ObstacleShape,
+    Plant, ScheduledPayload, TorqueProfile, WrenchPulse,
 };
 
-use super::build::known_joint;
+use super::Payload;
 use crate::error::Error;
 use crate::scene::{
-    DisturbanceSpec, InertiaRepairSpec, LinearPlantSpec, LoadedScene, ObstacleSpec, PlantSpec,
-    UrdfSpec,
+    DisturbanceSpec, LinearPlantSpec, LoadedScene, ObstacleSpec, PlantSpec, UrdfSpec,
 };
 
-pub(super) fn build_plant(scene: &LoadedScene) -> Result<Box<dyn Plant>, Error> {
+/// The plant and the payloads it carries (scene order).
+pub(super) fn build_plant(scene: &LoadedScene) -> Result<(Box<dyn Plant>, Vec<Payload>), Error> {
     let s = &scene.scene;
     let plant: Box<dyn Plant> = match &s.plant {
         PlantSpec::Linear(LinearPlantSpec {
@@ -53,23 +53,12 @@ pub(super) fn build_plant(scene: &LoadedScene) -> Result<Box<dyn Plant>, Error> 
                 },
             })
         }
-        PlantSpec::Urdf(spec) => Box::new(build_arm(scene, spec)?),
+        PlantSpec::Urdf(spec) => {
+            let (arm, payloads) = build_arm(scene, spec)?;
+            return Ok((Box::new(arm), payloads));
+        }
     };
-    let sensors = &s.sensors;
-    let noise = SensorNoise {
-        position: sensors.position_noise,
-        velocity: sensors.velocity_noise,
-        acceleration: sensors.acceleration_noise,
-    };
-    let instrumented = Instrumented::new(plant, noise, sensors.actuation_delay, sensors.seed)
-        .map_err(|e| match e {
-            tddob_sim::SimError::Parameter { field, message } => {
-                let field = field.replace("noise.", "").to_string() + "_noise";
-                scene.error(format!("sensors.{field}"), message)
-            }
-            other => sim_error(scene, other),
-        })?;
-    Ok(Box::new(instrumented))
+    Ok((plant, Vec::new()))
 }
 
 fn isometry(position: &[f64; 3], rpy: &[f64; 3]) -> Isometry3<f64> {
@@ -80,7 +69,7 @@ fn isometry(position: &[f64; 3], rpy: &[f64; 3]) -> Isometry3<f64> {
 }
 
 /// Builds the Rapier arm of a scene with its disturbances.
-fn build_arm(scene: &LoadedScene, spec: &UrdfSpec) -> Result<Arm, Error> {
+fn build_arm(scene: &LoadedScene, spec: &UrdfSpec) -> Result<(Arm, Vec<Payload>), Error> {
     let s = &scene.scene;
     let base = scene.path.parent().unwrap_or(std::path::Path::new("."));
     let model = tddob_sim::robot::load(
@@ -90,11 +79,7 @@ fn build_arm(scene: &LoadedScene, spec: &UrdfSpec) -> Result<Arm, Error> {
             locked: spec.locked_joints.clone(),
             initial: spec.initial_position.clone(),
             inertia: InertiaPolicy {
-                repair: match spec.inertia_repair {
-                    InertiaRepairSpec::Off => InertiaRepair::Off,
-                    InertiaRepairSpec::Degenerate => InertiaRepair::Degenerate,
-                    InertiaRepairSpec::All => InertiaRepair::All,
-                },
+                repair: spec.inertia_repair,
                 floor: spec.inertia_floor,
             },
         },
@@ -134,18 +119,12 @@ fn build_arm(scene: &LoadedScene, spec: &UrdfSpec) -> Result<Arm, Error> {
         if held {
             continue;
         }
-        known_joint(
-            scene,
-            &joints,
-            &format!("plant.initial_position.{name}"),
-            name,
-        )?;
-        q0[arm.dof_index(name).expect("known joint")] = *value;
+        let dof = scene.known_joint(&joints, &format!("plant.initial_position.{name}"), name)?;
+        q0[dof] = *value;
     }
     arm.set_state(&q0, &vec![0.0; joints.len()]);
     if let Some(linear) = &spec.linear {
-        known_joint(scene, &joints, "plant.linear.joint", &linear.joint)?;
-        let dof = arm.dof_index(&linear.joint).expect("known joint");
+        let dof = scene.known_joint(&joints, "plant.linear.joint", &linear.joint)?;
         arm.set_linear_plant(dof, linear.mass, linear.damping, linear.stiffness)
             .map_err(|e| sim_error(scene, e))?;
     }
@@ -161,19 +140,26 @@ fn build_arm(scene: &LoadedScene, spec: &UrdfSpec) -> Result<Arm, Error> {
             )
         })
     };
+    let mut payloads = Vec::with_capacity(s.payload.len());
     for (i, p) in s.payload.iter().enumerate() {
-        let field = format!("payload[{i}]");
-        let l = link(format!("{field}.link"), &p.link, &arm)?;
-        arm.schedule_payload(ScheduledPayload {
-            link: l,
-            inertial: Inertial {
+        let payload = Payload {
+            link: link(format!("payload[{i}].link"), &p.link, &arm)?,
+            link_name: p.link.clone(),
+            inertial: tddob_sim::robot::Inertial {
                 mass: p.mass,
                 com: Vector3::from(p.com),
                 inertia: Matrix3::from_diagonal(&Vector3::from(p.inertia)),
             },
             attach: p.attach,
             detach: p.detach,
+        };
+        arm.schedule_payload(ScheduledPayload {
+            link: payload.link,
+            inertial: payload.inertial,
+            attach: payload.attach,
+            detach: payload.detach,
         });
+        payloads.push(payload);
     }
     for o in &s.obstacle {
         arm.add_obstacle(&obstacle(o));
@@ -188,7 +174,7 @@ fn build_arm(scene: &LoadedScene, spec: &UrdfSpec) -> Result<Arm, Error> {
             end: w.end,
         });
     }
-    Ok(arm)
+    Ok((arm, payloads))
 }
 
 fn obstacle(spec: &ObstacleSpec) -> Obstacle {
@@ -254,11 +240,7 @@ fn disturbances(
         .enumerate()
         .map(|(i, d)| {
             let (target, profile) = torque_profile(d);
-            known_joint(scene, joints, &format!("disturbance[{i}].joint"), target)?;
-            let index = joints
-                .iter()
-                .position(|j| j == target)
-                .expect("known joint");
+            let index = scene.known_joint(joints, &format!("disturbance[{i}].joint"), target)?;
             Ok((index, profile))
         })
         .collect()

@@ -5,17 +5,16 @@
 //! its geometry (visual shapes; collision shapes only for links without any), `/world/obstacles/<k>`,
 //! `/world/payload`, `/world/contacts`.
 
-use crate::experiment::JointRow;
 use nalgebra::{Isometry3, Vector3};
 use rerun::{
     Arrows3D, Asset3D, Boxes3D, Capsules3D, Cylinders3D, Ellipsoids3D, Points3D, Quaternion,
     RecordingStream, Transform3D,
 };
+use tddob_lab::experiment::{ContactSample, WorldSample};
 use tddob_sim::robot::{Geometry, Shape};
 use tddob_sim::Arm;
 
-/// Root of the 3D entities.
-pub const WORLD: &str = "world";
+use super::names::TIMELINE;
 
 /// Newtons per metre of drawn contact arrow.
 const FORCE_SCALE: f32 = 0.01;
@@ -121,8 +120,6 @@ pub struct Frames {
     payloads: Option<Vec<[f32; 3]>>,
     /// Whether the last logged contact set was non-empty (true at first, to log the empty set).
     contacts: bool,
-    /// Link and λ of the estimated contact force `F̂ = (Jᵀ)⁺τ̂_ext`, drawn at the link origin.
-    contact_estimate: Option<(usize, f64)>,
     /// Entity path of the world (`world`, or `compare/<controller>/world` in a comparison).
     root: String,
 }
@@ -132,7 +129,7 @@ fn point(p: &Vector3<f64>) -> [f32; 3] {
 }
 
 impl Frames {
-    pub fn new(arm: &Arm, root: &str, contact_estimate: Option<(usize, f64)>) -> Self {
+    pub fn new(arm: &Arm, root: &str) -> Self {
         let n = arm.model.links.len();
         Frames {
             entities: arm
@@ -146,36 +143,33 @@ impl Frames {
             rotations: vec![Vec::new(); n],
             payloads: None,
             contacts: true,
-            contact_estimate,
             root: root.to_string(),
         }
     }
 
-    /// Adds the arm's state at `time` (s) as a frame; `rows` give the estimated contact force.
+    /// Adds the arm's state at `time` (s) as a frame, with the contacts of the period that
+    /// starts there and their estimate.
     pub fn push(
         &mut self,
         rec: &RecordingStream,
-        arm: &Arm,
         time: f64,
-        rows: &[JointRow],
+        world: &WorldSample,
+        contact: Option<&ContactSample>,
     ) -> Result<(), String> {
         let e = |e: rerun::RecordingStreamError| e.to_string();
         self.times.push(time);
-        for (l, pose) in arm.link_poses().iter().enumerate() {
+        for (l, pose) in world.link_poses.iter().enumerate() {
             let q = pose.rotation.coords;
             self.translations[l].push(point(&pose.translation.vector));
             self.rotations[l].push(Quaternion::from_xyzw([
                 q.x as f32, q.y as f32, q.z as f32, q.w as f32,
             ]));
         }
-        let payloads: Vec<[f32; 3]> = (0..arm.model.links.len())
-            .filter_map(|l| arm.payload_position(l))
-            .map(|p| point(&p))
-            .collect();
-        let contacts = arm.contacts();
+        let payloads: Vec<[f32; 3]> = world.payloads.iter().map(point).collect();
+        let contacts = contact.map_or(&[][..], |c| &c.contacts);
         let payload_changed = self.payloads.as_ref() != Some(&payloads);
         if payload_changed || !contacts.is_empty() || self.contacts {
-            rec.set_duration_secs(crate::recording::TIMELINE, time);
+            rec.set_duration_secs(TIMELINE, time);
         }
         if payload_changed {
             rec.log(
@@ -198,15 +192,12 @@ impl Frames {
             .map_err(e)?;
             self.contacts = !contacts.is_empty();
         }
-        if let Some((link, damping)) = self.contact_estimate {
-            let q: Vec<f64> = rows.iter().map(|r| r.q).collect();
-            let tau: Vec<f64> = rows.iter().map(|r| r.tau_ext_hat).collect();
-            let (force, _, origin) = arm.estimate_wrench(&q, link, &tau, damping);
-            rec.set_duration_secs(crate::recording::TIMELINE, time);
+        if let Some(w) = contact.and_then(|c| c.wrench.as_ref()) {
+            rec.set_duration_secs(TIMELINE, time);
             rec.log(
                 format!("{}/contact_estimate", self.root),
-                &Arrows3D::from_vectors([point(&(force * f64::from(FORCE_SCALE)))])
-                    .with_origins([point(&origin)]),
+                &Arrows3D::from_vectors([point(&(w.force_estimate * f64::from(FORCE_SCALE)))])
+                    .with_origins([point(&w.origin)]),
             )
             .map_err(e)?;
         }
@@ -218,8 +209,7 @@ impl Frames {
         if self.times.is_empty() {
             return Ok(());
         }
-        let time =
-            rerun::TimeColumn::new_duration_secs(crate::recording::TIMELINE, self.times.drain(..));
+        let time = rerun::TimeColumn::new_duration_secs(TIMELINE, self.times.drain(..));
         for (l, entity) in self.entities.iter().enumerate() {
             let columns = Transform3D::update_fields()
                 .with_many_translation(self.translations[l].drain(..))

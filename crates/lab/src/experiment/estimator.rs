@@ -1,27 +1,24 @@
 //! The scene's external-torque estimator: the model terms each measurement needs, from the
-//! URDF model (or the linear plant's m, b, k), fed to the controller crate's observer.
+//! nominal URDF model (or the linear plant's m, b, k) at the measured state, fed to the
+//! controller crate's observer.
 
+use tddob_analysis::LinearPlant;
 use tddob_control::{
     inverse_dynamics_residual, momentum_residual, ExternalTorqueObserver, ExternalTorqueState,
-    JointSample, MomentumSample,
+    MomentumSample,
 };
-use tddob_sim::Plant;
 
-use super::controller::per_joint;
+use super::{Measurement, NominalModel};
 use crate::error::Error;
-use crate::scene::{EstimatorKind, LoadedScene, PlantSpec};
+use crate::scene::{EstimatorKind, LoadedScene};
 
-/// What the estimator knows of the plant.
+/// Which nominal model the estimator's measurement uses.
 #[derive(Clone, Debug, PartialEq)]
 enum Model {
-    /// The URDF model (no payload, no mass scale), through the arm.
+    /// The URDF model (no payload, no mass scale).
     Arm,
     /// `m q̈ + b q̇ + k q`, one joint.
-    Linear {
-        mass: f64,
-        damping: f64,
-        stiffness: f64,
-    },
+    Linear(LinearPlant),
 }
 
 /// The estimator of a scene (immutable once built).
@@ -39,45 +36,34 @@ pub struct Estimator {
     pub wrench_damping: f64,
 }
 
-/// The estimator's changing part: the observer, and the last sample with its model terms.
+/// The estimator's changing part: the observer, and the last measurement with its model terms.
 #[derive(Clone, Debug, Default)]
 pub struct EstimatorState {
     pub observer: ExternalTorqueState,
-    previous: Option<(Vec<JointSample>, MomentumSample)>,
+    previous: Option<(Measurement, MomentumSample)>,
 }
 
 pub(super) fn build_estimator(
     scene: &LoadedScene,
     joints: &[String],
-    plant: &dyn Plant,
+    nominal: &NominalModel,
 ) -> Result<Estimator, Error> {
     let spec = &scene.scene.estimator;
-    let gain = per_joint(scene, joints, "estimator.bandwidth", &spec.bandwidth)?;
+    let gain = scene.per_joint(joints, "estimator.bandwidth", &spec.bandwidth)?;
     let threshold = spec
         .threshold
         .as_ref()
-        .map(|t| per_joint(scene, joints, "estimator.threshold", t))
+        .map(|t| scene.per_joint(joints, "estimator.threshold", t))
         .transpose()?;
     let observer = ExternalTorqueObserver::new(&gain, threshold, scene.scene.control_period)
         .map_err(|e| scene.error(format!("estimator.{}", e.parameter), e.message))?;
-    let linear = match &scene.scene.plant {
-        PlantSpec::Linear(l) => Some((l.mass, l.damping, l.stiffness)),
-        PlantSpec::Urdf(u) if joints.len() == 1 => {
-            u.linear.as_ref().map(|l| (l.mass, l.damping, l.stiffness))
-        }
-        PlantSpec::Urdf(_) => None,
+    let model = match nominal.linear {
+        Some(plant) if joints.len() == 1 => Model::Linear(plant),
+        _ => Model::Arm,
     };
-    let model = match linear {
-        Some((mass, damping, stiffness)) => Model::Linear {
-            mass,
-            damping,
-            stiffness,
-        },
-        None => Model::Arm,
-    };
-    let contact_link = match (&spec.contact_link, plant.arm()) {
+    let contact_link = match (&spec.contact_link, &nominal.arm) {
         (None, _) => None,
-        (Some(name), Some(arm)) => match arm.model.link_index(name) {
+        (Some(name), Some(arm)) => match arm.robot.link_index(name) {
             Some(i) => Some((i, name.clone())),
             None => {
                 return Err(scene.error(
@@ -101,21 +87,10 @@ pub(super) fn build_estimator(
     })
 }
 
-fn positions(samples: &[JointSample]) -> Vec<f64> {
-    samples.iter().map(|s| s.position).collect()
-}
-
-fn velocities(samples: &[JointSample]) -> Vec<f64> {
-    samples.iter().map(|s| s.velocity).collect()
-}
-
 impl Estimator {
     /// The name used in scene files.
-    pub fn kind_name(&self) -> &'static str {
-        match self.kind {
-            EstimatorKind::Momentum => "momentum",
-            EstimatorKind::TdDob => "td-dob",
-        }
+    pub fn kind_name(&self) -> String {
+        self.kind.name()
     }
 
     /// Link and λ of the contact force estimate, if the scene asks for one.
@@ -138,22 +113,15 @@ impl Estimator {
     }
 
     /// `p = M q̇` and `Cᵀq̇ − g` at the measured state.
-    fn momentum_sample(&self, plant: &dyn Plant, samples: &[JointSample]) -> MomentumSample {
-        let (q, qd) = (positions(samples), velocities(samples));
-        match (&self.model, plant.arm()) {
-            (
-                Model::Linear {
-                    mass,
-                    damping,
-                    stiffness,
-                },
-                _,
-            ) => MomentumSample {
-                momentum: vec![mass * qd[0]],
-                momentum_rate: vec![-damping * qd[0] - stiffness * q[0]],
+    fn momentum_sample(&self, nominal: &NominalModel, m: &Measurement) -> MomentumSample {
+        let (q, qd) = (m.positions(), m.velocities());
+        match (&self.model, &nominal.arm) {
+            (Model::Linear(p), _) => MomentumSample {
+                momentum: vec![p.mass * qd[0]],
+                momentum_rate: vec![-p.damping * qd[0] - p.stiffness * q[0]],
             },
             (Model::Arm, Some(arm)) => {
-                let terms = arm.nominal_momentum_terms(&q, &qd);
+                let terms = arm.robot.momentum_terms(&q, &qd, &arm.gravity);
                 let rate = terms
                     .coriolis_transpose
                     .iter()
@@ -172,44 +140,41 @@ impl Estimator {
         }
     }
 
-    /// `M(q)q̈ + C(q,q̇)q̇ + g(q)` at the state `before` with the mean acceleration to `after`.
+    /// `M(q)q̈ + C(q,q̇)q̇ + g(q)` at the measurement `before` with the mean acceleration to
+    /// `after`.
     fn inverse_dynamics(
         &self,
-        plant: &dyn Plant,
-        before: &[JointSample],
-        after: &[JointSample],
+        nominal: &NominalModel,
+        before: &Measurement,
+        after: &Measurement,
     ) -> Vec<f64> {
-        let (q, qd) = (positions(before), velocities(before));
+        let (q, qd) = (before.positions(), before.velocities());
         let qdd: Vec<f64> = before
+            .joints
             .iter()
-            .zip(after)
+            .zip(&after.joints)
             .map(|(b, a)| (a.velocity - b.velocity) / self.period)
             .collect();
-        match (&self.model, plant.arm()) {
-            (
-                Model::Linear {
-                    mass,
-                    damping,
-                    stiffness,
-                },
-                _,
-            ) => vec![mass * qdd[0] + damping * qd[0] + stiffness * q[0]],
-            (Model::Arm, Some(arm)) => arm.nominal_inverse_dynamics_at(&q, &qd, &qdd),
+        match (&self.model, &nominal.arm) {
+            (Model::Linear(p), _) => {
+                vec![p.mass * qdd[0] + p.damping * qd[0] + p.stiffness * q[0]]
+            }
+            (Model::Arm, Some(arm)) => arm.inverse_dynamics(&q, &qd, &qdd),
             (Model::Arm, None) => vec![0.0; q.len()],
         }
     }
 
-    /// Feeds the measured sample at t with the torque held over the last period; returns
-    /// true when a collision is detected at t. The estimate is `state.observer.estimate`.
+    /// Feeds the measurement at t with the torque held over the last period; returns true
+    /// when a collision is detected at t. The estimate is `state.observer.estimate`.
     pub fn update(
         &self,
         state: &mut EstimatorState,
-        plant: &dyn Plant,
-        samples: &[JointSample],
+        nominal: &NominalModel,
+        measurement: &Measurement,
         torque: &[f64],
     ) -> bool {
         let now = match self.kind {
-            EstimatorKind::Momentum => self.momentum_sample(plant, samples),
+            EstimatorKind::Momentum => self.momentum_sample(nominal, measurement),
             EstimatorKind::TdDob => MomentumSample::default(),
         };
         let started = match &state.previous {
@@ -218,14 +183,14 @@ impl Estimator {
                 let raw = match self.kind {
                     EstimatorKind::Momentum => momentum_residual(model, &now, torque, self.period),
                     EstimatorKind::TdDob => inverse_dynamics_residual(
-                        &self.inverse_dynamics(plant, before, samples),
+                        &self.inverse_dynamics(nominal, before, measurement),
                         torque,
                     ),
                 };
                 self.observer.update(&mut state.observer, &raw)
             }
         };
-        state.previous = Some((samples.to_vec(), now));
+        state.previous = Some((measurement.clone(), now));
         started
     }
 }

@@ -4,11 +4,11 @@ use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
 
+use crate::analysis::contraction::Contraction;
+use crate::analysis::{Forecast, Prediction};
 use crate::error::Error;
-use tddob_sim::Plant;
-
 use crate::experiment::{
-    Experiment, JointRow, Outcome, RowSink, COLLISION_DETECTED, FIRST_CONTACT,
+    Experiment, JointRow, Outcome, Row, RowSink, COLLISION_DETECTED, FIRST_CONTACT,
 };
 
 /// Tracking error over one window.
@@ -71,10 +71,10 @@ pub struct Metrics {
     pub warnings: Vec<String>,
     /// The TD-DOB's predicted contraction `I − M⁻¹M̂` at q0 and at each payload attach.
     #[serde(default)]
-    pub contraction: Vec<crate::experiment::contraction::Contraction>,
+    pub contraction: Vec<Contraction>,
     /// What `tddob analyze` predicts for the run.
     #[serde(default)]
-    pub prediction: Option<crate::analyze::Prediction>,
+    pub prediction: Option<Prediction>,
     /// The external-torque estimator, its collision detection and contact wrench.
     #[serde(default)]
     pub estimator: Option<EstimatorMetrics>,
@@ -152,47 +152,35 @@ pub struct MetricsSink {
     peak_contact_force: f64,
     /// Per joint.
     rows: Vec<Vec<JointRow>>,
-    /// Link and λ of the contact wrench estimate.
-    contact_link: Option<(usize, f64)>,
-    /// Per row: (true, estimated) contact force, N.
+    /// Per row with a contact force estimate: (true, estimated) contact force, N.
     forces: Vec<([f64; 3], [f64; 3])>,
     events: Vec<EventRecord>,
 }
 
 impl MetricsSink {
-    pub fn new(experiment: &Experiment) -> Self {
-        let e = &experiment.estimator;
-        MetricsSink {
-            contact_link: e.contact_force_link(),
-            ..MetricsSink::default()
-        }
+    pub fn new() -> Self {
+        MetricsSink::default()
     }
 }
 
 impl RowSink for MetricsSink {
-    fn event(&mut self, time: f64, text: &str) -> Result<(), Error> {
-        self.events.push(EventRecord {
-            time,
-            text: text.to_string(),
-        });
-        Ok(())
-    }
-
-    fn record(&mut self, time: f64, joints: &[JointRow], plant: &dyn Plant) -> Result<(), Error> {
-        self.times.push(time);
-        if let Some(arm) = plant.arm() {
-            self.peak_contact_force = self.peak_contact_force.max(arm.contact_force());
-            if let Some((link, damping)) = self.contact_link {
-                let q: Vec<f64> = joints.iter().map(|r| r.q).collect();
-                let tau: Vec<f64> = joints.iter().map(|r| r.tau_ext_hat).collect();
-                let (estimate, _, origin) = arm.estimate_wrench(&q, link, &tau, damping);
-                let (force, _) = arm.contact_wrench(&origin);
-                self.forces.push((force.into(), estimate.into()));
+    fn record(&mut self, row: &Row) -> Result<(), Error> {
+        for (time, text) in &row.events {
+            self.events.push(EventRecord {
+                time: *time,
+                text: text.clone(),
+            });
+        }
+        self.times.push(row.time);
+        if let Some(contact) = &row.contact {
+            self.peak_contact_force = self.peak_contact_force.max(contact.force_magnitude);
+            if let Some(w) = &contact.wrench {
+                self.forces.push((w.force.into(), w.force_estimate.into()));
             }
         }
-        self.rows.resize_with(joints.len(), Vec::new);
-        for (store, row) in self.rows.iter_mut().zip(joints) {
-            store.push(*row);
+        self.rows.resize_with(row.joints.len(), Vec::new);
+        for (store, joint) in self.rows.iter_mut().zip(&row.joints) {
+            store.push(*joint);
         }
         Ok(())
     }
@@ -205,8 +193,15 @@ fn rms(values: impl Iterator<Item = f64>) -> Option<f64> {
 }
 
 impl MetricsSink {
-    /// The metrics of the rows recorded so far.
-    pub fn metrics(&self, experiment: &Experiment, outcome: &Outcome) -> Metrics {
+    /// The metrics of the rows recorded so far, with what the analysis forecast and the
+    /// warnings of the run's outputs (`extra_warnings`, e.g. an unreachable viewer).
+    pub fn metrics(
+        &self,
+        experiment: &Experiment,
+        forecast: &Forecast,
+        outcome: &Outcome,
+        extra_warnings: &[String],
+    ) -> Metrics {
         let run_end = self.times.last().map_or(0.0, |t| t + experiment.period);
         let tail_start = 0.9 * experiment.steps as f64 * experiment.period;
         let joints = experiment
@@ -259,10 +254,15 @@ impl MetricsSink {
                 (name.clone(), metrics)
             })
             .collect();
+        let warnings = [&experiment.warnings, &forecast.warnings, extra_warnings]
+            .into_iter()
+            .flatten()
+            .cloned()
+            .collect();
         Metrics {
-            scene: experiment.scene.name(),
-            scene_hash: experiment.scene.hash.clone(),
-            variant: experiment.variant.name().to_string(),
+            scene: experiment.name.clone(),
+            scene_hash: experiment.scene_hash.clone(),
+            variant: experiment.variant.name(),
             tool_version: env!("CARGO_PKG_VERSION").to_string(),
             control_period: experiment.period,
             simulated_time: run_end,
@@ -273,9 +273,9 @@ impl MetricsSink {
                 .map(|(t, m)| format!("t = {t:.4} s: {m}")),
             interrupted_at: outcome.interrupted,
             peak_contact_force: self.peak_contact_force,
-            warnings: experiment.warnings.clone(),
-            contraction: experiment.contraction.clone(),
-            prediction: experiment.prediction.clone(),
+            warnings,
+            contraction: forecast.contraction.clone(),
+            prediction: forecast.prediction.clone(),
             estimator: Some(self.estimator_metrics(experiment)),
             events: self.events.clone(),
             joints,
@@ -312,7 +312,7 @@ impl MetricsSink {
                 .collect(),
         });
         EstimatorMetrics {
-            kind: e.kind_name().to_string(),
+            kind: e.kind_name(),
             collision,
             contact_wrench,
         }

@@ -1,22 +1,21 @@
 //! The controller of a scene: m̂ (given or from the URDF's mass matrix), torque limits, and one
 //! discretised law per joint.
 
-use super::contraction::inertia_ratio_eigenvalues;
 use tddob_control::{
     AccelerationSource, Compensation, Controller, Discretisation, JointLaw, PdGains, QFilter,
 };
 use tddob_sim::Plant;
 
-use super::build::known_joint;
 use crate::error::Error;
 use crate::scene::{
-    ControllerSpec, DerivedInertia, DiscretisationSpec, LoadedScene, NominalInertia, PerJoint,
-    QFilterSpec, Variant,
+    ControllerSpec, DerivedInertia, DiscretisationSpec, LoadedScene, NominalInertia, QFilterSpec,
+    Variant,
 };
 
 /// m̂ per joint: given, or `α·diag(M(q0))` with `α = 2/(λ_min + λ_max)` of `M⁻¹·diag(M)`, the
 /// scale that minimises the spectral radius of `I − M⁻¹M̂`, the per-period contraction of the
-/// multi-joint TD-DOB (the paper's `0 < m̂ < 2m` in matrix form; see [`super::contraction`]).
+/// multi-joint TD-DOB (the paper's `0 < m̂ < 2m` in matrix form; see
+/// [`crate::analysis::contraction`]).
 /// The norm `‖I − M⁻¹M̂‖ < 1` is sufficient but, for a strongly coupled M, too strict to be met
 /// by any diagonal M̂.
 pub(super) fn nominal_inertia(
@@ -28,17 +27,17 @@ pub(super) fn nominal_inertia(
     // The URDF's M(q0), for an arm.
     let mass = plant.arm().map(|a| a.nominal_dynamics().0);
     let m_hat = match (&scene.scene.controller.nominal_inertia, &mass) {
-        (NominalInertia::Given(v), _) => per_joint(scene, joints, field, v)?,
+        (NominalInertia::Given(v), _) => scene.per_joint(joints, field, v)?,
         (NominalInertia::Derived(DerivedInertia::MassMatrix), Some(m)) => {
             let diagonal: Vec<f64> = m.diagonal().iter().copied().collect();
-            let e = inertia_ratio_eigenvalues(m, &diagonal);
-            let (Some(low), Some(high)) = (e.first(), e.last()) else {
+            let modes = tddob_analysis::modes::modes(m, &diagonal).unwrap_or_default();
+            let (Some(low), Some(high)) = (modes.first(), modes.last()) else {
                 return Err(scene.error(
                     field,
                     "\"mass-matrix\" needs an invertible M(q0); give numbers",
                 ));
             };
-            let alpha = 2.0 / (low + high);
+            let alpha = 2.0 / (low.lambda + high.lambda);
             diagonal.iter().map(|d| alpha * d).collect()
         }
         (NominalInertia::Derived(_), None) => {
@@ -59,39 +58,13 @@ pub(super) fn torque_limits(
     plant: &dyn Plant,
 ) -> Result<Vec<f64>, Error> {
     match (&scene.scene.controller.torque_limit, plant.arm()) {
-        (Some(l), _) => per_joint(scene, joints, "controller.torque_limit", l),
+        (Some(l), _) => scene.per_joint(joints, "controller.torque_limit", l),
         (None, Some(arm)) => Ok(arm
             .model
             .dofs()
             .map(|j| j.effort_limit.unwrap_or(f64::INFINITY))
             .collect()),
         (None, None) => Ok(vec![f64::INFINITY; joints.len()]),
-    }
-}
-
-/// One value per joint from a number or a table by joint name.
-pub(super) fn per_joint(
-    scene: &LoadedScene,
-    joints: &[String],
-    field: &str,
-    value: &PerJoint,
-) -> Result<Vec<f64>, Error> {
-    match value {
-        PerJoint::All(v) => Ok(vec![*v; joints.len()]),
-        PerJoint::Each(table) => {
-            for name in table.keys() {
-                known_joint(scene, joints, &format!("{field}.{name}"), name)?;
-            }
-            joints
-                .iter()
-                .map(|j| {
-                    table
-                        .get(j)
-                        .copied()
-                        .ok_or_else(|| scene.error(field, format!("no value for joint `{j}`")))
-                })
-                .collect()
-        }
     }
 }
 
@@ -137,8 +110,8 @@ pub(super) fn build_controller(
     limit: &[f64],
     wraps: &[bool],
 ) -> Result<Controller, Error> {
-    let kp = per_joint(scene, joints, "controller.kp", &spec.kp)?;
-    let kd = per_joint(scene, joints, "controller.kd", &spec.kd)?;
+    let kp = scene.per_joint(joints, "controller.kp", &spec.kp)?;
+    let kd = scene.per_joint(joints, "controller.kd", &spec.kd)?;
     if spec.variant == Variant::TdHighGain && spec.q_filter != QFilterSpec::Identity {
         return Err(scene.error(
             "controller.q_filter",

@@ -46,7 +46,7 @@ impl Error {
         }
     }
 
-    pub(crate) fn io(path: impl Into<PathBuf>, e: impl std::fmt::Display) -> Self {
+    pub fn io(path: impl Into<PathBuf>, e: impl std::fmt::Display) -> Self {
         Error::Io {
             path: path.into(),
             message: e.to_string(),

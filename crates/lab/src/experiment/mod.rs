@@ -1,0 +1,277 @@
+//! An experiment in the shape of MuJoCo's `mj_step(m, d)`: the immutable [`Experiment`] (the
+//! model, built once from a scene), the plain [`RunState`] (the data), and [`step`], which moves
+//! the state and its plant by one control period (measure → estimate → control → apply) and
+//! returns the [`Row`] every output reads. [`run`] is a loop over it.
+
+use std::path::PathBuf;
+
+use nalgebra::{Isometry3, Vector3};
+use tddob_analysis::LinearPlant;
+use tddob_control::{Controller, JointSample};
+use tddob_sim::robot::Inertial;
+use tddob_sim::{Contact, RobotModel};
+
+use crate::error::Error;
+use crate::scene::{ReferenceSpec, Variant};
+
+mod build;
+pub(crate) mod controller;
+pub mod estimator;
+mod plant;
+mod reference;
+pub mod sensors;
+mod step;
+
+pub use build::build;
+pub use reference::reference_at;
+pub use sensors::{SensorState, Sensors};
+pub use step::{run, step, RunState};
+
+/// The event when the arm first touches an obstacle (at the row after the contact).
+pub const FIRST_CONTACT: &str = "first contact";
+/// The event when the estimator's collision detection starts.
+pub const COLLISION_DETECTED: &str = "collision detected";
+
+/// Velocity magnitude past which a run counts as diverged, rad/s (m/s).
+pub const DIVERGENCE_VELOCITY: f64 = 1e4;
+
+/// A metric window `(name, start, end)`, s.
+pub type Window = (String, f64, f64);
+
+/// An event `(time, text)`, s.
+pub type Event = (f64, String);
+
+/// What a controller and an estimator know of the plant: the URDF model (never the simulated
+/// arm, its mass scale or its payloads) and the paper plant's m, b, k.
+#[derive(Clone, Debug)]
+pub struct NominalModel {
+    /// The URDF arm, with gravity in its root frame.
+    pub arm: Option<ArmModel>,
+    /// The paper's linear plant `m q̈ + b q̇ + k q = τ` (a linear plant, or `plant.linear` on an
+    /// arm's prismatic joint).
+    pub linear: Option<LinearPlant>,
+}
+
+/// The nominal model of an arm.
+#[derive(Clone, Debug)]
+pub struct ArmModel {
+    pub robot: RobotModel,
+    /// Gravity in the root link's frame, m/s².
+    pub gravity: Vector3<f64>,
+    /// Pose of the root link in the world.
+    pub base_pose: Isometry3<f64>,
+}
+
+impl ArmModel {
+    /// `τ = M(q)q̈ + C(q,q̇)q̇ + g(q)` of the URDF model (recursive Newton–Euler), N·m (N).
+    pub fn inverse_dynamics(&self, q: &[f64], qd: &[f64], qdd: &[f64]) -> Vec<f64> {
+        self.robot.inverse_dynamics(q, qd, qdd, &self.gravity)
+    }
+
+    /// The contact force `F̂` (world frame, N) at the origin of `link` (world, m) that explains
+    /// the joint torques `tau` at positions `q` (see [`RobotModel::estimate_wrench`]).
+    pub fn estimate_force(
+        &self,
+        q: &[f64],
+        link: usize,
+        tau: &[f64],
+        damping: f64,
+    ) -> (Vector3<f64>, Vector3<f64>) {
+        let (force, _, at) = self.robot.estimate_wrench(q, link, tau, damping);
+        let origin = (self.base_pose * nalgebra::Point3::from(at)).coords;
+        (self.base_pose.rotation * force, origin)
+    }
+}
+
+/// A payload of the scene, on a model link.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Payload {
+    /// Model link index and name.
+    pub link: usize,
+    pub link_name: String,
+    /// Mass properties in the link frame.
+    pub inertial: Inertial,
+    /// Attach and detach times as the scene gives them, s.
+    pub attach: f64,
+    pub detach: f64,
+}
+
+/// How the plant is simulated, for the analysis that predicts it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PlantFacts {
+    /// Physics steps per control period (Rapier's semi-implicit Euler), `None` for the exact
+    /// integration of a linear plant.
+    pub substeps: Option<usize>,
+    /// Every simulated link mass and inertia is the URDF's times this.
+    pub mass_scale: f64,
+    /// The scene has obstacles the arm may touch.
+    pub obstacles: bool,
+}
+
+/// Everything fixed about an experiment once its scene is read: the model of `mj_step(m, d)`.
+#[derive(Clone, Debug)]
+pub struct Experiment {
+    /// The scene's name, the file it came from and the SHA-256 of its text and overrides.
+    pub name: String,
+    pub scene_file: PathBuf,
+    pub scene_hash: String,
+    pub joints: Vec<String>,
+    /// T, s.
+    pub period: f64,
+    /// Number of control samples.
+    pub steps: usize,
+    /// The scene's `duration`, s.
+    pub duration: f64,
+    pub variant: Variant,
+    pub controller: Controller,
+    pub references: Vec<ReferenceSpec>,
+    /// m̂ per joint, kg·m² (kg).
+    pub nominal_inertia: Vec<f64>,
+    /// The scene's `controller.nominal_scale` (already in `nominal_inertia`).
+    pub nominal_scale: f64,
+    pub switch_on_time: f64,
+    /// Named metric windows.
+    pub windows: Vec<Window>,
+    /// |q̇| limits per joint from the URDF, rad/s (m/s).
+    pub velocity_limits: Vec<Option<f64>>,
+    /// Things worth knowing that do not stop the run (what the URDF loader repaired, empty
+    /// windows). The analysis adds its own (see [`crate::analysis::Prediction`]).
+    pub warnings: Vec<String>,
+    /// Discrete events known in advance, in time order (DOB on, payloads).
+    pub events: Vec<Event>,
+    /// The torque that holds q0 (N·m), where the estimate starts with
+    /// `initial_estimate = "hold"`.
+    pub hold_torque: Option<Vec<f64>>,
+    /// The external-torque estimator of `[estimator]`.
+    pub estimator: estimator::Estimator,
+    /// What the controller and estimator know of the plant.
+    pub nominal: NominalModel,
+    pub sensors: Sensors,
+    pub payloads: Vec<Payload>,
+    pub plant: PlantFacts,
+    /// q at t = 0 as the plant starts, rad (m).
+    pub initial_position: Vec<f64>,
+}
+
+impl Experiment {
+    /// An error about `field` of this experiment's scene.
+    pub fn error(&self, field: impl Into<String>, message: impl Into<String>) -> Error {
+        Error::Scene {
+            file: self.scene_file.clone(),
+            field: field.into(),
+            message: message.into(),
+        }
+    }
+}
+
+/// What the sensors report at one control sample, per joint: the only thing a controller or
+/// an estimator sees of the plant.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Measurement {
+    pub joints: Vec<JointSample>,
+}
+
+impl Measurement {
+    /// q, rad (m).
+    pub fn positions(&self) -> Vec<f64> {
+        self.joints.iter().map(|s| s.position).collect()
+    }
+
+    /// q̇, rad/s (m/s).
+    pub fn velocities(&self) -> Vec<f64> {
+        self.joints.iter().map(|s| s.velocity).collect()
+    }
+}
+
+/// One joint at one control sample, as every output sees it.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct JointRow {
+    /// q at t as measured, rad (m).
+    pub q: f64,
+    /// q̇ at t as measured.
+    pub qd: f64,
+    /// Mean measured acceleration over [t, t+T], produced by `tau`.
+    pub qdd: f64,
+    pub q_ref: f64,
+    /// Tracking error `q_ref − q`, wrapped to (−π, π] on a continuous joint.
+    pub e: f64,
+    /// Torque applied over [t, t+T], N·m (N).
+    pub tau: f64,
+    /// Torque the law asked for before the limit.
+    pub tau_commanded: f64,
+    pub saturated: bool,
+    /// The observer's estimate d̂ at t.
+    pub d_hat: f64,
+    /// `τ − m̂·q̈`: the disturbance the observer estimates, with the true acceleration.
+    pub d_lumped: f64,
+    /// The true external torque at t: every force that acts besides the joint torque.
+    pub tau_ext: f64,
+    /// The estimator's τ̂_ext at t (of the external torque over the last period).
+    pub tau_ext_hat: f64,
+}
+
+/// The contact forces on an arm over one control period (its last physics step).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ContactSample {
+    /// Sum of the contact force magnitudes (normal and friction), N.
+    pub force_magnitude: f64,
+    /// Every contact: point and force, world frame.
+    pub contacts: Vec<Contact>,
+    /// The estimate at `estimator.contact_link`, beside the true total force.
+    pub wrench: Option<WrenchSample>,
+}
+
+/// The contact force estimate `F̂ = (Jᵀ)⁺τ̂_ext` at a link, and the truth, world frame.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct WrenchSample {
+    /// Rapier's total contact force on the arm, N.
+    pub force: Vector3<f64>,
+    /// F̂, N.
+    pub force_estimate: Vector3<f64>,
+    /// The link origin F̂ acts at, m.
+    pub origin: Vector3<f64>,
+}
+
+/// The arm as a 3D view draws it at t.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct WorldSample {
+    /// World pose of every model link.
+    pub link_poses: Vec<Isometry3<f64>>,
+    /// World position of every payload carried, m.
+    pub payloads: Vec<Vector3<f64>>,
+}
+
+/// One control period: what [`step`] returns and every output reads.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Row {
+    /// t, s.
+    pub time: f64,
+    pub joints: Vec<JointRow>,
+    /// Events of this row in order: those due at or before t, a collision detected at t, and
+    /// the first contact at t + T.
+    pub events: Vec<Event>,
+    /// Contacts over [t, t + T) (arms only).
+    pub contact: Option<ContactSample>,
+    /// Link poses and payloads at t (arms only).
+    pub world: Option<WorldSample>,
+    /// Time and reason, when the plant left its bounds during this period.
+    pub divergence: Option<(f64, String)>,
+}
+
+/// What a run produced, besides the rows it streamed.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Outcome {
+    pub rows: usize,
+    /// Time and reason, if the simulation left its bounds.
+    pub divergence: Option<(f64, String)>,
+    /// Simulated time at which an interrupt (Ctrl-C, SIGTERM) stopped the run.
+    pub interrupted: Option<f64>,
+}
+
+/// Set by a signal handler; [`run`] stops at the next sample, so outputs stay valid.
+pub static INTERRUPT: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Receives every row of a run, in order.
+pub trait RowSink {
+    fn record(&mut self, row: &Row) -> Result<(), Error>;
+}
