@@ -86,10 +86,10 @@ impl Trajectory {
             .unzip()
     }
 
+    /// The tracking error column `e.<joint>` (wrapped on a continuous joint, as the metrics
+    /// and the recording have it).
     fn error(&self, joint: &str, window: Option<(f64, f64)>) -> (Vec<f64>, Vec<f64>) {
-        let (t, r) = self.series(&format!("q_ref.{joint}"), window);
-        let (_, y) = self.series(&format!("q.{joint}"), window);
-        (t, r.iter().zip(&y).map(|(r, y)| r - y).collect())
+        self.series(&format!("e.{joint}"), window)
     }
 
     fn rms_error(&self, joint: &str) -> f64 {
