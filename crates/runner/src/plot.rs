@@ -478,13 +478,13 @@ pub fn plot(dir: &Path, options: &PlotOptions) -> Result<Vec<PathBuf>, Error> {
     Ok(targets)
 }
 
+/// Where the paper figure starts, s: after the initial step has settled, before the DOB is on.
+pub const PAPER_FROM: f64 = 2.0;
+
 /// The paper's four-plant figure from a `tddob paper` folder: per plant, the tracking error of
 /// every variant from [`PAPER_FROM`] on (the step response has settled; DOB off, then on at the
 /// switch-on), one panel each; diverged runs left out and named in the title. Writes
 /// `out/figure.svg` and `out/figure.png`.
-/// Where the paper figure starts, s: after the initial step has settled, before the DOB is on.
-pub const PAPER_FROM: f64 = 2.0;
-
 pub fn paper_figure(out: &Path, rows: &[crate::paper::PaperRow]) -> Result<Vec<PathBuf>, Error> {
     let mut plants: Vec<&str> = rows.iter().map(|r| r.plant.as_str()).collect();
     plants.dedup();
