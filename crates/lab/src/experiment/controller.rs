@@ -68,7 +68,8 @@ pub(super) fn torque_limits(
     }
 }
 
-pub(crate) fn compensation(variant: Variant, q_filter: QFilter) -> Compensation {
+/// The law's compensation for a variant of the unified structure with Q filter `q_filter`.
+pub fn compensation(variant: Variant, q_filter: QFilter) -> Compensation {
     let observer = |acceleration| Compensation::Observer {
         q_filter,
         acceleration,
@@ -84,7 +85,8 @@ pub(crate) fn compensation(variant: Variant, q_filter: QFilter) -> Compensation 
     }
 }
 
-fn q_filter(spec: &QFilterSpec) -> QFilter {
+/// The control crate's Q filter of a scene's `controller.q_filter`.
+pub fn q_filter(spec: &QFilterSpec) -> QFilter {
     match *spec {
         QFilterSpec::Identity => QFilter::Identity,
         QFilterSpec::LowPass {

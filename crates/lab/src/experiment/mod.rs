@@ -23,9 +23,10 @@ pub mod sensors;
 mod step;
 
 pub use build::build;
+pub use controller::{compensation, q_filter};
 pub use reference::reference_at;
 pub use sensors::{SensorState, Sensors};
-pub use step::{run, step, RunState};
+pub use step::{model_feedforward, run, step, RunState};
 
 /// The event when the arm first touches an obstacle (at the row after the contact).
 pub const FIRST_CONTACT: &str = "first contact";

@@ -1,13 +1,14 @@
 //! [`RunState`], the data of a run, and [`step`], the one function that moves it.
 
-use tddob_control::{ControllerState, JointCommand, Reference};
+use tddob_control::{Controller, ControllerState, JointCommand, JointSample, Reference};
 use tddob_sim::{Arm, JointState, Plant};
 
 use super::estimator::EstimatorState;
 use super::sensors::SensorState;
 use super::{
-    reference_at, ContactSample, Experiment, JointRow, Measurement, Outcome, Row, RowSink,
-    WorldSample, WrenchSample, COLLISION_DETECTED, DIVERGENCE_VELOCITY, FIRST_CONTACT, INTERRUPT,
+    reference_at, ArmModel, ContactSample, Experiment, JointRow, Measurement, Outcome, Row,
+    RowSink, WorldSample, WrenchSample, COLLISION_DETECTED, DIVERGENCE_VELOCITY, FIRST_CONTACT,
+    INTERRUPT,
 };
 use crate::error::Error;
 use crate::scene::Variant;
@@ -75,35 +76,36 @@ impl RunState {
 }
 
 /// The model-based torque of the reference controllers (zero for every other variant), from
-/// the nominal URDF model at the measured state by the recursive Newton–Euler algorithm: `g(q)`
-/// for PD + gravity, the full computed torque `M(q)·ū + C(q,q̇)·q̇ + g(q) − m̂·ū` (the law adds
-/// m̂·ū).
-fn model_feedforward(
-    experiment: &Experiment,
+/// the nominal URDF model `model` at the measured state by the recursive Newton–Euler
+/// algorithm: `g(q)` for PD + gravity, the full computed torque `M(q)·ū + C(q,q̇)·q̇ + g(q) − m̂·ū`
+/// (the law adds m̂·ū). What [`step`] adds to the law's torque, for any caller of the law.
+pub fn model_feedforward(
+    variant: Variant,
+    controller: &Controller,
+    model: Option<&ArmModel>,
     references: &[Reference],
-    measurement: &Measurement,
+    measured: &[JointSample],
 ) -> Vec<f64> {
-    let n = experiment.joints.len();
-    let model = experiment.nominal.arm.as_ref();
-    let Some(arm) = model.filter(|_| experiment.variant.is_model_based()) else {
+    let n = measured.len();
+    let Some(arm) = model.filter(|_| variant.is_model_based()) else {
         return vec![0.0; n];
     };
-    let q = measurement.positions();
+    let q: Vec<f64> = measured.iter().map(|s| s.position).collect();
     let zero = vec![0.0; n];
-    if experiment.variant != Variant::ComputedTorque {
+    if variant != Variant::ComputedTorque {
         return arm.inverse_dynamics(&q, &zero, &zero);
     }
-    let ubar: Vec<f64> = experiment
-        .controller
+    let ubar: Vec<f64> = controller
         .joints
         .iter()
-        .zip(references.iter().zip(&measurement.joints))
+        .zip(references.iter().zip(measured))
         .map(|(j, (r, s))| j.outer_loop(r, s))
         .collect();
-    let full = arm.inverse_dynamics(&q, &measurement.velocities(), &ubar);
+    let qd: Vec<f64> = measured.iter().map(|s| s.velocity).collect();
+    let full = arm.inverse_dynamics(&q, &qd, &ubar);
     full.iter()
-        .zip(ubar.iter().zip(&experiment.nominal_inertia))
-        .map(|(t, (u, m))| t - m * u)
+        .zip(ubar.iter().zip(&controller.joints))
+        .map(|(t, (u, j))| t - j.law.nominal_inertia * u)
         .collect()
 }
 
@@ -187,7 +189,13 @@ pub fn step(experiment: &Experiment, state: &mut RunState, plant: &mut dyn Plant
         events.push((t, COLLISION_DETECTED.to_string()));
     }
     let tau_ext_hat = state.estimator.observer.estimate.clone();
-    let mut feedforward = model_feedforward(e, &references, measured);
+    let mut feedforward = model_feedforward(
+        e.variant,
+        &e.controller,
+        e.nominal.arm.as_ref(),
+        &references,
+        &measured.joints,
+    );
     if e.estimator.compensate {
         for (f, estimate) in feedforward.iter_mut().zip(&tau_ext_hat) {
             *f -= estimate;

@@ -1,0 +1,571 @@
+//! `tddob.Controller` and `tddob.Estimator`: the control law and the external-torque
+//! estimator of the Rust crates, one sample per call, for any plant driven from Python.
+
+use std::path::PathBuf;
+
+use numpy::PyArray1;
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use tddob_control::{
+    ControllerState, JointCommand, JointLaw, JointSample, PdGains, QFilter, Reference,
+};
+use tddob_lab::experiment::estimator::{Estimator as LabEstimator, EstimatorState};
+use tddob_lab::experiment::{model_feedforward, reference_at, ArmModel, NominalModel};
+use tddob_lab::scene::{self, QFilterSpec, ReferenceSpec, Variant};
+use tddob_lab::{Error, Measurement};
+
+use crate::convert::{array, overrides, py_to_json, vector};
+use crate::{detached, error, guarded};
+
+type Array<'py> = Bound<'py, PyArray1<f64>>;
+
+/// The scene's experiment, built on a worker thread with the GIL released.
+fn build_experiment(
+    py: Python<'_>,
+    scene: PathBuf,
+    set: Option<&Bound<'_, PyAny>>,
+) -> PyResult<tddob_lab::Experiment> {
+    let overrides = overrides(set)?;
+    detached(py, move |_| -> Result<_, Error> {
+        let loaded = scene::load(&scene, &overrides)?;
+        let (experiment, _plant) = tddob_lab::build(&loaded)?;
+        Ok(experiment)
+    })?
+    .map_err(|e| error(&e))
+}
+
+fn variant_of(name: &str) -> PyResult<Variant> {
+    serde_json::from_value(serde_json::Value::String(name.to_string())).map_err(|_| {
+        let names: Vec<String> = Variant::ALL.iter().map(|v| v.name()).collect();
+        PyValueError::new_err(format!(
+            "variant: unknown `{name}`; expected one of {}",
+            names.join(", ")
+        ))
+    })
+}
+
+/// `q_filter=`: None, `"identity"`, or `{"type": "low-pass", "order": 1|2, "bandwidth": ω,
+/// "discretisation": "exact"|"tustin"}` as in a scene's `[controller.q_filter]`.
+fn q_filter_of(value: Option<&Bound<'_, PyAny>>) -> PyResult<QFilter> {
+    let spec: QFilterSpec = match value.filter(|v| !v.is_none()) {
+        None => QFilterSpec::Identity,
+        Some(v) => {
+            let mut json = py_to_json(v)?;
+            if let serde_json::Value::String(s) = &json {
+                json = serde_json::json!({ "type": s });
+            }
+            serde_json::from_value(json)
+                .map_err(|e| PyValueError::new_err(format!("q_filter: {e}")))?
+        }
+    };
+    Ok(tddob_lab::experiment::q_filter(&spec))
+}
+
+/// What `from_scene` takes besides the law: the model terms and the scene's reference.
+#[derive(Clone)]
+struct SceneParts {
+    /// The URDF model, for `pd-gravity` and `computed-torque`.
+    model: Option<ArmModel>,
+    /// `[estimator]` with `compensate = true`: τ̂_ext is taken off the torque.
+    compensation: Option<(LabEstimator, NominalModel)>,
+    references: Vec<ReferenceSpec>,
+    initial_position: Vec<f64>,
+    scene: String,
+}
+
+/// The control law of one scene's controller (or given by parameters), one sample per
+/// `step()`: `tddob_control::Controller::step`, bit for bit.
+#[pyclass(module = "tddob")]
+pub struct Controller {
+    law: tddob_control::Controller,
+    variant: Variant,
+    period: f64,
+    joints: Vec<String>,
+    nominal_inertia: Vec<f64>,
+    hold_torque: Option<Vec<f64>>,
+    scene: Option<SceneParts>,
+    state: Option<ControllerState>,
+    estimator: Option<EstimatorState>,
+    /// The torque applied over the last period (the estimator's input), N·m.
+    torque: Vec<f64>,
+    k: usize,
+    last: Vec<JointCommand>,
+}
+
+impl Controller {
+    fn optional(&self, value: Option<&Bound<'_, PyAny>>, name: &str) -> PyResult<Option<Vec<f64>>> {
+        value
+            .filter(|v| !v.is_none())
+            .map(|v| vector(v, self.joints.len(), name))
+            .transpose()
+    }
+
+    fn references_at(&self, t: f64) -> Option<Vec<Reference>> {
+        self.scene.as_ref().map(|s| {
+            s.references
+                .iter()
+                .map(|r| reference_at(r, t, self.period))
+                .collect()
+        })
+    }
+}
+
+#[pymethods]
+impl Controller {
+    /// A law given by its parameters, the same on every joint unless a parameter is an array
+    /// (one value per joint). `variant` is a scene's `controller.variant` (`pd`,
+    /// `inverse-model`, `td-ideal`, `td-delayed`, `td-direct`, `td-high-gain`; `pd-gravity`
+    /// and `computed-torque` are PD here: pass their model torque as `feedforward=`).
+    /// `q_filter` as `[controller.q_filter]`: None, "identity" or a dict. `joints`: names or a
+    /// count (default: the length of the array parameters, else 1).
+    #[new]
+    #[pyo3(signature = (variant, kp, kd, nominal_inertia, q_filter=None, period=0.001, torque_limit=None, switch_on_time=0.0, switch_on_ramp=0.0, joints=None, wraps_position=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        variant: &str,
+        kp: &Bound<'_, PyAny>,
+        kd: &Bound<'_, PyAny>,
+        nominal_inertia: &Bound<'_, PyAny>,
+        q_filter: Option<&Bound<'_, PyAny>>,
+        period: f64,
+        torque_limit: Option<&Bound<'_, PyAny>>,
+        switch_on_time: f64,
+        switch_on_ramp: f64,
+        joints: Option<&Bound<'_, PyAny>>,
+        wraps_position: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
+        let variant = variant_of(variant)?;
+        let joints: Vec<String> = match joints.filter(|j| !j.is_none()) {
+            Some(j) => match j.extract::<usize>() {
+                Ok(n) => (0..n).map(|i| format!("j{i}")).collect(),
+                Err(_) => j.extract()?,
+            },
+            None => {
+                let n = [kp, kd, nominal_inertia]
+                    .iter()
+                    .filter_map(|v| v.len().ok())
+                    .max()
+                    .unwrap_or(1)
+                    .max(1);
+                (0..n).map(|i| format!("j{i}")).collect()
+            }
+        };
+        let n = joints.len();
+        let kp = vector(kp, n, "kp")?;
+        let kd = vector(kd, n, "kd")?;
+        let m_hat = vector(nominal_inertia, n, "nominal_inertia")?;
+        let limit = match torque_limit.filter(|v| !v.is_none()) {
+            Some(v) => vector(v, n, "torque_limit")?,
+            None => vec![f64::INFINITY; n],
+        };
+        let wraps: Vec<bool> = match wraps_position.filter(|v| !v.is_none()) {
+            Some(v) => match v.extract::<bool>() {
+                Ok(b) => vec![b; n],
+                Err(_) => v.extract()?,
+            },
+            None => vec![false; n],
+        };
+        if wraps.len() != n {
+            return Err(PyValueError::new_err(format!(
+                "wraps_position: expected {n} values, got {}",
+                wraps.len()
+            )));
+        }
+        let q = q_filter_of(q_filter)?;
+        if variant == Variant::TdHighGain && q != QFilter::Identity {
+            return Err(PyValueError::new_err(
+                "q_filter: the high-gain form is the TD-DOB with Q = 1; use \"identity\"",
+            ));
+        }
+        let mut models = Vec::with_capacity(n);
+        for i in 0..n {
+            let law = JointLaw {
+                gains: PdGains {
+                    kp: kp[i],
+                    kd: kd[i],
+                },
+                nominal_inertia: m_hat[i],
+                torque_limit: limit[i],
+                compensation: tddob_lab::experiment::compensation(variant, q),
+                switch_on_time: tddob_sim::on_grid(switch_on_time, period),
+                switch_on_ramp,
+                wraps_position: wraps[i],
+            };
+            let model = law.discretise(period).map_err(|e| {
+                PyValueError::new_err(format!(
+                    "{} (joint `{}`): {}",
+                    e.parameter, joints[i], e.message
+                ))
+            })?;
+            models.push(model);
+        }
+        Ok(Controller {
+            law: tddob_control::Controller { joints: models },
+            variant,
+            period,
+            torque: vec![0.0; n],
+            last: vec![JointCommand::default(); n],
+            joints,
+            nominal_inertia: m_hat,
+            hold_torque: None,
+            scene: None,
+            state: None,
+            estimator: None,
+            k: 0,
+        })
+    }
+
+    /// The controller of a scene's `[controller]` (with `set` overrides): its law, m̂ (also
+    /// `"mass-matrix"`), torque limits, switch-on, `initial_estimate`, the model torque of
+    /// `pd-gravity`/`computed-torque` from the URDF model, `[estimator] compensate`, and the
+    /// scene's reference (used when `step()` is given no `q_ref`).
+    #[staticmethod]
+    #[pyo3(signature = (scene, set=None))]
+    fn from_scene(
+        py: Python<'_>,
+        scene: PathBuf,
+        set: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
+        let e = build_experiment(py, scene, set)?;
+        let n = e.joints.len();
+        Ok(Controller {
+            variant: e.variant,
+            period: e.period,
+            torque: vec![0.0; n],
+            last: vec![JointCommand::default(); n],
+            nominal_inertia: e.nominal_inertia.clone(),
+            hold_torque: e.hold_torque.clone(),
+            scene: Some(SceneParts {
+                model: e.nominal.arm.clone().filter(|_| e.variant.is_model_based()),
+                compensation: e
+                    .estimator
+                    .compensate
+                    .then(|| (e.estimator.clone(), e.nominal.clone())),
+                references: e.references.clone(),
+                initial_position: e.initial_position.clone(),
+                scene: e.name.clone(),
+            }),
+            joints: e.joints.clone(),
+            law: e.controller,
+            state: None,
+            estimator: None,
+            k: 0,
+        })
+    }
+
+    /// One control sample at t = k·T (or `t`): the measured `q`, `qd` (and `qdd`, read by
+    /// `td-direct` only; `tau_ext` by `td-ideal` only), the reference (`q_ref`, `qd_ref`,
+    /// `qdd_ref`; the scene's when `q_ref` is None) → the torque to hold until the next
+    /// sample (after the torque limit), one per joint. `feedforward` is added to the law's
+    /// torque. The first call sets the law's state from its measurement.
+    #[pyo3(signature = (q, qd, qdd=None, q_ref=None, qd_ref=None, qdd_ref=None, *, t=None, feedforward=None, tau_ext=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        q: &Bound<'py, PyAny>,
+        qd: &Bound<'py, PyAny>,
+        qdd: Option<&Bound<'py, PyAny>>,
+        q_ref: Option<&Bound<'py, PyAny>>,
+        qd_ref: Option<&Bound<'py, PyAny>>,
+        qdd_ref: Option<&Bound<'py, PyAny>>,
+        t: Option<f64>,
+        feedforward: Option<&Bound<'py, PyAny>>,
+        tau_ext: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let n = self.joints.len();
+        let q = vector(q, n, "q")?;
+        let qd = vector(qd, n, "qd")?;
+        let qdd = self.optional(qdd, "qdd")?;
+        let tau_ext = self.optional(tau_ext, "tau_ext")?;
+        let extra = self.optional(feedforward, "feedforward")?;
+        let t = t.unwrap_or(self.k as f64 * self.period);
+        let references: Vec<Reference> = match q_ref.filter(|v| !v.is_none()) {
+            Some(v) => {
+                let position = vector(v, n, "q_ref")?;
+                let velocity = self.optional(qd_ref, "qd_ref")?;
+                let acceleration = self.optional(qdd_ref, "qdd_ref")?;
+                (0..n)
+                    .map(|i| Reference {
+                        position: position[i],
+                        velocity: velocity.as_ref().map_or(0.0, |v| v[i]),
+                        acceleration: acceleration.as_ref().map_or(0.0, |v| v[i]),
+                    })
+                    .collect()
+            }
+            None => self.references_at(t).ok_or_else(|| {
+                PyValueError::new_err("q_ref: needed (this controller has no scene reference)")
+            })?,
+        };
+        let samples: Vec<JointSample> = (0..n)
+            .map(|i| JointSample {
+                position: q[i],
+                velocity: qd[i],
+                acceleration: qdd.as_ref().map_or(0.0, |v| v[i]),
+                external_torque: tau_ext.as_ref().map_or(0.0, |v| v[i]),
+            })
+            .collect();
+        let torque = guarded(|| {
+            if self.state.is_none() {
+                self.state = Some(match &self.hold_torque {
+                    Some(hold) => self.law.initial_state_holding(&samples, hold),
+                    None => self.law.initial_state(&samples),
+                });
+            }
+            let model = self.scene.as_ref().and_then(|s| s.model.as_ref());
+            let mut feedforward =
+                model_feedforward(self.variant, &self.law, model, &references, &samples);
+            if let Some(extra) = &extra {
+                for (f, x) in feedforward.iter_mut().zip(extra) {
+                    *f += x;
+                }
+            }
+            if let Some((estimator, nominal)) =
+                self.scene.as_ref().and_then(|s| s.compensation.as_ref())
+            {
+                let state = self
+                    .estimator
+                    .get_or_insert_with(|| estimator.initial_state());
+                let measurement = Measurement {
+                    joints: samples.clone(),
+                };
+                estimator.update(state, nominal, &measurement, &self.torque);
+                for (f, e) in feedforward.iter_mut().zip(&state.observer.estimate) {
+                    *f -= e;
+                }
+            }
+            let state = self.state.as_mut().expect("set above");
+            self.law.step(
+                state,
+                t,
+                &references,
+                &samples,
+                &feedforward,
+                &mut self.last,
+            );
+            self.torque = self.last.iter().map(|c| c.torque).collect();
+            self.k += 1;
+            Ok(self.torque.clone())
+        })?;
+        Ok(array(py, torque))
+    }
+
+    /// The scene's reference at t (default: the next sample's): `(q_ref, qd_ref, qdd_ref)`.
+    #[pyo3(signature = (t=None))]
+    fn reference<'py>(
+        &self,
+        py: Python<'py>,
+        t: Option<f64>,
+    ) -> PyResult<(Array<'py>, Array<'py>, Array<'py>)> {
+        let t = t.unwrap_or(self.k as f64 * self.period);
+        let r = self
+            .references_at(t)
+            .ok_or_else(|| PyValueError::new_err("this controller has no scene reference"))?;
+        Ok((
+            array(py, r.iter().map(|r| r.position).collect()),
+            array(py, r.iter().map(|r| r.velocity).collect()),
+            array(py, r.iter().map(|r| r.acceleration).collect()),
+        ))
+    }
+
+    /// Back to before the first sample (the next `step()` starts the law again at t = 0).
+    fn reset(&mut self) {
+        self.state = None;
+        self.estimator = None;
+        self.k = 0;
+        self.torque = vec![0.0; self.joints.len()];
+        self.last = vec![JointCommand::default(); self.joints.len()];
+    }
+
+    /// What the law decided at the last sample: `outer_loop` (ū), `d_hat`, `tau_commanded`
+    /// (before the limit), `tau` and `saturated`, one per joint.
+    #[getter]
+    fn last<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        let c = &self.last;
+        d.set_item(
+            "outer_loop",
+            array(py, c.iter().map(|c| c.outer_loop).collect()),
+        )?;
+        d.set_item(
+            "d_hat",
+            array(py, c.iter().map(|c| c.disturbance_estimate).collect()),
+        )?;
+        d.set_item(
+            "tau_commanded",
+            array(py, c.iter().map(|c| c.commanded_torque).collect()),
+        )?;
+        d.set_item("tau", array(py, c.iter().map(|c| c.torque).collect()))?;
+        d.set_item(
+            "saturated",
+            PyArray1::from_vec(py, c.iter().map(|c| c.saturated).collect()),
+        )?;
+        Ok(d)
+    }
+
+    /// d̂ at the last sample, one per joint.
+    #[getter]
+    fn d_hat<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        array(
+            py,
+            self.last.iter().map(|c| c.disturbance_estimate).collect(),
+        )
+    }
+
+    #[getter]
+    fn joints(&self) -> Vec<String> {
+        self.joints.clone()
+    }
+
+    /// T, s.
+    #[getter]
+    fn period(&self) -> f64 {
+        self.period
+    }
+
+    #[getter]
+    fn variant(&self) -> String {
+        self.variant.name()
+    }
+
+    /// m̂ per joint.
+    #[getter]
+    fn nominal_inertia<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        array(py, self.nominal_inertia.clone())
+    }
+
+    /// Samples stepped so far.
+    #[getter]
+    fn k(&self) -> usize {
+        self.k
+    }
+
+    /// t of the next sample, s.
+    #[getter]
+    fn time(&self) -> f64 {
+        self.k as f64 * self.period
+    }
+
+    /// The scene's q at t = 0 (from_scene only), rad (m).
+    #[getter]
+    fn initial_position<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray1<f64>>> {
+        self.scene
+            .as_ref()
+            .map(|s| array(py, s.initial_position.clone()))
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Controller(variant={:?}, joints={}, period={}{})",
+            self.variant.name(),
+            self.joints.len(),
+            self.period,
+            self.scene
+                .as_ref()
+                .map_or(String::new(), |s| format!(", scene={:?}", s.scene))
+        )
+    }
+}
+
+/// A scene's `[estimator]`: the external-torque observer (`momentum` or `td-dob`) with the
+/// nominal URDF model (or the linear plant's m, b, k), one sample per `update()`.
+#[pyclass(module = "tddob")]
+pub struct Estimator {
+    estimator: LabEstimator,
+    nominal: NominalModel,
+    state: EstimatorState,
+    joints: Vec<String>,
+    detected: bool,
+}
+
+#[pymethods]
+impl Estimator {
+    /// The estimator of a scene (with `set` overrides).
+    #[staticmethod]
+    #[pyo3(signature = (scene, set=None))]
+    fn from_scene(
+        py: Python<'_>,
+        scene: PathBuf,
+        set: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
+        let e = build_experiment(py, scene, set)?;
+        Ok(Estimator {
+            state: e.estimator.initial_state(),
+            estimator: e.estimator,
+            nominal: e.nominal,
+            joints: e.joints,
+            detected: false,
+        })
+    }
+
+    /// Feeds the measurement at t (`q`, `qd`) with the torque `tau` held over the last period
+    /// (zeros at the first sample); returns τ̂_ext at t, one per joint.
+    fn update<'py>(
+        &mut self,
+        py: Python<'py>,
+        q: &Bound<'py, PyAny>,
+        qd: &Bound<'py, PyAny>,
+        tau: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let n = self.joints.len();
+        let (q, qd, tau) = (
+            vector(q, n, "q")?,
+            vector(qd, n, "qd")?,
+            vector(tau, n, "tau")?,
+        );
+        let measurement = Measurement {
+            joints: (0..n)
+                .map(|i| JointSample {
+                    position: q[i],
+                    velocity: qd[i],
+                    ..JointSample::default()
+                })
+                .collect(),
+        };
+        let estimate = guarded(|| {
+            self.detected =
+                self.estimator
+                    .update(&mut self.state, &self.nominal, &measurement, &tau);
+            Ok(self.state.observer.estimate.clone())
+        })?;
+        Ok(array(py, estimate))
+    }
+
+    /// True when the last update started a collision detection (needs `threshold`).
+    #[getter]
+    fn detected(&self) -> bool {
+        self.detected
+    }
+
+    /// τ̂_ext after the last update.
+    #[getter]
+    fn estimate<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        array(py, self.state.observer.estimate.clone())
+    }
+
+    /// `momentum` or `td-dob`.
+    #[getter]
+    fn kind(&self) -> String {
+        self.estimator.kind_name()
+    }
+
+    #[getter]
+    fn joints(&self) -> Vec<String> {
+        self.joints.clone()
+    }
+
+    fn reset(&mut self) {
+        self.state = self.estimator.initial_state();
+        self.detected = false;
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Estimator(kind={:?}, joints={})",
+            self.estimator.kind_name(),
+            self.joints.len()
+        )
+    }
+}

@@ -1,0 +1,265 @@
+//! Python ⇄ Rust: overrides, JSON values, vectors and trajectories.
+
+use numpy::{PyArray1, PyArrayMethods, PyUntypedArrayMethods};
+use pyo3::exceptions::{PyTypeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyMapping, PyString, PyTuple};
+use pyo3::IntoPyObjectExt;
+
+use tddob_lab::signals::csv_signals;
+use tddob_lab::{Error, Row, RowSink};
+
+/// A Python value as the TOML text of a `--set key=value` right-hand side.
+fn toml_text(value: &Bound<'_, PyAny>, nested: bool) -> PyResult<String> {
+    if let Ok(s) = value.cast::<PyString>() {
+        let s = s.to_cow()?.into_owned();
+        // A bare string at the top is what the CLI gets (`controller.variant=pd`); inside an
+        // array or table it must be quoted.
+        return Ok(if nested {
+            serde_json::to_string(&s).expect("a string serialises")
+        } else {
+            s
+        });
+    }
+    if let Ok(b) = value.cast::<PyBool>() {
+        return Ok(if b.is_true() { "true" } else { "false" }.into());
+    }
+    if value.is_instance_of::<PyInt>() {
+        return Ok(value.str()?.to_cow()?.into_owned());
+    }
+    if value.is_instance_of::<PyFloat>() {
+        // Python's repr is the shortest round-trip text (`0.1`, `1e-05`, `inf`), valid TOML.
+        let v: f64 = value.extract()?;
+        return Ok(if v.is_nan() {
+            "nan".into()
+        } else {
+            value.repr()?.to_cow()?.into_owned()
+        });
+    }
+    if let Ok(m) = value.cast::<PyMapping>() {
+        let mut parts = Vec::new();
+        for item in m.items()?.iter() {
+            let (k, v): (String, Bound<'_, PyAny>) = item.extract()?;
+            parts.push(format!(
+                "{} = {}",
+                serde_json::to_string(&k).expect("a string serialises"),
+                toml_text(&v, true)?
+            ));
+        }
+        return Ok(format!("{{ {} }}", parts.join(", ")));
+    }
+    if value.is_instance_of::<PyList>() || value.is_instance_of::<PyTuple>() {
+        let parts: PyResult<Vec<String>> =
+            value.try_iter()?.map(|v| toml_text(&v?, true)).collect();
+        return Ok(format!("[{}]", parts?.join(", ")));
+    }
+    // numpy scalars and anything else with a float value.
+    if let Ok(v) = value.extract::<f64>() {
+        return Ok(PyFloat::new(value.py(), v).repr()?.to_cow()?.into_owned());
+    }
+    Err(PyTypeError::new_err(format!(
+        "cannot write {} as a scene value",
+        value.repr()?
+    )))
+}
+
+/// `set=`: a mapping `{"controller.kp": 50}` or a sequence of `"key=value"` strings, as the
+/// CLI's `--set` overrides.
+pub fn overrides(set: Option<&Bound<'_, PyAny>>) -> PyResult<Vec<String>> {
+    let Some(set) = set.filter(|s| !s.is_none()) else {
+        return Ok(Vec::new());
+    };
+    if let Ok(s) = set.cast::<PyString>() {
+        return Ok(vec![s.to_cow()?.into_owned()]);
+    }
+    if let Ok(m) = set.cast::<PyMapping>() {
+        let mut out = Vec::new();
+        for item in m.items()?.iter() {
+            let (k, v): (String, Bound<'_, PyAny>) = item.extract()?;
+            out.push(format!("{k}={}", toml_text(&v, false)?));
+        }
+        return Ok(out);
+    }
+    set.try_iter()?
+        .map(|item| item?.extract::<String>())
+        .collect::<PyResult<Vec<String>>>()
+        .map_err(|_| {
+            PyTypeError::new_err("set: give a dict {key: value} or a list of \"key=value\" strings")
+        })
+}
+
+/// One grid axis's values as the CLI's `--grid key=v1,v2` text values.
+pub fn grid_values(values: &Bound<'_, PyAny>) -> PyResult<Vec<String>> {
+    if let Ok(s) = values.cast::<PyString>() {
+        return Ok(s
+            .to_cow()?
+            .split(',')
+            .map(|v| v.trim().to_string())
+            .filter(|v| !v.is_empty())
+            .collect());
+    }
+    values.try_iter()?.map(|v| toml_text(&v?, false)).collect()
+}
+
+/// A JSON value as plain Python objects (None, bool, int, float, str, list, dict).
+pub fn json_to_py<'py>(py: Python<'py>, v: &serde_json::Value) -> PyResult<Bound<'py, PyAny>> {
+    use serde_json::Value;
+    Ok(match v {
+        Value::Null => py.None().into_bound(py),
+        Value::Bool(b) => b.into_bound_py_any(py)?,
+        Value::Number(n) => {
+            if let Some(i) = n.as_i64() {
+                i.into_bound_py_any(py)?
+            } else if let Some(u) = n.as_u64() {
+                u.into_bound_py_any(py)?
+            } else {
+                n.as_f64().unwrap_or(f64::NAN).into_bound_py_any(py)?
+            }
+        }
+        Value::String(s) => s.into_bound_py_any(py)?,
+        Value::Array(items) => {
+            let list = PyList::empty(py);
+            for item in items {
+                list.append(json_to_py(py, item)?)?;
+            }
+            list.into_any()
+        }
+        Value::Object(map) => {
+            let dict = PyDict::new(py);
+            for (k, item) in map {
+                dict.set_item(k, json_to_py(py, item)?)?;
+            }
+            dict.into_any()
+        }
+    })
+}
+
+/// Anything serde serialises, as the JSON the CLI prints, in Python objects.
+pub fn to_py<'py, T: serde::Serialize>(py: Python<'py>, value: &T) -> PyResult<Bound<'py, PyAny>> {
+    let v = serde_json::to_value(value)
+        .map_err(|e| PyValueError::new_err(format!("cannot serialise: {e}")))?;
+    json_to_py(py, &v)
+}
+
+pub fn array<'py>(py: Python<'py>, values: Vec<f64>) -> Bound<'py, PyArray1<f64>> {
+    PyArray1::from_vec(py, values)
+}
+
+/// A vector of `n` numbers from a numpy array, a sequence or (for `n == 1`, or to fill every
+/// joint) a number. `n == 0`: any length.
+pub fn vector(value: &Bound<'_, PyAny>, n: usize, name: &str) -> PyResult<Vec<f64>> {
+    let values: Vec<f64> = if let Ok(a) = value.cast::<PyArray1<f64>>() {
+        let r = a.readonly();
+        match r.as_slice() {
+            Ok(s) => s.to_vec(),
+            Err(_) => r.as_array().iter().copied().collect(),
+        }
+    } else if let Ok(x) = value.extract::<f64>() {
+        vec![x; n.max(1)]
+    } else if let Ok(a) = value.cast::<numpy::PyUntypedArray>() {
+        if a.ndim() != 1 {
+            return Err(PyValueError::new_err(format!(
+                "{name}: expected a 1-D array, got {} dimensions",
+                a.ndim()
+            )));
+        }
+        value
+            .call_method1("astype", ("float64",))?
+            .extract::<Vec<f64>>()?
+    } else {
+        value.extract::<Vec<f64>>().map_err(|_| {
+            PyTypeError::new_err(format!(
+                "{name}: expected numbers (an array, a list or a float)"
+            ))
+        })?
+    };
+    if n > 0 && values.len() != n {
+        return Err(PyValueError::new_err(format!(
+            "{name}: expected {n} values (one per joint), got {}",
+            values.len()
+        )));
+    }
+    Ok(values)
+}
+
+/// A trajectory in memory: the columns of `trajectory.csv`, in its order.
+#[derive(Default)]
+pub struct Trajectory {
+    pub header: Vec<String>,
+    pub columns: Vec<Vec<f64>>,
+}
+
+impl Trajectory {
+    pub fn new(header: Vec<String>) -> Self {
+        let columns = vec![Vec::new(); header.len()];
+        Trajectory { header, columns }
+    }
+
+    /// `{"t": array, "q.<joint>": array, ...}` in the CSV's column order.
+    pub fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let dict = PyDict::new(py);
+        for (name, column) in self.header.iter().zip(&self.columns) {
+            dict.set_item(name, PyArray1::from_slice(py, column))?;
+        }
+        Ok(dict)
+    }
+}
+
+impl RowSink for Trajectory {
+    fn record(&mut self, row: &Row) -> Result<(), Error> {
+        let width = 1 + row.joints.len() * csv_signals().count();
+        if self.columns.len() < width {
+            self.columns.resize_with(width, Vec::new);
+        }
+        let mut columns = self.columns.iter_mut();
+        if let Some(c) = columns.next() {
+            c.push(row.time);
+        }
+        for joint in &row.joints {
+            for signal in csv_signals() {
+                if let Some(c) = columns.next() {
+                    c.push((signal.value)(joint));
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Plain Python objects (dict, list, str, bool, int, float, None) as a JSON value.
+pub fn py_to_json(value: &Bound<'_, PyAny>) -> PyResult<serde_json::Value> {
+    use serde_json::Value;
+    if value.is_none() {
+        return Ok(Value::Null);
+    }
+    if let Ok(b) = value.cast::<PyBool>() {
+        return Ok(Value::Bool(b.is_true()));
+    }
+    if value.is_instance_of::<PyInt>() {
+        if let Ok(i) = value.extract::<i64>() {
+            return Ok(Value::from(i));
+        }
+    }
+    if let Ok(s) = value.cast::<PyString>() {
+        return Ok(Value::String(s.to_cow()?.into_owned()));
+    }
+    if let Ok(m) = value.cast::<PyMapping>() {
+        let mut map = serde_json::Map::new();
+        for item in m.items()?.iter() {
+            let (k, v): (String, Bound<'_, PyAny>) = item.extract()?;
+            map.insert(k, py_to_json(&v)?);
+        }
+        return Ok(Value::Object(map));
+    }
+    if value.is_instance_of::<PyList>() || value.is_instance_of::<PyTuple>() {
+        let items: PyResult<Vec<Value>> = value.try_iter()?.map(|v| py_to_json(&v?)).collect();
+        return Ok(Value::Array(items?));
+    }
+    let v: f64 = value.extract().map_err(|_| {
+        PyTypeError::new_err(format!(
+            "cannot read {} as a parameter value",
+            value.repr().map_or_else(|_| "?".into(), |r| r.to_string())
+        ))
+    })?;
+    Ok(serde_json::Number::from_f64(v).map_or(Value::Null, Value::Number))
+}

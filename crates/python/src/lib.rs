@@ -1,0 +1,175 @@
+//! `tddob._tddob`, the native half of the Python package `tddob` (PyO3 + numpy).
+//!
+//! Everything long (a run, a study, an analysis, building an arm) runs on a worker thread with
+//! the GIL released; the calling thread polls Python's signal handlers every
+//! [`POLL`] so Ctrl-C stops the work at the next control sample and raises
+//! `KeyboardInterrupt`. No panic crosses into Python: it becomes `tddob.InternalError`.
+
+use std::panic::AssertUnwindSafe;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+use pyo3::exceptions::{PyKeyboardInterrupt, PyOSError, PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+
+mod control;
+mod convert;
+mod experiment;
+mod studies;
+
+pub(crate) use tddob_lab::Error;
+
+pyo3::create_exception!(
+    tddob,
+    SceneError,
+    PyValueError,
+    "A scene (or an override, or a file it names) is malformed, out of range or unreadable. \
+     The message is the CLI's one line: `FILE: FIELD: what is wrong`."
+);
+pyo3::create_exception!(
+    tddob,
+    DivergedError,
+    PyRuntimeError,
+    "The simulation left its bounds. Attributes: `trajectory` (the rows up to the \
+     divergence, as `Run.trajectory`), `metrics` (dict, or None), `time` (s), `warnings`."
+);
+pyo3::create_exception!(
+    tddob,
+    OutputError,
+    PyOSError,
+    "An output folder or file could not be written."
+);
+pyo3::create_exception!(
+    tddob,
+    InternalError,
+    PyRuntimeError,
+    "A bug: the input reached a case tddob does not check yet (a Rust panic, caught)."
+);
+
+/// How often a waiting call looks at Python's signal handlers.
+const POLL: Duration = Duration::from_millis(20);
+
+/// Stack of the worker thread (the CLI runs on the 8 MiB main thread).
+const WORKER_STACK: usize = 64 << 20;
+
+/// The Python exception for a lab or runner error, with its one-line message.
+pub(crate) fn error(e: &Error) -> PyErr {
+    let message = e.to_string();
+    match e {
+        Error::Scene { .. } | Error::Usage(_) | Error::Robot(_) => SceneError::new_err(message),
+        // Reading the scene is input; writing an output folder is output.
+        Error::Io { message: m, .. } if m.starts_with("cannot read") => {
+            SceneError::new_err(message)
+        }
+        Error::Io { .. } | Error::Recording { .. } => OutputError::new_err(message),
+        Error::Diverged { .. } => DivergedError::new_err(message),
+        Error::Interrupted { .. } => PyKeyboardInterrupt::new_err(message),
+    }
+}
+
+/// The text of a panic payload.
+fn panic_text(payload: &(dyn std::any::Any + Send)) -> String {
+    payload
+        .downcast_ref::<&str>()
+        .map(|s| s.to_string())
+        .or_else(|| payload.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "unknown cause".into())
+}
+
+fn internal(payload: &(dyn std::any::Any + Send)) -> PyErr {
+    InternalError::new_err(format!(
+        "internal error ({}); the input reached a case tddob does not check yet: please report it with the scene",
+        panic_text(payload)
+    ))
+}
+
+/// Runs `f` with the GIL held, a panic turned into `InternalError` (for the short calls).
+pub(crate) fn guarded<T>(f: impl FnOnce() -> PyResult<T>) -> PyResult<T> {
+    match std::panic::catch_unwind(AssertUnwindSafe(f)) {
+        Ok(r) => r,
+        Err(payload) => Err(internal(payload.as_ref())),
+    }
+}
+
+/// Runs `work` on a worker thread with the GIL released. `work` gets a stop flag that is set,
+/// together with the lab's global `INTERRUPT` (which the runner's loops read), when a Python
+/// signal handler raises (Ctrl-C: `KeyboardInterrupt`); `INTERRUPT` is cleared again once the
+/// work has returned. Then that exception is raised, whatever the work returned. A panic in
+/// the work is `InternalError`.
+pub(crate) fn detached<T, F>(py: Python<'_>, work: F) -> PyResult<T>
+where
+    T: Send,
+    F: FnOnce(&AtomicBool) -> T + Send,
+{
+    let stop = AtomicBool::new(false);
+    let (result, signal) = py.detach(|| {
+        std::thread::scope(|scope| {
+            let (done, finished) = std::sync::mpsc::channel::<()>();
+            let stop = &stop;
+            let spawned = std::thread::Builder::new()
+                .name("tddob-worker".into())
+                .stack_size(WORKER_STACK)
+                .spawn_scoped(scope, move || {
+                    let r = std::panic::catch_unwind(AssertUnwindSafe(|| work(stop)));
+                    let _ = done.send(());
+                    r
+                });
+            let handle = match spawned {
+                Ok(h) => h,
+                Err(e) => {
+                    return (
+                        Err(PyRuntimeError::new_err(format!(
+                            "cannot start a worker thread: {e}"
+                        ))),
+                        None,
+                    )
+                }
+            };
+            let mut signal: Option<PyErr> = None;
+            while let Err(std::sync::mpsc::RecvTimeoutError::Timeout) = finished.recv_timeout(POLL)
+            {
+                if signal.is_none() {
+                    if let Err(e) = Python::attach(|py| py.check_signals()) {
+                        signal = Some(e);
+                        stop.store(true, Ordering::SeqCst);
+                        tddob_lab::experiment::INTERRUPT.store(true, Ordering::SeqCst);
+                    }
+                }
+            }
+            let result = match handle.join() {
+                Ok(Ok(value)) => Ok(value),
+                Ok(Err(payload)) | Err(payload) => Err(internal(payload.as_ref())),
+            };
+            if signal.is_some() {
+                tddob_lab::experiment::INTERRUPT.store(false, Ordering::SeqCst);
+            }
+            (result, signal)
+        })
+    });
+    match signal {
+        Some(e) => Err(e),
+        None => result,
+    }
+}
+
+/// Robot-arm disturbance experiments (time-delayed disturbance observers), from Rust.
+#[pymodule]
+fn _tddob(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    let py = m.py();
+    m.add("SceneError", py.get_type::<SceneError>())?;
+    m.add("DivergedError", py.get_type::<DivergedError>())?;
+    m.add("OutputError", py.get_type::<OutputError>())?;
+    m.add("InternalError", py.get_type::<InternalError>())?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add_function(wrap_pyfunction!(studies::run_scene, m)?)?;
+    m.add_function(wrap_pyfunction!(studies::compare, m)?)?;
+    m.add_function(wrap_pyfunction!(studies::sweep, m)?)?;
+    m.add_function(wrap_pyfunction!(studies::analyze, m)?)?;
+    m.add_function(wrap_pyfunction!(studies::inspect, m)?)?;
+    m.add_function(wrap_pyfunction!(studies::csv_header, m)?)?;
+    m.add_function(wrap_pyfunction!(studies::signals, m)?)?;
+    m.add_class::<experiment::Experiment>()?;
+    m.add_class::<control::Controller>()?;
+    m.add_class::<control::Estimator>()?;
+    Ok(())
+}

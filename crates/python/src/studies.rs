@@ -1,0 +1,434 @@
+//! Whole runs and studies: `run`, `compare`, `sweep`, `analyze`, `inspect`.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use numpy::PyArray2;
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList, PyMapping, PyString};
+
+use tddob::recording::Viewer;
+use tddob::RunOptions;
+use tddob_lab::experiment::Outcome;
+use tddob_lab::metrics::{Metrics, MetricsSink};
+use tddob_lab::{analysis, scene, Error};
+
+use crate::convert::{array, grid_values, overrides, to_py, Trajectory};
+use crate::{detached, error, DivergedError};
+
+/// A folder of our own under the system's temporary folder, removed on drop.
+pub(crate) struct TempDir(PathBuf);
+
+impl TempDir {
+    pub fn new(kind: &str) -> Result<Self, Error> {
+        use std::sync::atomic::{AtomicU64, Ordering};
+        static NEXT: AtomicU64 = AtomicU64::new(0);
+        let n = NEXT.fetch_add(1, Ordering::Relaxed);
+        let nanos = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.subsec_nanos());
+        let path = std::env::temp_dir().join(format!(
+            "tddob-python-{kind}-{}-{n}-{nanos}",
+            std::process::id()
+        ));
+        std::fs::create_dir_all(&path).map_err(|e| Error::io(&path, e))?;
+        Ok(TempDir(path))
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+/// What a finished (or diverged) run hands to Python.
+struct Finished {
+    trajectory: Trajectory,
+    metrics: Metrics,
+    outcome: Outcome,
+    out: Option<PathBuf>,
+}
+
+/// The header of a written `trajectory.csv`: exactly the CLI's column names.
+fn written_header(path: &Path) -> Result<Vec<String>, Error> {
+    let mut reader = csv::Reader::from_path(path).map_err(|e| Error::io(path, e))?;
+    let header = reader.headers().map_err(|e| Error::io(path, e))?;
+    Ok(header.iter().map(str::to_string).collect())
+}
+
+fn run_in_memory(path: &Path, overrides: &[String]) -> Result<Finished, Error> {
+    let loaded = scene::load(path, overrides)?;
+    let (experiment, mut plant) = tddob_lab::build(&loaded)?;
+    let forecast = analysis::forecast(&experiment);
+    let mut trajectory = Trajectory::new(tddob::trajectory::header(&experiment.joints));
+    let mut metrics = MetricsSink::new();
+    let outcome = tddob_lab::run(
+        &experiment,
+        plant.as_mut(),
+        &mut [&mut trajectory, &mut metrics],
+    )?;
+    let metrics = metrics.metrics(&experiment, &forecast, &outcome, &[]);
+    Ok(Finished {
+        trajectory,
+        metrics,
+        outcome,
+        out: None,
+    })
+}
+
+fn run_to_folder(
+    path: &Path,
+    overrides: Vec<String>,
+    out: PathBuf,
+    recording: bool,
+) -> Result<Finished, Error> {
+    let options = RunOptions {
+        overrides,
+        out: out.clone(),
+        recording,
+        viewer: Viewer::None,
+    };
+    let mut trajectory = Trajectory::default();
+    let (metrics, outcome) = tddob::run_scene_with_sink(path, &options, &mut trajectory)?;
+    trajectory.header = written_header(&out.join(tddob::output::TRAJECTORY))?;
+    trajectory
+        .columns
+        .resize_with(trajectory.header.len(), Vec::new);
+    Ok(Finished {
+        trajectory,
+        metrics,
+        outcome,
+        out: Some(out),
+    })
+}
+
+/// `DivergedError` with the partial run attached.
+pub(crate) fn diverged(
+    py: Python<'_>,
+    scene: &Path,
+    (time, message): (f64, String),
+    trajectory: Bound<'_, PyDict>,
+    metrics: Option<Bound<'_, PyAny>>,
+    warnings: Vec<String>,
+) -> PyErr {
+    let text = Error::Diverged {
+        scene: scene.to_path_buf(),
+        time,
+        message,
+    }
+    .to_string();
+    let err = DivergedError::new_err(text);
+    let value = err.value(py);
+    let attached = (|| -> PyResult<()> {
+        value.setattr("trajectory", trajectory)?;
+        value.setattr("metrics", metrics)?;
+        value.setattr("time", time)?;
+        value.setattr("warnings", warnings)?;
+        Ok(())
+    })();
+    match attached {
+        Ok(()) => err,
+        Err(e) => e,
+    }
+}
+
+/// Runs a scene: `{"trajectory", "metrics", "warnings", "out"}` (the Python `run` wraps it).
+#[pyfunction]
+#[pyo3(name = "_run", signature = (scene, set=None, out=None, recording=false))]
+pub fn run_scene<'py>(
+    py: Python<'py>,
+    scene: PathBuf,
+    set: Option<&Bound<'py, PyAny>>,
+    out: Option<PathBuf>,
+    recording: bool,
+) -> PyResult<Bound<'py, PyDict>> {
+    let overrides = overrides(set)?;
+    if recording && out.is_none() {
+        return Err(PyValueError::new_err(
+            "recording=True writes recording.rrd and needs out=FOLDER",
+        ));
+    }
+    let path = scene.clone();
+    let finished = detached(py, move |_| match out {
+        None => run_in_memory(&path, &overrides),
+        Some(out) => run_to_folder(&path, overrides, out, recording),
+    })?
+    .map_err(|e| error(&e))?;
+    let Finished {
+        trajectory,
+        metrics,
+        outcome,
+        out,
+    } = finished;
+    if let Some(time) = outcome.interrupted {
+        return Err(error(&Error::Interrupted { scene, time }));
+    }
+    let trajectory = trajectory.to_dict(py)?;
+    let metrics_py = to_py(py, &metrics)?;
+    if let Some(divergence) = outcome.divergence {
+        return Err(diverged(
+            py,
+            &scene,
+            divergence,
+            trajectory,
+            Some(metrics_py),
+            metrics.warnings.clone(),
+        ));
+    }
+    let result = PyDict::new(py);
+    result.set_item("trajectory", trajectory)?;
+    result.set_item("metrics", metrics_py)?;
+    result.set_item("warnings", metrics.warnings.clone())?;
+    result.set_item("out", out)?;
+    Ok(result)
+}
+
+/// One scene under several controller variants: `{variant: metrics dict, or None if it
+/// diverged}`, in the order given. Without `out` the runs go to a temporary folder that is
+/// removed afterwards.
+#[pyfunction]
+#[pyo3(signature = (scene, controllers, set=None, out=None, recording=false))]
+pub fn compare<'py>(
+    py: Python<'py>,
+    scene: PathBuf,
+    controllers: &Bound<'py, PyAny>,
+    set: Option<&Bound<'py, PyAny>>,
+    out: Option<PathBuf>,
+    recording: bool,
+) -> PyResult<Bound<'py, PyDict>> {
+    let overrides = overrides(set)?;
+    let controllers: Vec<String> = if let Ok(s) = controllers.cast::<PyString>() {
+        s.to_cow()?
+            .split(',')
+            .map(|c| c.trim().to_string())
+            .filter(|c| !c.is_empty())
+            .collect()
+    } else {
+        controllers.extract()?
+    };
+    let entries = detached(py, move |_| -> Result<_, Error> {
+        let temp;
+        let folder = match &out {
+            Some(o) => o.clone(),
+            None => {
+                temp = TempDir::new("compare")?;
+                temp.path().join("compare")
+            }
+        };
+        tddob::compare::run(&scene, &controllers, &overrides, &folder, recording)
+    })?
+    .map_err(|e| error(&e))?;
+    let result = PyDict::new(py);
+    for entry in entries {
+        let metrics = entry.metrics.as_ref().map(|m| to_py(py, m)).transpose()?;
+        result.set_item(entry.controller, metrics)?;
+    }
+    Ok(result)
+}
+
+/// A scene over a grid of overrides, in parallel on `jobs` threads: one dict per run as in
+/// `summary.json`'s `runs` (`run`, `values`, `diverged`, `max_abs_error`, `rms_error`,
+/// `metrics` flattened).
+#[pyfunction]
+#[pyo3(signature = (scene, grid, set=None, jobs=None, out=None, shard=None))]
+pub fn sweep<'py>(
+    py: Python<'py>,
+    scene: PathBuf,
+    grid: &Bound<'py, PyAny>,
+    set: Option<&Bound<'py, PyAny>>,
+    jobs: Option<usize>,
+    out: Option<PathBuf>,
+    shard: Option<(usize, usize)>,
+) -> PyResult<Bound<'py, PyList>> {
+    let overrides = overrides(set)?;
+    let mut axes = Vec::new();
+    let grid = grid.cast::<PyMapping>().map_err(|_| {
+        PyValueError::new_err(
+            "grid: give a dict {key: [values]}, e.g. {\"controller.kp\": [50, 100]}",
+        )
+    })?;
+    for item in grid.items()?.iter() {
+        let (key, values): (String, Bound<'py, PyAny>) = item.extract()?;
+        let values = grid_values(&values)?;
+        if key.trim().is_empty() || values.is_empty() {
+            return Err(error(&Error::Usage(format!(
+                "--grid {key}=: needs a key and at least one value"
+            ))));
+        }
+        axes.push(tddob::sweep::Axis {
+            key: key.trim().to_string(),
+            values,
+        });
+    }
+    if let Some((i, n)) = shard {
+        if n == 0 || i >= n {
+            return Err(error(&Error::Usage(format!(
+                "--shard {i}/{n}: expected i/n with 0 <= i < n, e.g. 0/4"
+            ))));
+        }
+    }
+    let jobs = match jobs {
+        Some(0) => return Err(error(&Error::Usage("-j: must be at least 1".into()))),
+        Some(n) => n,
+        None => std::thread::available_parallelism().map_or(1, |n| n.get()),
+    };
+    let rows = detached(py, move |_| -> Result<_, Error> {
+        let temp;
+        let folder = match &out {
+            Some(o) => o.clone(),
+            None => {
+                temp = TempDir::new("sweep")?;
+                temp.path().join("sweep")
+            }
+        };
+        tddob::sweep::run(&tddob::sweep::SweepOptions {
+            scene,
+            grid: axes,
+            overrides,
+            jobs,
+            shard,
+            out: folder,
+        })
+    })?
+    .map_err(|e| error(&e))?;
+    let list = PyList::empty(py);
+    for row in &rows {
+        list.append(to_py(py, row)?)?;
+    }
+    Ok(list)
+}
+
+/// The analysis of a scene, as `tddob analyze --json` prints it.
+#[pyfunction]
+#[pyo3(signature = (scene, set=None, samples=20))]
+pub fn analyze<'py>(
+    py: Python<'py>,
+    scene: PathBuf,
+    set: Option<&Bound<'py, PyAny>>,
+    samples: usize,
+) -> PyResult<Bound<'py, PyAny>> {
+    let overrides = overrides(set)?;
+    if samples > 1000 {
+        return Err(error(&Error::Usage(format!(
+            "--samples {samples}: at most 1000 configurations"
+        ))));
+    }
+    let report = detached(py, move |_| -> Result<_, Error> {
+        let loaded = scene::load(&scene, &overrides)?;
+        let (experiment, _plant) = tddob_lab::build(&loaded)?;
+        Ok(analysis::analyze(&experiment, samples.max(1)))
+    })?
+    .map_err(|e| error(&e))?;
+    to_py(py, &report)
+}
+
+/// `--lock` entries from a dict `{joint: value}` or `"JOINT=VALUE"` strings.
+fn locks(lock: Option<&Bound<'_, PyAny>>) -> PyResult<Vec<String>> {
+    let Some(lock) = lock.filter(|l| !l.is_none()) else {
+        return Ok(Vec::new());
+    };
+    if let Ok(m) = lock.cast::<PyMapping>() {
+        let mut out = Vec::new();
+        for item in m.items()?.iter() {
+            let (k, v): (String, f64) = item.extract()?;
+            out.push(format!("{k}={v:?}"));
+        }
+        return Ok(out);
+    }
+    lock.extract()
+}
+
+/// The URDF model as the simulator sees it (`tddob inspect --json`), with the dynamic terms
+/// also as numpy arrays: `M` (n×n), `g`, `c` = C(q,q̇)q̇ and `free_acceleration`.
+#[pyfunction]
+#[pyo3(signature = (urdf, q=None, qd=None, package_paths=Vec::new(), lock=None, inertia_repair="degenerate", inertia_floor=tddob_sim::robot::inertia::DEFAULT_INERTIA_FLOOR))]
+#[allow(clippy::too_many_arguments)]
+pub fn inspect<'py>(
+    py: Python<'py>,
+    urdf: PathBuf,
+    q: Option<&Bound<'py, PyAny>>,
+    qd: Option<&Bound<'py, PyAny>>,
+    package_paths: Vec<PathBuf>,
+    lock: Option<&Bound<'py, PyAny>>,
+    inertia_repair: &str,
+    inertia_floor: f64,
+) -> PyResult<Bound<'py, PyDict>> {
+    let q = q
+        .map(|v| crate::convert::vector(v, 0, "q"))
+        .transpose()?
+        .unwrap_or_default();
+    let qd = qd
+        .map(|v| crate::convert::vector(v, 0, "qd"))
+        .transpose()?
+        .unwrap_or_default();
+    let locked = locks(lock)?;
+    if !(inertia_floor > 0.0 && inertia_floor < 1.0) {
+        return Err(error(&Error::Usage(format!(
+            "--inertia-floor {inertia_floor}: must be > 0 and < 1"
+        ))));
+    }
+    let repair: tddob_sim::robot::InertiaRepair = serde::Deserialize::deserialize(
+        serde::de::value::StrDeserializer::<serde::de::value::Error>::new(inertia_repair),
+    )
+    .map_err(|_| {
+        error(&Error::Usage(format!(
+            "--inertia-repair `{inertia_repair}`: expected off, degenerate or all"
+        )))
+    })?;
+    let policy = tddob_sim::robot::InertiaPolicy {
+        repair,
+        floor: inertia_floor,
+    };
+    let report = detached(py, move |_| {
+        tddob::inspect::inspect(&urdf, &package_paths, &locked, &q, &qd, policy)
+    })?
+    .map_err(|e| error(&e))?;
+    let dict = to_py(py, &report)?.cast_into::<PyDict>()?;
+    let m = PyArray2::from_vec2(py, &report.mass_matrix)
+        .map_err(|e| PyValueError::new_err(e.to_string()))?;
+    dict.set_item("mass_matrix", &m)?;
+    dict.set_item("M", m)?;
+    let g = array(py, report.gravity_torque.clone());
+    dict.set_item("gravity_torque", &g)?;
+    dict.set_item("g", g)?;
+    let c = array(py, report.coriolis_torque.clone());
+    dict.set_item("coriolis_torque", &c)?;
+    dict.set_item("c", c)?;
+    dict.set_item(
+        "free_acceleration",
+        array(py, report.free_acceleration.clone()),
+    )?;
+    dict.set_item("q", array(py, report.q.clone()))?;
+    dict.set_item("qd", array(py, report.qd.clone()))?;
+    Ok(dict)
+}
+
+/// The column names of `trajectory.csv` for these joints: `t`, then `<signal>.<joint>`.
+#[pyfunction]
+pub fn csv_header(joints: Vec<String>) -> Vec<String> {
+    tddob::trajectory::header(&joints)
+}
+
+/// The per-joint signals: `{name: {"unit", "meaning", "csv"}}` in column order.
+#[pyfunction]
+pub fn signals(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
+    let dict = PyDict::new(py);
+    for s in tddob_lab::signals::SIGNALS.iter() {
+        let mut entry = BTreeMap::new();
+        entry.insert("unit", s.unit.to_string());
+        entry.insert("meaning", s.meaning.to_string());
+        let d = PyDict::new(py);
+        for (k, v) in entry {
+            d.set_item(k, v)?;
+        }
+        d.set_item("csv", s.csv)?;
+        dict.set_item(s.name, d)?;
+    }
+    Ok(dict)
+}
