@@ -51,3 +51,11 @@ pub fn wait_for_file(dir: &Path, name: &str, min_bytes: u64) {
         std::thread::sleep(std::time::Duration::from_millis(20));
     }
 }
+
+/// A finished command's stdout and stderr as text.
+pub fn text(o: &std::process::Output) -> (String, String) {
+    (
+        String::from_utf8_lossy(&o.stdout).into_owned(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}

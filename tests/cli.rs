@@ -1,7 +1,7 @@
 //! The `tddob` binary end to end: outputs of a run, and clear errors on bad input.
 
 #[path = "binary.rs"]
-#[allow(dead_code)] // shared with headless.rs, which also waits on runs
+#[allow(dead_code)] // shared by the CLI test files
 mod binary;
 
 use binary::{root, scratch, tddob};
