@@ -389,15 +389,11 @@ fn bad_urdfs_give_clear_errors() {
             && missing.to_string().contains("no/such/robot.urdf")
     );
 
+    // A missing mesh is an error only when a run needs it: tests/loading.rs.
     let malformed = load_error("malformed.urdf", "<robot name=\"x\"><link name=\"a\">");
     assert!(matches!(malformed, RobotError::Parse { .. }), "{malformed}");
 
     let cases = [
-        (
-            "mesh.urdf",
-            r#"<robot name="x"><link name="a"><collision><geometry><mesh filename="package://nowhere/m.stl"/></geometry></collision></link></robot>"#.to_string(),
-            "package://nowhere/m.stl",
-        ),
         (
             "massless.urdf",
             r#"<robot name="x"><link name="a"/><link name="b"/><joint name="j" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>"#.to_string(),

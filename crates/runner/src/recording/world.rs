@@ -38,8 +38,15 @@ fn link_entity(root: &str, link: &str) -> String {
     format!("{root}/arm/{link}")
 }
 
-/// Logs one geometry as static data on `entity`.
+/// Logs one geometry as static data on `entity`; a mesh the loader did not find is drawn as
+/// nothing (the loader's warning says so).
 fn log_shape(rec: &RecordingStream, entity: &str, shape: &Shape) -> Result<(), String> {
+    if let Geometry::Mesh {
+        missing: Some(_), ..
+    } = &shape.geometry
+    {
+        return Ok(());
+    }
     let scale = match &shape.geometry {
         Geometry::Mesh { scale, .. } if *scale != Vector3::new(1.0, 1.0, 1.0) => Some(scale),
         _ => None,

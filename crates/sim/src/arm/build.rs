@@ -5,7 +5,7 @@ use nalgebra::{SymmetricEigen, Vector3};
 use rapier3d_f64::prelude::*;
 
 use super::{pose, scaled, vector, Arm, ArmOptions, Dof, ARM_GROUPS};
-use crate::robot::{Geometry, Inertial, JointKind, RobotModel};
+use crate::robot::{Geometry, Inertial, JointKind, RobotError, RobotModel};
 use crate::SimError;
 
 /// Mass properties with principal axes computed robustly: the tensor is scaled to O(1) before
@@ -57,53 +57,196 @@ fn farthest_points(points: &[Vector], cap: usize) -> Vec<Vector> {
     chosen
 }
 
-/// A collider for `geometry`; a mesh becomes its convex hull, reduced to at most
-/// `hull_vertex_cap` vertices when one is set.
+/// A mesh with at most this many vertices as stored (an STL repeats each vertex about six
+/// times) is hulled from them as they are. A bigger one is hulled from its distinct vertices,
+/// and when more than this many are distinct, from one vertex per cell of the coarsest grid
+/// that keeps at most this many (so the hull is at most a cell diagonal inside the exact one,
+/// and a warning gives that distance). Measured on the 2-core machine (parry 0.31, dev profile):
+/// a smooth sphere whose every vertex is on the hull, the worst case, takes 4.0 s from 480 000
+/// stored (80 000 distinct) vertices, 0.70 s from the distinct ones, and about 0.1 s from
+/// 20 000; the shipped Panda and UR5 meshes have at most 900, so their hulls are unchanged.
+pub const HULL_INPUT_POINTS: usize = 20_000;
+
+/// A mesh collider as built, shared by every link that uses the same file at the same scale.
+#[derive(Clone)]
+struct Hull {
+    collider: ColliderBuilder,
+    /// Set when the hull was computed from a grid's cells: the warning.
+    reduced: Option<String>,
+}
+
+/// Mesh hulls computed during one build, by file and scale: a mesh used by many
+/// links is read and hulled once.
+#[derive(Default)]
+pub(super) struct HullCache {
+    hulls: std::collections::HashMap<(std::path::PathBuf, [u64; 3]), Result<Hull, String>>,
+    /// How many hulls were computed (not taken from the cache).
+    pub computed: usize,
+}
+
+/// The distinct points, in the order they first appear.
+fn distinct(points: &[Vector]) -> Vec<Vector> {
+    let mut seen = std::collections::HashSet::with_capacity(points.len());
+    points
+        .iter()
+        .filter(|p| seen.insert([p.x.to_bits(), p.y.to_bits(), p.z.to_bits()]))
+        .copied()
+        .collect()
+}
+
+/// At most `cap` of `points` (`cap >= 8`): on the coarsest cubic grid over their bounding box
+/// that has at most `cap` occupied cells (tried from 1024 cells along the longest side,
+/// shrinking), the point of each cell farthest from the box's centre, in the order the cells
+/// are first met. Returns them and the cell diagonal.
+fn grid_reduced(points: &[Vector], cap: usize) -> (Vec<Vector>, f64) {
+    let (lo, hi) = points.iter().fold(
+        (
+            Vector::splat(f64::INFINITY),
+            Vector::splat(f64::NEG_INFINITY),
+        ),
+        |(lo, hi), p| (lo.min(*p), hi.max(*p)),
+    );
+    let centre = (lo + hi) * 0.5;
+    let side = (hi - lo).max_element().max(f64::MIN_POSITIVE);
+    let mut cells_per_side = 1024.0_f64;
+    loop {
+        let cell = side / cells_per_side;
+        let mut index = std::collections::HashMap::new();
+        let mut chosen: Vec<Vector> = Vec::new();
+        for p in points {
+            let key = ((*p - lo) / cell).floor();
+            let key = [key.x as i64, key.y as i64, key.z as i64];
+            match index.entry(key) {
+                std::collections::hash_map::Entry::Vacant(e) => {
+                    e.insert(chosen.len());
+                    chosen.push(*p);
+                }
+                std::collections::hash_map::Entry::Occupied(e) => {
+                    let kept = &mut chosen[*e.get()];
+                    if (*p - centre).length() > (*kept - centre).length() {
+                        *kept = *p;
+                    }
+                }
+            }
+        }
+        if chosen.len() <= cap || cells_per_side <= 1.0 {
+            return (chosen, cell * 3f64.sqrt());
+        }
+        // Occupied cells of a surface grow as the square of the resolution.
+        let shrink = (cap as f64 / chosen.len() as f64).sqrt() * 0.95;
+        cells_per_side = (cells_per_side * shrink).floor().max(1.0);
+    }
+}
+
+/// The convex hull collider of a mesh file, bounded in cost by [`HULL_INPUT_POINTS`], reduced
+/// to at most `hull_vertex_cap` vertices when one is set.
+fn mesh_hull(
+    path: &std::path::Path,
+    scale: &Vector3<f64>,
+    hull_vertex_cap: Option<usize>,
+) -> Result<Hull, String> {
+    let scene = mesh_loader::Loader::default()
+        .load(path)
+        .map_err(|e| format!("{}: cannot load mesh: {e}", path.display()))?;
+    let mut points: Vec<Vector> = scene
+        .meshes
+        .iter()
+        .flat_map(|m| m.vertices.iter())
+        .map(|v| {
+            Vector::new(
+                f64::from(v[0]) * scale.x,
+                f64::from(v[1]) * scale.y,
+                f64::from(v[2]) * scale.z,
+            )
+        })
+        .collect();
+    let mut reduced = None;
+    if points.len() > HULL_INPUT_POINTS {
+        points = distinct(&points);
+        if points.len() > HULL_INPUT_POINTS {
+            let (kept, diagonal) = grid_reduced(&points, HULL_INPUT_POINTS);
+            reduced = Some(format!(
+                "{}: {} distinct vertices, hulled from {} of them (one per grid cell): the hull lies within {diagonal:.3e} m inside the exact one",
+                path.display(),
+                points.len(),
+                kept.len()
+            ));
+            points = kept;
+        }
+    }
+    let hull = ColliderBuilder::convex_hull(&points)
+        .ok_or_else(|| format!("{}: mesh has no convex hull", path.display()))?;
+    let vertices: Vec<Vector> = hull
+        .shape
+        .as_convex_polyhedron()
+        .map_or_else(Vec::new, |p| p.points().to_vec());
+    let collider = match hull_vertex_cap {
+        Some(cap) if vertices.len() > cap => {
+            ColliderBuilder::convex_hull(&farthest_points(&vertices, cap))
+                .ok_or_else(|| format!("{}: mesh has no convex hull", path.display()))?
+        }
+        _ => hull,
+    };
+    Ok(Hull { collider, reduced })
+}
+
+impl HullCache {
+    /// The hull of a mesh, computed on first use.
+    fn get(
+        &mut self,
+        path: &std::path::Path,
+        scale: &Vector3<f64>,
+        hull_vertex_cap: Option<usize>,
+    ) -> Result<Hull, String> {
+        let key = (
+            path.to_path_buf(),
+            [scale.x.to_bits(), scale.y.to_bits(), scale.z.to_bits()],
+        );
+        if let Some(hull) = self.hulls.get(&key) {
+            return hull.clone();
+        }
+        self.computed += 1;
+        let hull = mesh_hull(path, scale, hull_vertex_cap);
+        self.hulls.insert(key, hull.clone());
+        hull
+    }
+}
+
+/// A collider for `geometry`; a mesh becomes its convex hull (see [`mesh_hull`]), from `cache`.
+/// `Ok` also carries a hull's reduction warning the first time it is computed.
 fn collider(
     geometry: &Geometry,
     hull_vertex_cap: Option<usize>,
-) -> Result<ColliderBuilder, String> {
+    cache: &mut HullCache,
+) -> Result<(ColliderBuilder, Option<String>), String> {
     Ok(match geometry {
-        Geometry::Box { size } => ColliderBuilder::cuboid(size.x / 2.0, size.y / 2.0, size.z / 2.0),
-        Geometry::Sphere { radius } => ColliderBuilder::ball(*radius),
+        Geometry::Box { size } => (
+            ColliderBuilder::cuboid(size.x / 2.0, size.y / 2.0, size.z / 2.0),
+            None,
+        ),
+        Geometry::Sphere { radius } => (ColliderBuilder::ball(*radius), None),
         Geometry::Cylinder { radius, length } => {
             // URDF cylinders lie along z, Rapier's along y.
-            ColliderBuilder::cylinder(length / 2.0, *radius).rotation(Vector::new(
-                std::f64::consts::FRAC_PI_2,
-                0.0,
-                0.0,
-            ))
+            (
+                ColliderBuilder::cylinder(length / 2.0, *radius).rotation(Vector::new(
+                    std::f64::consts::FRAC_PI_2,
+                    0.0,
+                    0.0,
+                )),
+                None,
+            )
         }
-        Geometry::Capsule { radius, length } => ColliderBuilder::capsule_z(length / 2.0, *radius),
-        Geometry::Mesh { path, scale } => {
-            let scene = mesh_loader::Loader::default()
-                .load(path)
-                .map_err(|e| format!("{}: cannot load mesh: {e}", path.display()))?;
-            let points: Vec<Vector> = scene
-                .meshes
-                .iter()
-                .flat_map(|m| m.vertices.iter())
-                .map(|v| {
-                    Vector::new(
-                        f64::from(v[0]) * scale.x,
-                        f64::from(v[1]) * scale.y,
-                        f64::from(v[2]) * scale.z,
-                    )
-                })
-                .collect();
-            let hull = ColliderBuilder::convex_hull(&points)
-                .ok_or_else(|| format!("{}: mesh has no convex hull", path.display()))?;
-            let vertices: Vec<Vector> = hull
-                .shape
-                .as_convex_polyhedron()
-                .map_or_else(Vec::new, |p| p.points().to_vec());
-            match hull_vertex_cap {
-                Some(cap) if vertices.len() > cap => {
-                    ColliderBuilder::convex_hull(&farthest_points(&vertices, cap))
-                        .ok_or_else(|| format!("{}: mesh has no convex hull", path.display()))?
-                }
-                _ => hull,
-            }
+        Geometry::Capsule { radius, length } => {
+            (ColliderBuilder::capsule_z(length / 2.0, *radius), None)
+        }
+        Geometry::Mesh {
+            missing: Some(why), ..
+        } => return Err(why.clone()),
+        Geometry::Mesh { path, scale, .. } => {
+            let computed = cache.computed;
+            let hull = cache.get(path, scale, hull_vertex_cap)?;
+            let fresh = cache.computed > computed;
+            (hull.collider, hull.reduced.filter(|_| fresh))
         }
     })
 }
@@ -115,7 +258,7 @@ fn joint_frame_rotation(axis: &Vector3<f64>) -> Rotation {
 
 impl Arm {
     /// Builds the arm at q = 0 (locked joints at their lock position).
-    pub fn new(model: RobotModel, options: ArmOptions) -> Result<Self, SimError> {
+    pub fn new(mut model: RobotModel, options: ArmOptions) -> Result<Self, SimError> {
         let parameter = |field: &str, message: String| SimError::Parameter {
             field: field.to_string(),
             message,
@@ -141,7 +284,37 @@ impl Arm {
         world.integration_parameters.num_solver_iterations = options.solver_iterations;
         let zero = vec![0.0; model.dofs().count()];
         let poses = model.forward_kinematics(&zero);
+        if options.colliders {
+            let hulled: Vec<String> = model
+                .links
+                .iter()
+                .filter_map(|l| {
+                    let files: Vec<String> = l
+                        .collisions
+                        .iter()
+                        .filter_map(|c| match &c.geometry {
+                            Geometry::Mesh { path, .. } => Some(
+                                path.file_name()
+                                    .unwrap_or_default()
+                                    .to_string_lossy()
+                                    .into_owned(),
+                            ),
+                            _ => None,
+                        })
+                        .collect();
+                    (!files.is_empty()).then(|| format!("{} ({})", l.name, files.join(", ")))
+                })
+                .collect();
+            if !hulled.is_empty() {
+                model.warnings.push(format!(
+                    "collision meshes are simulated by their convex hulls: {}",
+                    hulled.join(", ")
+                ));
+            }
+        }
         let mut bodies = Vec::with_capacity(model.links.len());
+        let mut hulls = HullCache::default();
+        let mut reduced = Vec::new();
         for (i, link) in model.links.iter().enumerate() {
             let builder = if i == model.root {
                 RigidBodyBuilder::fixed()
@@ -155,8 +328,23 @@ impl Arm {
             let handle = world.bodies.insert(body);
             if options.colliders {
                 for (k, shape) in link.collisions.iter().enumerate() {
-                    let c = collider(&shape.geometry, options.hull_vertex_cap)
-                        .map_err(|m| parameter(&format!("link {} collision {k}", link.name), m))?
+                    let element = format!("link {} collision {k}", link.name);
+                    let (c, warning) =
+                        collider(&shape.geometry, options.hull_vertex_cap, &mut hulls).map_err(
+                            |message| match &shape.geometry {
+                                // A file the loader did not find: the URDF's error.
+                                Geometry::Mesh {
+                                    missing: Some(_), ..
+                                } => SimError::Robot(RobotError::Invalid {
+                                    path: model.source.clone(),
+                                    element: element.clone(),
+                                    message: message.clone(),
+                                }),
+                                _ => parameter(&element, message),
+                            },
+                        )?;
+                    reduced.extend(warning.map(|w| format!("{element}: {w}")));
+                    let c = c
                         .position(pose(&shape.origin))
                         .density(0.0)
                         .collision_groups(ARM_GROUPS)
@@ -168,6 +356,7 @@ impl Arm {
             }
             bodies.push(handle);
         }
+        model.warnings.extend(reduced);
         let handles = Self::insert_joints(&model, &mut world, &bodies)?;
         let handle = *handles
             .iter()
@@ -326,6 +515,53 @@ mod tests {
                 Vector::new(r * a.cos(), r * a.sin(), z)
             })
             .collect()
+    }
+
+    #[test]
+    fn a_mesh_is_hulled_once_per_file_and_scale() {
+        let cube =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/urdfs/cube.obj");
+        let mut cache = HullCache::default();
+        let one = Vector3::new(1.0, 1.0, 1.0);
+        for _ in 0..5 {
+            cache.get(&cube, &one, None).unwrap();
+        }
+        assert_eq!(cache.computed, 1);
+        let half = cache.get(&cube, &(one * 0.5), None).unwrap();
+        assert_eq!(cache.computed, 2);
+        let points = half
+            .collider
+            .shape
+            .as_convex_polyhedron()
+            .unwrap()
+            .points()
+            .len();
+        assert_eq!(points, 8);
+        let missing = cube.with_file_name("no_such_mesh.obj");
+        assert!(cache.get(&missing, &one, None).is_err());
+        assert!(cache.get(&missing, &one, None).is_err());
+        assert_eq!(cache.computed, 3, "a failure is remembered too");
+    }
+
+    #[test]
+    fn a_grid_keeps_at_most_the_cap_and_the_extremes_within_a_cell() {
+        let points: Vec<Vector> = sphere(50_000);
+        let (kept, diagonal) = grid_reduced(&points, 2_000);
+        assert!(kept.len() <= 2_000 && kept.len() > 500, "{}", kept.len());
+        assert!(kept.iter().all(|k| points.contains(k)));
+        assert!(diagonal < 0.25, "{diagonal}");
+        // Every point has a kept one within a cell diagonal (they share a cell).
+        let worst = points
+            .iter()
+            .step_by(97)
+            .map(|p| {
+                kept.iter()
+                    .map(|k| (*p - *k).length())
+                    .fold(f64::INFINITY, f64::min)
+            })
+            .fold(0.0, f64::max);
+        assert!(worst <= diagonal, "{worst} > {diagonal}");
+        assert_eq!(grid_reduced(&points, 2_000).0, kept, "deterministic");
     }
 
     #[test]

@@ -7,7 +7,7 @@
 use nalgebra::{Matrix3, SymmetricEigen, Vector3};
 
 /// The default floor: every principal moment is at least this fraction of the link's inertia
-/// scale (its largest principal moment, or `m·|c|²` for a point mass). Measured on a wrist that
+/// scale (its largest principal moment, or `m·L²` for a point mass, see [`check`]). Measured on a wrist that
 /// rolls a rod about its zero-moment axis (`tests/urdfs/roll_arm.urdf`, 1 kHz, PD, PD + g(q)
 /// and TD-DOB): with the moment at 0 every run diverges within 2 ms; from a floor of 1e-14 up
 /// every run holds, and the roll joint's round-off-driven error under PD falls as the floor
@@ -73,11 +73,20 @@ fn principal(inertia: &Matrix3<f64>) -> (Vector3<f64>, Matrix3<f64>) {
 
 /// Checks a link's inertia about its COM (`mass` kg, `com` m from the link origin) and returns
 /// the tensor the simulator should use when the policy changes it; `Err` says what is wrong.
+///
+/// The floor is `policy.floor` times the link's inertia scale: its largest principal moment,
+/// or, for a point mass (a zero tensor), `m·L²` with `L` the larger of `|com|` and `length`,
+/// the link's size (the loader passes the distance to its farthest child joint, or the arm's
+/// longest link for a last link). A body of mass `m` and size `L` has moments of order
+/// `m·L²/12 … m·L²/2`, so the floor stays the same small fraction of what a real link of that
+/// size would have; with `m·|com|²` alone a point mass at its own origin would get no floor at
+/// all and a singular `M(q)`.
 pub fn check(
     mass: f64,
     com: &Vector3<f64>,
     inertia: &Matrix3<f64>,
     policy: &InertiaPolicy,
+    length: f64,
 ) -> Result<Option<Repair>, String> {
     let (old, axes) = principal(inertia);
     let largest = old[2].abs();
@@ -105,11 +114,9 @@ pub fn check(
             new[1] += deficit / 2.0;
         }
     }
-    let scale = if new[2] > 0.0 {
-        new[2]
-    } else {
-        mass * com.norm_squared()
-    };
+    let point = new[2] <= 0.0;
+    let size = com.norm().max(length);
+    let scale = if point { mass * size * size } else { new[2] };
     let floor = policy.floor * scale;
     if new[0] < floor {
         if policy.repair == InertiaRepair::Off {
@@ -124,10 +131,18 @@ pub fn check(
         return Ok(None);
     }
     let repaired = axes * Matrix3::from_diagonal(&new) * axes.transpose();
+    let why = if point {
+        format!(
+            " (a point mass: the floor is {:e}·m·L², L = {size} m the farthest of its COM and child joints, or the arm's longest link)",
+            policy.floor
+        )
+    } else {
+        String::new()
+    };
     Ok(Some(Repair {
         inertia: repaired,
         message: format!(
-            "inertia principal moments {} kg·m² raised to {}",
+            "inertia principal moments {} kg·m² raised to {}{why}",
             moments(&old),
             moments(&new)
         ),
@@ -142,7 +157,7 @@ mod tests {
     fn a_legal_tensor_is_kept_as_it_is() {
         let i = Matrix3::from_diagonal(&Vector3::new(1.0, 2.0, 2.5));
         assert_eq!(
-            check(1.0, &Vector3::zeros(), &i, &InertiaPolicy::default()),
+            check(1.0, &Vector3::zeros(), &i, &InertiaPolicy::default(), 1.0),
             Ok(None)
         );
     }
@@ -150,7 +165,7 @@ mod tests {
     #[test]
     fn a_rod_gets_the_floor_on_its_axis_only() {
         let i = Matrix3::from_diagonal(&Vector3::new(0.1, 0.1, 0.0));
-        let r = check(1.0, &Vector3::zeros(), &i, &InertiaPolicy::default())
+        let r = check(1.0, &Vector3::zeros(), &i, &InertiaPolicy::default(), 1.0)
             .unwrap()
             .unwrap();
         assert!((r.inertia[(2, 2)] - 0.1 * DEFAULT_INERTIA_FLOOR).abs() < 1e-18);
@@ -161,18 +176,41 @@ mod tests {
     fn impossible_tensors_are_errors_unless_repair_is_all() {
         let i = Matrix3::from_diagonal(&Vector3::new(0.1, 0.1, 0.5));
         let com = Vector3::zeros();
-        assert!(check(1.0, &com, &i, &InertiaPolicy::default()).is_err());
+        assert!(check(1.0, &com, &i, &InertiaPolicy::default(), 1.0).is_err());
         let all = InertiaPolicy {
             repair: InertiaRepair::All,
             ..InertiaPolicy::default()
         };
-        let r = check(1.0, &com, &i, &all).unwrap().unwrap();
+        let r = check(1.0, &com, &i, &all, 1.0).unwrap().unwrap();
         let (m, _) = principal(&r.inertia);
         assert!(m[0] + m[1] >= m[2] - 1e-12, "{m}");
         let negative = Matrix3::from_diagonal(&Vector3::new(-0.48, 1.0, 1.0));
-        assert!(check(1.0, &com, &negative, &InertiaPolicy::default())
+        assert!(check(1.0, &com, &negative, &InertiaPolicy::default(), 1.0)
             .unwrap_err()
             .contains("positive semi-definite"));
+    }
+
+    #[test]
+    fn a_point_mass_at_its_origin_gets_a_floor_from_its_size() {
+        let zero = Matrix3::zeros();
+        let r = check(
+            2.0,
+            &Vector3::zeros(),
+            &zero,
+            &InertiaPolicy::default(),
+            0.3,
+        )
+        .unwrap()
+        .unwrap();
+        let floor = DEFAULT_INERTIA_FLOOR * 2.0 * 0.09;
+        assert!((r.inertia - Matrix3::identity() * floor).amax() < 1e-12 * floor);
+        assert!(r.message.contains("point mass"), "{}", r.message);
+        // Off the origin, the larger of |c| and the size.
+        let c = Vector3::new(0.5, 0.0, 0.0);
+        let r = check(2.0, &c, &zero, &InertiaPolicy::default(), 0.3)
+            .unwrap()
+            .unwrap();
+        assert!((r.inertia[(0, 0)] - DEFAULT_INERTIA_FLOOR * 2.0 * 0.25).abs() < 1e-18);
     }
 
     #[test]
@@ -182,6 +220,6 @@ mod tests {
             repair: InertiaRepair::Off,
             ..InertiaPolicy::default()
         };
-        assert!(check(1.0, &Vector3::zeros(), &i, &off).is_err());
+        assert!(check(1.0, &Vector3::zeros(), &i, &off, 1.0).is_err());
     }
 }

@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 use nalgebra::{Isometry3, Matrix3, Translation3, Unit, UnitQuaternion, Vector3};
 
 use super::inertia;
+use super::packages::Packages;
 use super::{
     Geometry, Inertial, JointKind, JointModel, LinkModel, LoadOptions, RobotError, RobotModel,
     Shape,
@@ -15,10 +16,10 @@ pub(super) struct Loader<'a> {
     pub path: &'a Path,
     pub options: &'a LoadOptions,
     pub warnings: Vec<String>,
-    /// Links whose collision meshes become convex hulls, and joints whose
-    /// `<safety_controller>` is ignored: one warning each, not one per element.
-    pub hulls: Vec<String>,
+    /// Joints whose `<safety_controller>` is ignored: one warning, not one per element.
     pub safety: Vec<String>,
+    /// The folders `package://` URIs are looked for in.
+    pub packages: Packages,
 }
 
 /// A pose with every number finite.
@@ -62,6 +63,37 @@ fn escapes(relative: &str) -> bool {
     false
 }
 
+/// Each URDF link's size, m, for the inertia floor of a point mass (see [`inertia::check`]):
+/// the farthest of its centre of mass and the origins of its child joints from its origin. A
+/// link with no extent of its own (a last link whose mass sits at its origin) takes the longest
+/// link of the arm; an arm with no extent at all, 1 m.
+fn link_lengths(urdf: &urdf_rs::Robot) -> Vec<f64> {
+    let norm = |xyz: &[f64; 3]| {
+        let n = Vector3::from(*xyz).norm();
+        if n.is_finite() {
+            n
+        } else {
+            0.0
+        }
+    };
+    let own: Vec<f64> = urdf
+        .links
+        .iter()
+        .map(|l| {
+            urdf.joints
+                .iter()
+                .filter(|j| j.parent.link == l.name)
+                .map(|j| norm(&j.origin.xyz.0))
+                .fold(norm(&l.inertial.origin.xyz.0), f64::max)
+        })
+        .collect();
+    let longest = own.iter().copied().fold(0.0, f64::max);
+    let fallback = if longest > 0.0 { longest } else { 1.0 };
+    own.into_iter()
+        .map(|l| if l > 0.0 { l } else { fallback })
+        .collect()
+}
+
 /// A mimic follower and its coupling `q = multiplier·q_leader + offset`.
 struct Mimic<'u> {
     leader: &'u str,
@@ -99,10 +131,12 @@ impl Loader<'_> {
                 );
             }
         }
+        let lengths = link_lengths(urdf);
         let links = urdf
             .links
             .iter()
-            .map(|l| self.link(l))
+            .zip(&lengths)
+            .map(|(l, &length)| self.link(l, length))
             .collect::<Result<Vec<_>, _>>()?;
         let mut joints = urdf
             .joints
@@ -120,12 +154,6 @@ impl Loader<'_> {
             warnings: Vec::new(),
         };
         self.check_moving_masses(&model)?;
-        if !self.hulls.is_empty() {
-            self.warnings.push(format!(
-                "collision meshes are simulated by their convex hulls (when the scene has obstacles): {}",
-                self.hulls.join(", ")
-            ));
-        }
         if !self.safety.is_empty() {
             self.warnings.push(format!(
                 "<safety_controller> ignored on {}",
@@ -198,7 +226,8 @@ impl Loader<'_> {
         }
     }
 
-    fn link(&mut self, link: &urdf_rs::Link) -> Result<LinkModel, RobotError> {
+    /// One link; `length` (m) is its size, the scale of a point mass's inertia floor.
+    fn link(&mut self, link: &urdf_rs::Link, length: f64) -> Result<LinkModel, RobotError> {
         let i = &link.inertial;
         let element = format!("link {}", link.name);
         let mass = i.mass.value;
@@ -218,8 +247,10 @@ impl Loader<'_> {
         let r = origin.rotation.to_rotation_matrix();
         let com = origin.translation.vector;
         let mut inertia = r.matrix() * local * r.matrix().transpose();
-        if mass > 0.0 {
-            match inertia::check(mass, &com, &inertia, &self.options.inertia) {
+        // A zero mass with a tensor is a body that only turns (Pinocchio and MuJoCo keep it).
+        let rotational_only = mass == 0.0 && local != Matrix3::zeros();
+        if mass > 0.0 || rotational_only {
+            match inertia::check(mass, &com, &inertia, &self.options.inertia, length) {
                 Ok(None) => {}
                 Ok(Some(repair)) => {
                     self.warnings.push(format!("{element}: {}", repair.message));
@@ -228,7 +259,13 @@ impl Loader<'_> {
                 Err(message) => return Err(self.invalid(element, message)),
             }
         }
-        let inertial = (mass > 0.0).then_some(Inertial { mass, com, inertia });
+        if rotational_only {
+            let largest = inertia.symmetric_eigenvalues().amax();
+            self.warnings.push(format!(
+                "{element}: mass 0 with a non-zero inertia: its rotational inertia is kept, as Pinocchio and MuJoCo do (it adds at most {largest:e} kg·m² to each diagonal entry of M(q))"
+            ));
+        }
+        let inertial = (mass > 0.0 || rotational_only).then_some(Inertial { mass, com, inertia });
         let visuals = link
             .visual
             .iter()
@@ -241,15 +278,25 @@ impl Loader<'_> {
             .enumerate()
             .map(|(k, c)| self.shape(&format!("{element} collision {k}"), &c.origin, &c.geometry))
             .collect::<Result<Vec<_>, _>>()?;
-        for c in &collisions {
-            if let Geometry::Mesh { path, .. } = &c.geometry {
-                let file = path.file_name().unwrap_or_default().to_string_lossy();
-                self.hulls.push(format!("{} ({file})", link.name));
+        for (k, v) in visuals.iter().enumerate() {
+            if let Geometry::Mesh {
+                missing: Some(why), ..
+            } = &v.geometry
+            {
+                self.warnings.push(format!(
+                    "{element} visual {k}: {why}; it is drawn as nothing"
+                ));
             }
         }
-        if mass == 0.0 && (t.ixx, t.iyy, t.izz) != (0.0, 0.0, 0.0) {
-            self.warnings
-                .push(format!("{element}: inertia without mass ignored"));
+        for (k, c) in collisions.iter().enumerate() {
+            if let Geometry::Mesh {
+                missing: Some(why), ..
+            } = &c.geometry
+            {
+                self.warnings.push(format!(
+                    "{element} collision {k}: {why}; without colliders it is not needed (with them it is an error)"
+                ));
+            }
         }
         Ok(LinkModel {
             name: link.name.clone(),
@@ -299,9 +346,17 @@ impl Loader<'_> {
                         ),
                     ));
                 }
-                Geometry::Mesh {
-                    path: self.resolve(element, filename)?,
-                    scale,
+                match self.resolve(element, filename)? {
+                    Ok(path) => Geometry::Mesh {
+                        path,
+                        scale,
+                        missing: None,
+                    },
+                    Err(why) => Geometry::Mesh {
+                        path: PathBuf::from(filename),
+                        scale,
+                        missing: Some(why),
+                    },
                 }
             }
         };
@@ -311,10 +366,12 @@ impl Loader<'_> {
         })
     }
 
-    /// Resolves a mesh URI to an existing file.
-    fn resolve(&self, element: &str, uri: &str) -> Result<PathBuf, RobotError> {
+    /// Resolves a mesh URI to an existing file, or says why none was found (every folder
+    /// tried); a `package://` path that leaves its package is an error.
+    fn resolve(&self, element: &str, uri: &str) -> Result<Result<PathBuf, String>, RobotError> {
         let base = self.path.parent().unwrap_or(Path::new("."));
-        let candidates: Vec<PathBuf> = if let Some(rest) = uri.strip_prefix("package://") {
+        let not_found = |detail: String| format!("mesh `{uri}` not found: {detail}");
+        if let Some(rest) = uri.strip_prefix("package://") {
             let (package, relative) = rest.split_once('/').unwrap_or((rest, ""));
             if escapes(relative) {
                 return Err(self.invalid(
@@ -322,36 +379,16 @@ impl Loader<'_> {
                     format!("mesh `{uri}` leaves its package folder: package:// paths stay inside the package"),
                 ));
             }
-            let ros: Vec<PathBuf> = std::env::var_os("ROS_PACKAGE_PATH")
-                .map(|p| std::env::split_paths(&p).collect())
-                .unwrap_or_default();
-            let roots = self
-                .options
-                .package_paths
-                .iter()
-                .cloned()
-                .chain(base.ancestors().map(Path::to_path_buf))
-                .chain(ros);
-            roots
-                .flat_map(|root| {
-                    let named = root.file_name().is_some_and(|n| n == package);
-                    let inside = root.join(package).join(relative);
-                    named
-                        .then(|| root.join(relative))
-                        .into_iter()
-                        .chain([inside])
-                })
-                .collect()
-        } else if let Some(absolute) = uri.strip_prefix("file://") {
-            vec![PathBuf::from(absolute)]
-        } else {
-            vec![base.join(uri)]
+            return Ok(self.packages.find(package, relative).map_err(not_found));
+        }
+        let path = match uri.strip_prefix("file://") {
+            Some(absolute) => PathBuf::from(absolute),
+            None => base.join(uri),
         };
-        candidates.into_iter().find(|p| p.is_file()).ok_or_else(|| {
-            self.invalid(
-                element,
-                format!("mesh `{uri}` not found (searched the package paths, the URDF's folders and ROS_PACKAGE_PATH)"),
-            )
+        Ok(if path.is_file() {
+            Ok(path)
+        } else {
+            Err(not_found(format!("no file {}", path.display())))
         })
     }
 
@@ -531,13 +568,17 @@ impl Loader<'_> {
         Ok(())
     }
 
-    /// Every DOF must move some mass: its child and the links fixed to it.
+    /// Every DOF must move some mass: its child and the links fixed to it. A revolute joint
+    /// may move rotational inertia alone (links of zero mass with a tensor).
     fn check_moving_masses(&self, model: &RobotModel) -> Result<(), RobotError> {
         for j in model.dofs() {
             let mut stack = vec![j.child];
-            let mut mass = 0.0;
+            let (mut mass, mut turning) = (0.0, false);
             while let Some(l) = stack.pop() {
-                mass += model.links[l].inertial.map_or(0.0, |i| i.mass);
+                if let Some(i) = model.links[l].inertial {
+                    mass += i.mass;
+                    turning |= i.inertia != Matrix3::zeros();
+                }
                 stack.extend(
                     model
                         .joints
@@ -546,7 +587,8 @@ impl Loader<'_> {
                         .map(|c| c.child),
                 );
             }
-            if mass <= 0.0 {
+            let revolute = j.kind != JointKind::Prismatic;
+            if mass <= 0.0 && !(revolute && turning) {
                 return Err(self.invalid(
                     format!("link {}", model.links[j.child].name),
                     format!(

@@ -1,9 +1,12 @@
 //! The robot model read from a URDF: links, joints and shapes, immutable once loaded.
 //!
 //! Built on `urdf-rs`, with what the stock Rapier loader gets wrong done right: `package://`
-//! URIs are resolved (a mesh that is not found is an error naming it), `<inertial><origin rpy>`
-//! is honoured, `<dynamics>` and effort/velocity limits are kept, and every field that is
-//! ignored or changed is listed in [`RobotModel::warnings`].
+//! URIs are resolved by folder or `package.xml` name (a mesh that is not found is kept as
+//! missing, with a warning naming every folder tried: a run that needs it, a collision mesh
+//! with colliders on, fails on it), `<inertial><origin rpy>` is honoured, `<dynamics>` and
+//! effort/velocity limits are kept, prefixed XML (`drake:…`, declared or not) is ignored as
+//! urdfdom ignores it, and every field that is ignored or changed is listed in
+//! [`RobotModel::warnings`].
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -13,6 +16,8 @@ use nalgebra::{Isometry3, Matrix3, Translation3, Unit, UnitQuaternion, Vector3};
 mod dynamics;
 pub mod inertia;
 mod loader;
+pub mod packages;
+mod xml;
 
 pub use dynamics::MomentumTerms;
 pub use inertia::{InertiaPolicy, InertiaRepair};
@@ -145,10 +150,14 @@ pub enum Geometry {
         radius: f64,
         length: f64,
     },
-    /// A resolved, existing mesh file and its scale.
+    /// A mesh file and its scale.
     Mesh {
+        /// The resolved, existing file; for a missing one, the URI as written.
         path: PathBuf,
         scale: Vector3<f64>,
+        /// Why the file was not found (`None`: it was). A missing visual mesh is drawn as
+        /// nothing; a missing collision mesh is an error when the arm is built with colliders.
+        missing: Option<String>,
     },
 }
 
@@ -186,7 +195,9 @@ pub struct RobotModel {
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct LoadOptions {
     /// Folders searched for `package://NAME/...`: `DIR/NAME/...`, or `DIR/...` when `DIR` is
-    /// named `NAME`. The URDF's ancestor folders and `ROS_PACKAGE_PATH` are searched after.
+    /// named `NAME`, or a folder below `DIR` whose `package.xml` has `<name>NAME</name>` (see
+    /// [`packages::PACKAGE_XML_DEPTH`]). The URDF's ancestor folders and `ROS_PACKAGE_PATH`
+    /// are searched after.
     pub package_paths: Vec<PathBuf>,
     /// Movable joints held fixed at a position (rad or m), e.g. a gripper's fingers.
     pub locked: BTreeMap<String, f64>,
@@ -274,16 +285,18 @@ pub fn read_text(path: &Path, limit: u64) -> Result<String, String> {
 
 /// Parses and checks URDF text; `path` names it in errors and anchors relative mesh paths.
 pub fn parse(text: &str, path: &Path, options: &LoadOptions) -> Result<RobotModel, RobotError> {
-    let urdf = urdf_rs::read_from_string(text).map_err(|e| RobotError::Parse {
+    let (text, removed) = xml::strip_prefixed(text);
+    let urdf = urdf_rs::read_from_string(&text).map_err(|e| RobotError::Parse {
         path: path.to_path_buf(),
         message: e.to_string(),
     })?;
+    let base = path.parent().unwrap_or(Path::new("."));
     Loader {
         path,
         options,
-        warnings: Vec::new(),
-        hulls: Vec::new(),
+        warnings: removed.iter().map(|(p, r)| r.warning(p)).collect(),
         safety: Vec::new(),
+        packages: packages::Packages::new(&options.package_paths, base),
     }
     .build(&urdf)
 }
