@@ -27,6 +27,9 @@ struct SceneCase {
 struct UrdfCase {
     name: String,
     edit: [String; 2],
+    /// Further `--set` overrides of the planar-paper scene.
+    #[serde(default)]
+    set: Vec<String>,
     expect: Vec<String>,
 }
 
@@ -132,14 +135,20 @@ fn every_bad_urdf_gets_one_clear_message_and_exit_code_2() {
         let urdf = dir.join("planar_2link").join(format!("case{i}.urdf"));
         std::fs::create_dir_all(urdf.parent().unwrap()).unwrap();
         std::fs::write(&urdf, original.replacen(from.as_str(), to, 1)).unwrap();
-        let o = tddob(&[
+        let urdf_set = format!("plant.urdf=\"{}\"", urdf.display());
+        let out = dir.join(format!("out{i}"));
+        let mut args = vec![
             "run",
             "scenes/arms/planar-paper.toml",
             "--set",
-            &format!("plant.urdf=\"{}\"", urdf.display()),
+            &urdf_set,
             "--out",
-            dir.join(format!("out{i}")).to_str().unwrap(),
-        ]);
+            out.to_str().unwrap(),
+        ];
+        for set in &case.set {
+            args.extend(["--set", set]);
+        }
+        let o = tddob(&args);
         let stderr = assert_one_clear_line(&case.name, &o, &case.expect);
         assert!(
             stderr.contains(urdf.to_str().unwrap()),

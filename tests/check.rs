@@ -85,7 +85,7 @@ fn runs_are_bit_identical_whatever_the_parallelism() {
         files
     };
     let (one, two) = (csv("1"), csv("2"));
-    assert_eq!(one.len(), 14);
+    assert_eq!(one.len(), 16, "every shipped scene");
     assert!(one == two, "trajectories differ between -j 1 and -j 2");
 }
 

@@ -16,6 +16,39 @@ fn range(r: Option<[f64; 2]>) -> String {
     )
 }
 
+/// The analysis of `experiment` on a thread of its own, so that Ctrl-C (or SIGTERM) ends it:
+/// `None` when interrupted. A panic in the analysis is a panic here.
+pub fn interruptible(experiment: &tddob_lab::Experiment, samples: usize) -> Option<Report> {
+    use std::sync::atomic::Ordering;
+    use std::sync::mpsc::RecvTimeoutError;
+    let (sender, answer) = std::sync::mpsc::channel();
+    let copy = experiment.clone();
+    let spawned = std::thread::Builder::new()
+        .name("analysis".into())
+        .spawn(move || {
+            let _ = sender.send(tddob_lab::analysis::analyze(&copy, samples));
+        });
+    let Ok(handle) = spawned else {
+        return Some(tddob_lab::analysis::analyze(experiment, samples));
+    };
+    loop {
+        match answer.recv_timeout(std::time::Duration::from_millis(20)) {
+            Ok(report) => return Some(report),
+            Err(RecvTimeoutError::Disconnected) => {
+                if let Err(panic) = handle.join() {
+                    std::panic::resume_unwind(panic);
+                }
+                return None;
+            }
+            Err(RecvTimeoutError::Timeout) => {
+                if tddob_lab::experiment::INTERRUPT.load(Ordering::Relaxed) {
+                    return None;
+                }
+            }
+        }
+    }
+}
+
 /// The report as text.
 pub fn text(report: &Report) -> String {
     let mut out = format!(
@@ -31,6 +64,37 @@ pub fn text(report: &Report) -> String {
             "; {} as T → 0 (the paper's formulas)\n",
             range(report.nominal_scale_range_continuous)
         ));
+        if !report.noise_trade_off.is_empty() {
+            out.push_str("\nsensor noise against disturbance rejection (first-order Q):\n| Q bandwidth (rad/s) | RMS torque noise | RMS error from noise | abs(e/τ_ext) at 1 Hz | RMS error from the sine disturbances |\n|---:|---:|---:|---:|---:|\n");
+            for t in &report.noise_trade_off {
+                out.push_str(&format!(
+                    "| {} | {:.4e} | {:.4e} | {:.4e} | {:.4e} |\n",
+                    t.q_bandwidth
+                        .map_or("Q = 1".to_string(), |w| format!("{w:.1}")),
+                    t.torque_rms,
+                    t.error_rms,
+                    t.disturbance_to_error_1hz,
+                    t.disturbance_error_rms
+                ));
+            }
+            if let Some(w) = report.recommended_q_bandwidth {
+                out.push_str(&format!(
+                    "least total tracking error: {}\n",
+                    w.map_or("Q = 1".to_string(), |w| format!("Q bandwidth {w:.1} rad/s"))
+                ));
+            }
+        }
+        if report.nominal_scale_ranges.len() > 1 {
+            let all: Vec<String> = report
+                .nominal_scale_ranges
+                .iter()
+                .map(|r| range(Some(*r)))
+                .collect();
+            out.push_str(&format!(
+                "every stable controller.nominal_scale interval at the scene's period: {}\n",
+                all.join(", ")
+            ));
+        }
         let mut poles: Vec<String> = report
             .eigenvalues
             .iter()
@@ -60,6 +124,12 @@ pub fn text(report: &Report) -> String {
         }
     } else {
         out.push('\n');
+        for sat in &report.saturates {
+            out.push_str(&format!(
+                "SATURATES: {} at {} (t = {:.3} s) holds with {:.4} N·m, limit {:.4} N·m (margin {:.4})\n",
+                sat.joint, sat.at, sat.time, sat.holding_torque, sat.limit, sat.margin
+            ));
+        }
         for c in &report.configurations {
             let slowest = &c.modes[0];
             let limiting = c
@@ -197,5 +267,60 @@ pub fn figures(
         )?;
         written.push(stem);
     }
+    if let Some(stem) = trade_off_figure(report, dir)? {
+        written.push(stem);
+    }
     Ok(written)
+}
+
+/// The TD-DOB's trade-off over first-order Q bandwidths: RMS torque noise from the sensors
+/// against |e/τ_ext| at 1 Hz (log-log), Q = 1 marked apart.
+fn trade_off_figure(
+    report: &Report,
+    dir: &std::path::Path,
+) -> Result<Option<std::path::PathBuf>, crate::Error> {
+    use crate::figures::{write, Figure, Series};
+    let (q, identity): (Vec<_>, Vec<_>) = report
+        .noise_trade_off
+        .iter()
+        .filter(|t| t.torque_rms > 0.0 && t.torque_rms.is_finite())
+        .partition(|t| t.q_bandwidth.is_some());
+    if q.is_empty() {
+        return Ok(None);
+    }
+    let mut series = vec![Series::line(
+        "first-order Q, bandwidth rising to the right",
+        q.iter().map(|t| t.torque_rms).collect(),
+        q.iter().map(|t| t.disturbance_to_error_1hz).collect(),
+        0,
+    )];
+    series.push(Series {
+        label: "Q = 1".into(),
+        x: identity.iter().map(|t| t.torque_rms).collect(),
+        y: identity
+            .iter()
+            .map(|t| t.disturbance_to_error_1hz)
+            .collect(),
+        dashed: false,
+        colour: 3,
+        points: true,
+    });
+    let stem = dir.join(crate::output::NOISE_TRADE_OFF);
+    write(
+        &Figure {
+            title: format!(
+                "{}: sensor noise against disturbance rejection",
+                report.scene
+            ),
+            x_label: "RMS torque noise (N·m or N)".into(),
+            y_label: "|e / τ_ext| at 1 Hz".into(),
+            log_x: true,
+            log_y: true,
+            series,
+            legend: crate::figures::SeriesLabelPosition::UpperRight,
+            markers: Vec::new(),
+        },
+        &stem,
+    )?;
+    Ok(Some(stem))
 }

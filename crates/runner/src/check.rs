@@ -109,29 +109,62 @@ pub struct CheckOptions {
     pub out: PathBuf,
 }
 
+/// The scene files under `paths` (files, or folders searched recursively for `*.toml`),
+/// each once: a file reached twice (two arguments, a symbolic link) runs once, and a symbolic
+/// link that leads back into a folder being searched (a loop) is an error.
 fn collect_scenes(paths: &[PathBuf]) -> Result<Vec<PathBuf>, Error> {
-    fn walk(dir: &Path, out: &mut Vec<PathBuf>) -> Result<(), Error> {
-        let entries = std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))?;
-        for entry in entries {
-            let path = entry.map_err(|e| Error::io(dir, e))?.path();
+    fn walk(
+        dir: &Path,
+        ancestors: &mut Vec<PathBuf>,
+        seen: &mut std::collections::BTreeSet<PathBuf>,
+        out: &mut Vec<PathBuf>,
+    ) -> Result<(), Error> {
+        let real = dir.canonicalize().map_err(|e| Error::io(dir, e))?;
+        if ancestors.contains(&real) {
+            return Err(Error::io(
+                dir,
+                format!(
+                    "leads back to {} (a symbolic link loop): each scene is checked once",
+                    real.display()
+                ),
+            ));
+        }
+        if !seen.insert(real.clone()) {
+            // A folder reached a second way: its scenes are in already.
+            return Ok(());
+        }
+        ancestors.push(real);
+        let mut entries: Vec<PathBuf> = std::fs::read_dir(dir)
+            .map_err(|e| Error::io(dir, e))?
+            .map(|e| e.map(|e| e.path()).map_err(|e| Error::io(dir, e)))
+            .collect::<Result<_, _>>()?;
+        entries.sort();
+        for path in entries {
             if path.is_dir() {
-                walk(&path, out)?;
+                walk(&path, ancestors, seen, out)?;
             } else if path.extension().is_some_and(|x| x == "toml") {
                 out.push(path);
             }
         }
+        ancestors.pop();
         Ok(())
     }
     let mut files = Vec::new();
+    let mut folders = std::collections::BTreeSet::new();
     for p in paths {
         if p.is_dir() {
-            walk(p, &mut files)?;
+            walk(p, &mut Vec::new(), &mut folders, &mut files)?;
         } else if p.is_file() {
             files.push(p.clone());
+        } else if let Some(why) = crate::scene::not_a_file(p) {
+            return Err(Error::io(p, format!("cannot read scene: {why}")));
         } else {
             return Err(Error::io(p, "no such scene file or folder"));
         }
     }
+    // Each file once, however it was reached.
+    let mut real = std::collections::BTreeSet::new();
+    files.retain(|f| real.insert(f.canonicalize().unwrap_or_else(|_| f.clone())));
     files.sort();
     if files.is_empty() {
         return Err(Error::Usage("no scenes to check".into()));
@@ -200,14 +233,18 @@ pub fn compare(baseline: &Baseline, current: &BTreeMap<String, f64>) -> Vec<Move
     moved
 }
 
+/// Largest baseline read, bytes.
+const MAX_BASELINE_BYTES: u64 = 64 << 20;
+
 fn read_baseline(path: &Path) -> Result<Option<Baseline>, Error> {
-    match std::fs::read_to_string(path) {
-        Ok(text) => serde_json::from_str(&text)
-            .map(Some)
-            .map_err(|e| Error::io(path, format!("malformed baseline: {e}"))),
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
-        Err(e) => Err(Error::io(path, e)),
+    if std::fs::symlink_metadata(path).is_err_and(|e| e.kind() == std::io::ErrorKind::NotFound) {
+        return Ok(None);
     }
+    let text = crate::scene::read_file(path, MAX_BASELINE_BYTES)
+        .map_err(|e| Error::io(path, format!("cannot read baseline: {e}")))?;
+    serde_json::from_str(&text)
+        .map(Some)
+        .map_err(|e| Error::io(path, format!("malformed baseline: {e}")))
 }
 
 /// Runs one scene headless and returns its metrics (also when it diverged).
@@ -221,7 +258,7 @@ fn metrics_of(scene: &Path, out: &Path) -> Result<Metrics, Error> {
     run_scene_metrics(scene, &options)
 }
 
-fn check_one(scene_path: &Path, options: &CheckOptions) -> Outcome {
+fn check_one(scene_path: &Path, options: &CheckOptions) -> Result<Outcome, Error> {
     let start = Instant::now();
     let failed = |name: String, e: Error| Outcome {
         scene: scene_path.to_path_buf(),
@@ -232,7 +269,7 @@ fn check_one(scene_path: &Path, options: &CheckOptions) -> Outcome {
     };
     let loaded = match scene::load(scene_path, &[]) {
         Ok(l) => l,
-        Err(e) => return failed(scene_path.display().to_string(), e),
+        Err(e) => return Ok(failed(scene_path.display().to_string(), e)),
     };
     let name = loaded.name();
     let result = (|| {
@@ -270,25 +307,78 @@ fn check_one(scene_path: &Path, options: &CheckOptions) -> Outcome {
         Ok::<_, Error>((status, changed))
     })();
     match result {
-        Ok((status, scene_changed)) => Outcome {
+        Ok((status, scene_changed)) => Ok(Outcome {
             scene: scene_path.to_path_buf(),
             name,
             status,
             seconds: start.elapsed().as_secs_f64(),
             scene_changed,
-        },
-        Err(e) => failed(name, e),
+        }),
+        Err(e @ Error::Interrupted { .. }) => Err(e),
+        Err(e) => Ok(failed(name, e)),
     }
 }
 
-/// Checks every scene, `options.jobs` at a time; results in scene-file order.
-pub fn run(options: &CheckOptions) -> Result<Vec<Outcome>, Error> {
+/// Two scenes with one name would share one baseline and one output folder: an error naming
+/// both files, before anything runs.
+fn distinct_names(scenes: &[PathBuf]) -> Result<(), Error> {
+    let mut names: BTreeMap<String, &PathBuf> = BTreeMap::new();
+    for path in scenes {
+        // A scene that does not load is reported as failed when it runs.
+        let Ok(loaded) = scene::load(path, &[]) else {
+            continue;
+        };
+        if let Some(other) = names.insert(loaded.name(), path) {
+            return Err(Error::io(
+                path,
+                format!(
+                    "name: `{}` is also the name of {}; each scene needs its own name (its baseline is {}.json)",
+                    loaded.name(),
+                    other.display(),
+                    loaded.name()
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Checks every scene, `options.jobs` at a time (at most the machine's parallelism); results
+/// in scene-file order. Ctrl-C (or SIGTERM) starts no further scene: the outcomes of those
+/// that finished come with the interrupt.
+pub fn run(options: &CheckOptions) -> Result<(Vec<Outcome>, Option<Error>), Error> {
     let scenes = collect_scenes(&options.scenes)?;
+    distinct_names(&scenes)?;
     let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(options.jobs.max(1))
+        .num_threads(options.jobs.clamp(1, crate::max_jobs()))
         .build()
         .map_err(|e| Error::Usage(format!("-j: {e}")))?;
-    Ok(pool.install(|| scenes.par_iter().map(|s| check_one(s, options)).collect()))
+    let results: Vec<Option<Result<Outcome, Error>>> = pool.install(|| {
+        scenes
+            .par_iter()
+            .map(|s| {
+                if crate::experiment::INTERRUPT.load(std::sync::atomic::Ordering::Relaxed) {
+                    return None;
+                }
+                Some(check_one(s, options))
+            })
+            .collect()
+    });
+    let mut outcomes = Vec::new();
+    let mut interrupted = None;
+    for (scene, result) in scenes.iter().zip(results) {
+        match result {
+            Some(Ok(o)) => outcomes.push(o),
+            Some(Err(e)) => interrupted = interrupted.or(Some(e)),
+            None => {
+                interrupted = interrupted.or(Some(Error::Interrupted {
+                    scene: scene.clone(),
+                    time: 0.0,
+                }))
+            }
+        }
+    }
+    Ok((outcomes, interrupted))
 }
 
 fn number(v: Option<f64>) -> String {
@@ -337,6 +427,29 @@ fn xml_escape(s: &str) -> String {
         .replace('<', "&lt;")
         .replace('>', "&gt;")
         .replace('"', "&quot;")
+}
+
+/// Writes the JUnit XML of `outcomes` to `path`: a new file, or one tddob wrote before (a
+/// `tddob check` test suite); never another file.
+pub fn write_junit(path: &Path, outcomes: &[Outcome]) -> Result<(), Error> {
+    junit_writable(path)?;
+    crate::output::write_file(path, junit(outcomes).as_bytes())
+}
+
+/// Checks, before anything runs, that `--junit` may write `path`: a new file, or a JUnit
+/// report tddob wrote.
+pub fn junit_writable(path: &Path) -> Result<(), Error> {
+    if std::fs::symlink_metadata(path).is_ok() {
+        let ours = crate::scene::read_file(path, 256 << 20)
+            .is_ok_and(|text| text.contains("<testsuite name=\"tddob check\""));
+        if !ours {
+            return Err(Error::io(
+                path,
+                "--junit: exists and is not a JUnit report tddob wrote; tddob never overwrites it: choose another file",
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// The results as JUnit XML.

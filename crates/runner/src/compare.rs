@@ -24,15 +24,12 @@ fn open_comparison(
     controllers: &[String],
     overrides: &[String],
     path: &Path,
-) -> Result<rerun::RecordingStream, Error> {
+) -> Result<recording::Stream, Error> {
     let mut set = overrides.to_vec();
     set.push(format!("controller.variant={}", controllers[0]));
     let loaded = crate::scene::load(scene, &set)?;
     let (experiment, plant) = crate::experiment::build(&loaded)?;
-    if let Some(parent) = path.parent() {
-        std::fs::create_dir_all(parent).map_err(|e| Error::io(parent, e))?;
-    }
-    let rec = recording::open(
+    let stream = recording::open(
         path,
         &format!("{} comparison", loaded.name()),
         &Viewer::None,
@@ -41,12 +38,12 @@ fn open_comparison(
     let layout = recording::Layout::of(&experiment);
     let eye = plant.arm().map(blueprint::eye_for);
     blueprint::send(
-        &rec,
+        &stream.rec,
         &blueprint::comparison(&layout, &prefixes, plant.arm().is_some()),
         eye.as_slice(),
     )
     .map_err(|e| recording::recording_error(path, e))?;
-    Ok(rec)
+    Ok(stream)
 }
 
 /// One controller's run of the scene (`None` metrics when it diverged).
@@ -56,7 +53,10 @@ pub struct Entry {
     pub metrics: Option<Metrics>,
 }
 
-/// Runs `scene` once per controller variant, outputs under `out/<variant>`.
+/// Runs `scene` once per controller variant, outputs under `out/<variant>`. The comparison
+/// folder is staged as a run's is: it replaces `out` whole at the end (only a folder tddob
+/// wrote), and a failed start leaves `out` as it was. Ctrl-C (or SIGTERM) stops at the next
+/// sample: the controllers that ran are written, and the interrupt is returned.
 pub fn run(
     scene: &Path,
     controllers: &[String],
@@ -69,11 +69,49 @@ pub fn run(
             "--controllers: name at least one variant".into(),
         ));
     }
+    for (i, c) in controllers.iter().enumerate() {
+        if controllers[..i].contains(c) {
+            return Err(Error::Usage(format!(
+                "--controllers: `{c}` is given twice; each controller runs once"
+            )));
+        }
+    }
+    // Every controller's scene is checked before anything is written.
+    for controller in controllers {
+        let mut set = overrides.to_vec();
+        set.push(format!("controller.variant={controller}"));
+        let loaded = crate::scene::load(scene, &set)?;
+        // Every controller's scene builds (and passes the plant checks) before anything runs.
+        crate::experiment::build(&loaded)?;
+    }
+    let staged = crate::output::Staged::new(out)?;
+    let result = run_staged(scene, controllers, overrides, staged.path(), recording);
+    match result {
+        Ok(entries) => {
+            staged.commit()?;
+            Ok(entries)
+        }
+        Err(e @ Error::Interrupted { .. }) => {
+            staged.commit()?;
+            Err(e)
+        }
+        Err(e) => Err(staged.unstage(e)),
+    }
+}
+
+fn run_staged(
+    scene: &Path,
+    controllers: &[String],
+    overrides: &[String],
+    out: &Path,
+    recording: bool,
+) -> Result<Vec<Entry>, Error> {
     let comparison = out.join(COMPARISON);
     let shared = recording
         .then(|| open_comparison(scene, controllers, overrides, &comparison))
         .transpose()?;
     let mut entries = Vec::new();
+    let mut interrupted = None;
     for controller in controllers {
         let mut set = overrides.to_vec();
         set.push(format!("controller.variant={controller}"));
@@ -84,16 +122,24 @@ pub fn run(
             viewer: Viewer::None,
         };
         let metrics = match &shared {
-            Some(rec) => run_scene_shared(
+            Some(stream) => run_scene_shared(
                 scene,
                 &options,
                 &SharedRecording {
-                    rec,
+                    rec: &stream.rec,
                     path: &comparison,
                     prefix: prefix(controller),
                 },
-            )?,
-            None => run_scene_metrics(scene, &options)?,
+            ),
+            None => run_scene_metrics(scene, &options),
+        };
+        let metrics = match metrics {
+            Ok(m) => m,
+            Err(e @ Error::Interrupted { .. }) => {
+                interrupted = Some(e);
+                break;
+            }
+            Err(e) => return Err(e),
         };
         let metrics = (!metrics.diverged).then_some(metrics);
         entries.push(Entry {
@@ -101,11 +147,15 @@ pub fn run(
             metrics,
         });
     }
-    if let Some(rec) = shared {
-        rec.flush_blocking()
-            .map_err(|e| recording::recording_error(&comparison, e))?;
+    if let Some(stream) = shared {
+        if let Some(warning) = recording::flush(stream, &comparison)? {
+            eprintln!("warning: {}", crate::one_line(&warning));
+        }
     }
-    Ok(entries)
+    match interrupted {
+        Some(e) => Err(e),
+        None => Ok(entries),
+    }
 }
 
 /// A Markdown table: per controller and window, the largest max|e| and RMS e over the joints,

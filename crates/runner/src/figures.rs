@@ -312,17 +312,58 @@ pub fn render_map(map: &Map, path: &Path) -> Result<(), Error> {
     )
 }
 
+/// What every figure tddob writes carries (an SVG comment, a PNG text chunk), so that it may
+/// overwrite its own figures and never a user's file of the same name.
+const SIGNATURE: &str = "written by tddob";
+
+/// True when the file at `path` is a figure tddob wrote (its signature is in its first
+/// 64 KiB), or is listed in its folder's marker.
+fn own_figure(path: &Path) -> bool {
+    use std::io::Read;
+    let mut head = Vec::new();
+    let read = std::fs::File::open(path).and_then(|f| f.take(64 << 10).read_to_end(&mut head));
+    let signed = read.is_ok()
+        && head
+            .windows(SIGNATURE.len())
+            .any(|w| w == SIGNATURE.as_bytes());
+    let listed = match (path.parent(), path.file_name().and_then(|n| n.to_str())) {
+        (Some(dir), Some(name)) => crate::output::may_write(dir, name).is_ok(),
+        _ => false,
+    };
+    signed || listed
+}
+
+/// Checks that a figure may be written at `path`: nothing is there, or a figure tddob wrote.
+pub fn may_overwrite(path: &Path) -> Result<(), Error> {
+    match std::fs::symlink_metadata(path) {
+        Ok(meta) if !meta.is_file() || !own_figure(path) => Err(Error::io(
+            path,
+            "exists and is not a figure tddob wrote; tddob never overwrites it: choose another --out",
+        )),
+        _ => Ok(()),
+    }
+}
+
 fn render_with(
     path: &Path,
     size: (u32, u32),
     svg: impl FnOnce(&DrawingArea<SVGBackend, Shift>) -> Result<(), String>,
     bitmap: impl FnOnce(&DrawingArea<BitMapBackend, Shift>) -> Result<(), String>,
 ) -> Result<(), Error> {
+    may_overwrite(path)?;
     register_font();
     match path.extension().and_then(|e| e.to_str()) {
         Some("svg") => {
-            let root = SVGBackend::new(path, size).into_drawing_area();
-            svg(&root).map_err(|e| figure_error(path, e))
+            let mut text = String::new();
+            {
+                let root = SVGBackend::with_string(&mut text, size).into_drawing_area();
+                svg(&root).map_err(|e| figure_error(path, e))?;
+            }
+            let signed = match text.split_once('\n') {
+                Some((first, rest)) => format!("{first}\n<!-- {SIGNATURE} -->\n{rest}"),
+                None => text,
+            };
+            std::fs::write(path, signed).map_err(|e| figure_error(path, e))
         }
         Some("png") => {
             let mut pixels = vec![0u8; (size.0 * size.1 * 3) as usize];
@@ -334,6 +375,9 @@ fn render_with(
             let mut encoder = png::Encoder::new(std::io::BufWriter::new(file), size.0, size.1);
             encoder.set_color(png::ColorType::Rgb);
             encoder.set_depth(png::BitDepth::Eight);
+            encoder
+                .add_text_chunk("Software".into(), SIGNATURE.into())
+                .map_err(|e| figure_error(path, e))?;
             encoder
                 .write_header()
                 .and_then(|mut w| w.write_image_data(&pixels))

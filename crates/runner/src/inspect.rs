@@ -75,7 +75,12 @@ fn kind_name(kind: JointKind, locked: bool) -> &'static str {
     }
 }
 
-/// One value per DOF from a command-line list (zeros when it is empty), every one finite.
+/// Largest |q| and |q̇| `inspect` evaluates at, rad (m) and rad/s (m/s): the speed beyond
+/// which a run counts as diverged.
+pub const MAX_STATE: f64 = 1e4;
+
+/// One value per DOF from a command-line list (zeros when it is empty), every one finite and
+/// at most [`MAX_STATE`] in magnitude.
 fn dof_vector(flag: &str, values: &[f64], names: &[String]) -> Result<Vec<f64>, Error> {
     let n = names.len();
     if values.is_empty() {
@@ -88,12 +93,29 @@ fn dof_vector(flag: &str, values: &[f64], names: &[String]) -> Result<Vec<f64>, 
             values.len()
         )));
     }
-    match values.iter().position(|v| !v.is_finite()) {
-        Some(i) => Err(Error::Usage(format!(
+    if let Some(i) = values.iter().position(|v| !v.is_finite()) {
+        return Err(Error::Usage(format!(
             "{flag}: the value for {} is {}, not a finite number",
+            names[i], values[i]
+        )));
+    }
+    match values.iter().position(|v| v.abs() > MAX_STATE) {
+        Some(i) => Err(Error::Usage(format!(
+            "{flag}: the value for {} is {:e}, beyond the limit of {MAX_STATE:e} (where a run counts as diverged)",
             names[i], values[i]
         ))),
         None => Ok(values.to_vec()),
+    }
+}
+
+/// An error naming `what` when one of `values` is not finite: `inspect` never prints `null`.
+fn finite(what: &str, values: &[f64]) -> Result<(), Error> {
+    if values.iter().all(|v| v.is_finite()) {
+        Ok(())
+    } else {
+        Err(Error::Usage(format!(
+            "{what} is not finite at this q and q̇ (the model overflows): check the URDF's masses and the velocities"
+        )))
     }
 }
 
@@ -106,6 +128,9 @@ pub fn inspect(
     qd: &[f64],
     inertia: robot::InertiaPolicy,
 ) -> Result<Report, Error> {
+    if let Some(why) = crate::scene::not_a_file(urdf) {
+        return Err(Error::io(urdf, format!("cannot read URDF: {why}")));
+    }
     let mut lock = BTreeMap::new();
     for entry in locked {
         let (name, value) = entry
@@ -191,6 +216,11 @@ pub fn inspect(
         .collect();
     arm.advance(&vec![0.0; n], arm.options.dt)
         .map_err(|e| Error::Usage(e.to_string()))?;
+    let free_acceleration = arm.free_acceleration();
+    finite("M(q)", m.as_slice())?;
+    finite("g(q)", g.as_slice())?;
+    finite("the free acceleration", &free_acceleration)?;
+    finite("C(q, q̇)q̇ (--qd)", &coriolis_torque)?;
     Ok(Report {
         robot: name,
         urdf: urdf.to_path_buf(),
@@ -201,7 +231,7 @@ pub fn inspect(
         q,
         mass_matrix: m.row_iter().map(|r| r.iter().copied().collect()).collect(),
         gravity_torque: g.as_slice().to_vec(),
-        free_acceleration: arm.free_acceleration(),
+        free_acceleration,
         qd,
         coriolis_torque,
         warnings,

@@ -15,6 +15,7 @@ pub mod output;
 pub mod paper;
 pub mod plot;
 pub mod recording;
+pub mod signal;
 pub mod sweep;
 pub mod trajectory;
 
@@ -111,10 +112,66 @@ fn interrupted(path: &Path, outcome: &experiment::Outcome) -> Result<(), Error> 
     }
 }
 
+/// The most runs (`-j`) tddob runs at once: the machine's parallelism.
+pub fn max_jobs() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
+/// A message on one line: newlines and other control characters (which a path may hold)
+/// escaped, so that a message is always exactly one line.
+pub fn one_line(text: &str) -> String {
+    let mut out = String::with_capacity(text.len());
+    for c in text.chars() {
+        match c {
+            '\n' => out.push_str("\\n"),
+            '\r' => out.push_str("\\r"),
+            '\t' => out.push_str("\\t"),
+            c if c.is_control() => out.push_str(&format!("\\u{{{:x}}}", c as u32)),
+            c => out.push(c),
+        }
+    }
+    out
+}
+
+/// The pre-run analysis of `experiment`, on a thread of its own so that Ctrl-C (or SIGTERM)
+/// during it is not ignored: an interrupt skips the forecast (the run then stops at its first
+/// sample, with its outputs written). A panic in the analysis is a panic here.
+fn interruptible_forecast(experiment: &experiment::Experiment) -> analysis::Forecast {
+    use std::sync::atomic::Ordering;
+    use std::sync::mpsc::RecvTimeoutError;
+    let (sender, answer) = std::sync::mpsc::channel();
+    let copy = experiment.clone();
+    let spawned = std::thread::Builder::new()
+        .name("forecast".into())
+        .spawn(move || {
+            let _ = sender.send(analysis::forecast(&copy));
+        });
+    let Ok(handle) = spawned else {
+        return analysis::forecast(experiment);
+    };
+    loop {
+        match answer.recv_timeout(std::time::Duration::from_millis(20)) {
+            Ok(forecast) => return forecast,
+            Err(RecvTimeoutError::Disconnected) => {
+                if let Err(panic) = handle.join() {
+                    std::panic::resume_unwind(panic);
+                }
+                return analysis::Forecast::default();
+            }
+            Err(RecvTimeoutError::Timeout) => {
+                if experiment::INTERRUPT.load(Ordering::Relaxed) {
+                    // Left to end with the process; its result is not needed.
+                    return analysis::Forecast::default();
+                }
+            }
+        }
+    }
+}
+
 /// Runs the scene and writes all its outputs, however the run ended. Everything is checked
 /// before the first byte is written; the outputs go into a staging folder that replaces
 /// `options.out` at the end (see [`output::Staged`]), so a failed start leaves an earlier run
-/// as it was.
+/// as it was. No message names the staging folder.
 fn run_and_write(
     path: &Path,
     options: &RunOptions,
@@ -123,24 +180,54 @@ fn run_and_write(
 ) -> Result<(Metrics, experiment::Outcome), Error> {
     let scene = scene::load(path, &options.overrides)?;
     let (experiment, mut plant) = experiment::build(&scene)?;
-    let forecast = analysis::forecast(&experiment);
     let mut warnings = Vec::new();
     let viewer = if options.recording {
         recording::reachable_viewer(&options.viewer, &mut warnings)?
     } else {
         Viewer::None
     };
+    let forecast = interruptible_forecast(&experiment);
     let staged = output::Staged::new(&options.out)?;
+    write_staged(
+        &staged,
+        &experiment,
+        plant.as_mut(),
+        &forecast,
+        &viewer,
+        options.recording,
+        shared,
+        extra,
+        warnings,
+    )
+    .map_err(|e| staged.unstage(e))
+    .and_then(|done| {
+        staged.commit()?;
+        Ok(done)
+    })
+}
+
+#[allow(clippy::too_many_arguments)]
+fn write_staged(
+    staged: &output::Staged,
+    experiment: &experiment::Experiment,
+    plant: &mut dyn tddob_sim::Plant,
+    forecast: &analysis::Forecast,
+    viewer: &Viewer,
+    recording: bool,
+    shared: Option<&SharedRecording>,
+    extra: &mut [&mut dyn RowSink],
+    mut warnings: Vec<String>,
+) -> Result<(Metrics, experiment::Outcome), Error> {
     let dir = staged.path().to_path_buf();
     let mut csv = CsvSink::create(&dir.join(output::TRAJECTORY), &experiment.joints)?;
-    let layout = recording::Layout::of(&experiment);
+    let layout = recording::Layout::of(experiment);
     let arm = plant.arm();
-    let mut rerun = if options.recording {
+    let mut rerun = if recording {
         Some(RerunSink::create(
             &dir.join(output::RECORDING),
             &experiment.name,
             arm,
-            &viewer,
+            viewer,
             &layout,
         )?)
     } else {
@@ -161,20 +248,19 @@ fn run_and_write(
         for sink in extra.iter_mut() {
             sinks.push(&mut **sink);
         }
-        experiment::run(&experiment, plant.as_mut(), &mut sinks)
+        experiment::run(experiment, plant, &mut sinks)
     };
     // Flush what was recorded even when the run failed part-way.
     let csv_done = csv.finish();
-    let rerun_done = rerun.map_or(Ok(()), RerunSink::finish);
-    let shared_done = shared.map_or(Ok(()), RerunSink::finish);
+    let rerun_done = rerun.map_or(Ok(None), RerunSink::finish);
+    let shared_done = shared.map_or(Ok(None), RerunSink::finish);
     let outcome = outcome?;
     csv_done?;
-    rerun_done?;
+    warnings.extend(rerun_done?);
     shared_done?;
-    let metrics = metrics.metrics(&experiment, &forecast, &outcome, &warnings);
+    let metrics = metrics.metrics(experiment, forecast, &outcome, &warnings);
     let json = serde_json::to_string_pretty(&metrics).expect("metrics serialise to JSON");
     let metrics_path = dir.join(output::METRICS);
     std::fs::write(&metrics_path, json + "\n").map_err(|e| Error::io(&metrics_path, e))?;
-    staged.commit()?;
     Ok((metrics, outcome))
 }

@@ -1,5 +1,6 @@
 //! `tddob`: robot-arm disturbance experiments from the command line.
 
+use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -194,13 +195,41 @@ fn repair_policy(value: &str) -> Result<tddob_sim::robot::InertiaRepair, String>
     .map_err(|_| format!("`{value}`: expected off, degenerate or all"))
 }
 
-/// `-j N`, or the number of cores.
+/// `-j N`, or the number of cores; never more than the machine runs at once (a warning says
+/// so): `-j 1000000` must not start a million threads.
 fn jobs_or_cores(jobs: Option<usize>) -> Result<usize, Error> {
+    let cores = tddob::max_jobs();
     match jobs {
         Some(0) => Err(Error::Usage("-j: must be at least 1".into())),
+        Some(n) if n > cores => {
+            warn(&format!(
+                "-j {n}: more than the machine's {cores} parallel threads; running {cores} at a time"
+            ));
+            Ok(cores)
+        }
         Some(n) => Ok(n),
-        None => Ok(std::thread::available_parallelism().map_or(1, |n| n.get())),
+        None => Ok(cores),
     }
+}
+
+/// A line on stderr; a stderr that cannot be written loses it, never the run.
+fn err_line(text: &str) {
+    let _ = writeln!(std::io::stderr(), "{text}");
+}
+
+/// A warning on stderr, on one line.
+fn warn(message: &str) {
+    err_line(&format!("warning: {}", tddob::one_line(message)));
+}
+
+/// Writes `text` to stdout; a failed write (a full disk, a closed pipe) is an I/O error
+/// naming stdout, never a panic.
+fn out_text(text: &str) -> Result<(), Error> {
+    let mut stdout = std::io::stdout().lock();
+    stdout
+        .write_all(text.as_bytes())
+        .and_then(|()| stdout.flush())
+        .map_err(|e| Error::io("stdout", format!("cannot write: {e}")))
 }
 
 /// What a command ended with, when it did not fail.
@@ -211,6 +240,13 @@ enum Done {
 }
 
 fn run(cli: Cli) -> Result<Done, Error> {
+    // These never look at the interrupt: a signal ends them at once.
+    if matches!(
+        cli.command,
+        Command::Inspect { .. } | Command::Plot { .. } | Command::Merge { .. }
+    ) {
+        tddob::signal::exit_at_once();
+    }
     match cli.command {
         Command::Check {
             scenes,
@@ -221,27 +257,33 @@ fn run(cli: Cli) -> Result<Done, Error> {
             out,
         } => {
             let jobs = jobs_or_cores(jobs)?;
+            if let Some(path) = &junit {
+                check::junit_writable(path)?;
+            }
             let scenes = if scenes.is_empty() {
                 vec![PathBuf::from("scenes")]
             } else {
                 scenes
             };
-            let outcomes = check::run(&check::CheckOptions {
+            let (outcomes, interrupted) = check::run(&check::CheckOptions {
                 scenes,
                 baselines,
                 jobs,
                 bless,
                 out,
             })?;
-            print!("{}", check::table(&outcomes));
+            out_text(&check::table(&outcomes))?;
             if let Some(path) = junit {
-                std::fs::write(&path, check::junit(&outcomes)).map_err(|e| Error::Io {
-                    path: path.clone(),
-                    message: e.to_string(),
-                })?;
+                check::write_junit(&path, &outcomes)?;
             }
             let failed = outcomes.iter().filter(|o| o.is_failure()).count();
-            println!("{} passed, {failed} failed", outcomes.len() - failed);
+            out_text(&format!(
+                "{} passed, {failed} failed\n",
+                outcomes.len() - failed
+            ))?;
+            if let Some(e) = interrupted {
+                return Err(e);
+            }
             if let Some(bad) = outcomes.iter().find(|o| o.is_bad_input()) {
                 if let check::Status::Failed(message) = &bad.status {
                     return Err(Error::Usage(message.clone()));
@@ -280,18 +322,23 @@ fn run(cli: Cli) -> Result<Done, Error> {
                 },
             )?;
             for w in &report.metrics.warnings {
-                eprintln!("warning: {w}");
+                warn(w);
             }
             let figure = |v: Option<f64>| v.map_or_else(|| "–".to_string(), |v| format!("{v:.3e}"));
+            let mut text = String::new();
             for (joint, m) in &report.metrics.joints {
-                println!(
-                    "{joint}: rms|e| {}, steady-state e {}, peak |tau| {:.3e}",
+                text.push_str(&format!(
+                    "{joint}: rms|e| {}, steady-state e {}, peak |tau| {:.3e}\n",
                     figure(m.windows.get("all").and_then(|w| w.rms_error)),
                     figure(m.steady_state_error),
                     m.peak_torque
-                );
+                ));
             }
-            println!("wrote {}", report.out.display());
+            text.push_str(&format!(
+                "wrote {}\n",
+                tddob::one_line(&report.out.display().to_string())
+            ));
+            out_text(&text)?;
             Ok(Done::Ok)
         }
         Command::Sweep {
@@ -306,6 +353,7 @@ fn run(cli: Cli) -> Result<Done, Error> {
                 .iter()
                 .map(|g| sweep::parse_axis(g))
                 .collect::<Result<Vec<_>, _>>()?;
+            sweep::check_grid(&grid)?;
             let shard = shard.as_deref().map(sweep::parse_shard).transpose()?;
             let jobs = jobs_or_cores(jobs)?;
             let rows = sweep::run(&sweep::SweepOptions {
@@ -316,13 +364,16 @@ fn run(cli: Cli) -> Result<Done, Error> {
                 shard,
                 out: out.clone(),
             })?;
-            print!("{}", sweep::report(&rows));
-            println!("wrote {}", out.join(tddob::output::SUMMARY_CSV).display());
+            out_text(&format!(
+                "{}wrote {}\n",
+                sweep::report(&rows),
+                tddob::one_line(&out.join(tddob::output::SUMMARY_CSV).display().to_string())
+            ))?;
             Ok(Done::Ok)
         }
         Command::Merge { out, shards } => {
             let rows = sweep::merge(&shards, &out)?;
-            print!("{}", sweep::report(&rows));
+            out_text(&sweep::report(&rows))?;
             Ok(Done::Ok)
         }
         Command::Compare {
@@ -337,7 +388,7 @@ fn run(cli: Cli) -> Result<Done, Error> {
                 None => compare::default_out(&scene::load(&path, &overrides)?.name()),
             };
             let entries = compare::run(&path, &controllers, &overrides, &out, !no_recording)?;
-            print!("{}", compare::table(&entries));
+            out_text(&compare::table(&entries))?;
             Ok(Done::Ok)
         }
         Command::Inspect {
@@ -361,12 +412,12 @@ fn run(cli: Cli) -> Result<Done, Error> {
             };
             let report = inspect::inspect(&urdf, &package_paths, &locked, &q, &qd, inertia)?;
             if json {
-                println!(
-                    "{}",
+                out_text(&format!(
+                    "{}\n",
                     serde_json::to_string_pretty(&report).expect("report serialises")
-                );
+                ))?;
             } else {
-                print!("{}", inspect::text(&report));
+                out_text(&inspect::text(&report))?;
             }
             Ok(Done::Ok)
         }
@@ -384,22 +435,26 @@ fn run(cli: Cli) -> Result<Done, Error> {
             }
             let scene = scene::load(&path, &overrides)?;
             let (experiment, _plant) = tddob::experiment::build(&scene)?;
-            let report = tddob::analysis::analyze(&experiment, samples.max(1));
+            let report = tddob::analyze::interruptible(&experiment, samples.max(1)).ok_or(
+                Error::Interrupted {
+                    scene: path.clone(),
+                    time: 0.0,
+                },
+            )?;
             let text = serde_json::to_string_pretty(&report).expect("report serialises");
             if let Some(dir) = out {
                 let staged = tddob::output::Staged::new(&dir)?;
                 let file = staged.path().join(tddob::output::REPORT);
-                std::fs::write(&file, format!("{text}\n")).map_err(|e| Error::Io {
-                    path: file.clone(),
-                    message: e.to_string(),
-                })?;
-                tddob::analyze::figures(&report, staged.path())?;
+                std::fs::write(&file, format!("{text}\n"))
+                    .map_err(|e| Error::io(&file, e))
+                    .and_then(|()| tddob::analyze::figures(&report, staged.path()).map(|_| ()))
+                    .map_err(|e| staged.unstage(e))?;
                 staged.commit()?;
             }
             if json {
-                println!("{text}");
+                out_text(&format!("{text}\n"))?;
             } else {
-                print!("{}", tddob::analyze::text(&report));
+                out_text(&tddob::analyze::text(&report))?;
             }
             Ok(Done::Ok)
         }
@@ -419,7 +474,10 @@ fn run(cli: Cli) -> Result<Done, Error> {
                 out,
             };
             for file in tddob::plot::plot(&dir, &options)? {
-                eprintln!("wrote {}", file.display());
+                err_line(&format!(
+                    "wrote {}",
+                    tddob::one_line(&file.display().to_string())
+                ));
             }
             Ok(Done::Ok)
         }
@@ -435,9 +493,12 @@ fn run(cli: Cli) -> Result<Done, Error> {
                 q_bandwidth,
                 recording: !no_recording,
             })?;
-            print!("{}", paper::table(&rows));
+            out_text(&paper::table(&rows))?;
             for file in tddob::plot::paper_figure(&out, &rows)? {
-                eprintln!("wrote {}", file.display());
+                err_line(&format!(
+                    "wrote {}",
+                    tddob::one_line(&file.display().to_string())
+                ));
             }
             Ok(Done::Ok)
         }
@@ -446,11 +507,12 @@ fn run(cli: Cli) -> Result<Done, Error> {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    // Ctrl-C ends the run at the next sample; the outputs are then flushed as at the end.
-    if let Err(e) = ctrlc::set_handler(|| {
-        tddob::experiment::INTERRUPT.store(true, std::sync::atomic::Ordering::Relaxed)
-    }) {
-        eprintln!("warning: no Ctrl-C handler ({e}); an interrupt will lose unflushed output");
+    // Ctrl-C and SIGTERM end the run at the next sample; the outputs are then flushed as at
+    // the end.
+    if let Err(e) = tddob::signal::install() {
+        warn(&format!(
+            "no signal handler ({e}); an interrupt will lose unflushed output"
+        ));
     }
     // A panic is a bug, but the user still gets one line and exit code 2, never a backtrace
     // dump; the default hook would print "panicked at" first.
@@ -459,8 +521,16 @@ fn main() -> ExitCode {
         Ok(Ok(Done::Ok)) => ExitCode::SUCCESS,
         Ok(Ok(Done::Regressions)) => ExitCode::from(1),
         Ok(Err(e)) => {
-            eprintln!("error: {e}");
-            ExitCode::from(e.exit_code())
+            let code = match &e {
+                Error::Interrupted { .. } => tddob::signal::exit_code(),
+                e => e.exit_code(),
+            };
+            let by = match (&e, tddob::signal::last()) {
+                (Error::Interrupted { .. }, Some(tddob::signal::SIGTERM)) => " (SIGTERM)",
+                _ => "",
+            };
+            err_line(&format!("error: {}{by}", tddob::one_line(&e.to_string())));
+            ExitCode::from(code)
         }
         Err(payload) => {
             let what = payload
@@ -468,9 +538,10 @@ fn main() -> ExitCode {
                 .map(|s| s.to_string())
                 .or_else(|| payload.downcast_ref::<String>().cloned())
                 .unwrap_or_else(|| "unknown cause".into());
-            eprintln!(
-                "error: internal error ({what}); the input reached a case tddob does not check yet: please report it with the scene"
-            );
+            err_line(&format!(
+                "error: internal error ({}); the input reached a case tddob does not check yet: please report it with the scene",
+                tddob::one_line(&what)
+            ));
             ExitCode::from(2)
         }
     }

@@ -1,9 +1,18 @@
-//! Output folders that a reader sees whole: a run writes into a hidden folder beside its target
-//! and renames it into place at the end, so a failed start destroys nothing and a finished run
-//! never leaves files of an older one behind (no old `recording.rrd` beside a new CSV).
+//! Output folders that a reader sees whole, and that never cost a user a file: a run writes
+//! into a hidden folder beside its target and renames it into place at the end, so a failed
+//! start destroys nothing and a finished run never leaves files of an older one behind (no old
+//! `recording.rrd` beside a new CSV).
+//!
+//! Every folder tddob writes holds a marker, [`MARKER`], listing every file and folder tddob
+//! put there. A folder is replaced only when it holds the marker and nothing the marker does
+//! not list (or nothing at all): a user's `notes.txt` beside a run, or a folder of the user's
+//! own that happens to hold a `summary.csv`, is never removed.
 
+use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
+
+use serde::{Deserialize, Serialize};
 
 use crate::error::Error;
 
@@ -23,9 +32,11 @@ pub const REPORT: &str = "report.json";
 /// `tddob analyze --out`'s figures (stems; each written as `.svg` and `.png`).
 pub const DISTURBANCE_TO_ERROR: &str = "disturbance_to_error";
 pub const RADIUS_ALONG_THE_RUN: &str = "radius_along_the_run";
+pub const NOISE_TRADE_OFF: &str = "noise_trade_off";
 
-/// Names a tddob output folder may hold; a folder with anything else is not replaced.
-const OUTPUT_FILES: [&str; 11] = [
+/// Names the folders of earlier tddob versions held (an empty marker, no list): such a folder
+/// is replaced only when it holds nothing else.
+const LEGACY_FILES: [&str; 15] = [
     REPORT,
     "disturbance_to_error.svg",
     "disturbance_to_error.png",
@@ -37,43 +48,208 @@ const OUTPUT_FILES: [&str; 11] = [
     SUMMARY_CSV,
     SUMMARY_JSON,
     COMPARISON,
+    "plot.svg",
+    "plot.png",
+    "figure.svg",
+    "figure.png",
 ];
 
-/// Marks a folder written by tddob, so a rerun may replace it.
-const MARKER: &str = ".tddob-output";
+/// Marks a folder written by tddob and lists what tddob wrote in it.
+pub const MARKER: &str = ".tddob-output";
+
+/// The marker's content.
+#[derive(Clone, Debug, Default, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+struct Manifest {
+    tool: String,
+    version: String,
+    /// Every entry below the folder, relative, `/`-separated; folders end with `/`.
+    files: BTreeSet<String>,
+}
+
+/// Most entries listed when a folder is refused.
+const NAMED: usize = 3;
 
 static NEXT: AtomicU64 = AtomicU64::new(0);
 
-/// A hidden sibling of `target` that no other process or thread uses.
+/// A hidden sibling of `target` that no other process or thread uses. Its name is short
+/// whatever the target's (a 250-byte folder name must not be refused because of it).
 fn sibling(target: &Path, kind: &str) -> Result<PathBuf, Error> {
-    let name = target
-        .file_name()
-        .ok_or_else(|| Error::io(target, "is not a folder name that can be replaced"))?;
+    if target.file_name().is_none() {
+        return Err(Error::io(
+            target,
+            "is not a folder name that can be replaced",
+        ));
+    }
     let n = NEXT.fetch_add(1, Ordering::Relaxed);
     let parent = target.parent().filter(|p| !p.as_os_str().is_empty());
-    let hidden = format!(
-        ".{}.{kind}-{}-{n}",
-        name.to_string_lossy(),
-        std::process::id()
-    );
+    let hidden = format!(".tddob-{}-{n}.{kind}", std::process::id());
     Ok(parent.map_or_else(|| PathBuf::from(&hidden), |p| p.join(&hidden)))
 }
 
-/// True when `dir` may be replaced by a new output: it holds nothing, the marker every staged
-/// folder gets, or only output files. A folder of run folders (such as `out/` itself) is not
-/// replaced: `--out out` by mistake must not remove every earlier run.
-fn is_output_folder(dir: &Path) -> bool {
-    let Ok(entries) = std::fs::read_dir(dir) else {
-        return false;
+/// Every entry below `dir` (not following symbolic links), relative, folders ending in `/`;
+/// the top-level marker left out.
+fn listing(dir: &Path) -> std::io::Result<BTreeSet<String>> {
+    fn walk(base: &Path, dir: &Path, out: &mut BTreeSet<String>) -> std::io::Result<()> {
+        for entry in std::fs::read_dir(dir)? {
+            let entry = entry?;
+            let path = entry.path();
+            let relative = path
+                .strip_prefix(base)
+                .unwrap_or(&path)
+                .to_string_lossy()
+                .replace('\\', "/");
+            if entry.file_type()?.is_dir() {
+                out.insert(format!("{relative}/"));
+                walk(base, &path, out)?;
+            } else if relative != MARKER {
+                out.insert(relative);
+            }
+        }
+        Ok(())
+    }
+    let mut out = BTreeSet::new();
+    walk(dir, dir, &mut out)?;
+    Ok(out)
+}
+
+/// The marker of `dir`: `Ok(None)` when there is none, `Ok(Some(None))` for an earlier
+/// version's empty marker.
+fn manifest(dir: &Path) -> Result<Option<Option<Manifest>>, String> {
+    let path = dir.join(MARKER);
+    match std::fs::symlink_metadata(&path) {
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+        Err(e) => return Err(e.to_string()),
+        Ok(m) if !m.is_file() => return Ok(None),
+        Ok(_) => {}
+    }
+    let text = tddob_lab::scene::read_file(&path, 64 << 20)?;
+    if text.trim().is_empty() {
+        return Ok(Some(None));
+    }
+    Ok(Some(serde_json::from_str(&text).ok()))
+}
+
+/// The entries of `dir` that tddob did not write: empty when `dir` may be replaced. A folder
+/// without a marker is tddob's only when it is empty.
+fn foreign(dir: &Path) -> Result<Vec<String>, String> {
+    let top = || -> Result<Vec<String>, String> {
+        let mut names: Vec<String> = std::fs::read_dir(dir)
+            .map_err(|e| e.to_string())?
+            .flatten()
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .collect();
+        names.sort();
+        Ok(names)
     };
-    let names: Vec<_> = entries.flatten().map(|e| e.file_name()).collect();
-    names.iter().any(|n| n == MARKER) || names.iter().all(|n| OUTPUT_FILES.iter().any(|f| n == *f))
+    match manifest(dir)? {
+        None => top(),
+        Some(Some(m)) => Ok(listing(dir)
+            .map_err(|e| e.to_string())?
+            .into_iter()
+            .filter(|f| !m.files.contains(f))
+            .collect()),
+        Some(None) => {
+            // An earlier version's marker: its known outputs, and marked folders of its own.
+            let mut out = Vec::new();
+            for name in top()? {
+                let path = dir.join(&name);
+                let known = name == MARKER
+                    || (LEGACY_FILES.contains(&name.as_str()) && path.is_file())
+                    || (std::fs::symlink_metadata(&path).is_ok_and(|m| m.is_dir())
+                        && manifest(&path)?.is_some()
+                        && foreign(&path)?.is_empty());
+                if !known {
+                    out.push(name);
+                }
+            }
+            Ok(out)
+        }
+    }
+}
+
+/// `names` as `a, b, c and 4 more`.
+fn some_of(names: &[String]) -> String {
+    let shown: Vec<&str> = names.iter().take(NAMED).map(String::as_str).collect();
+    match names.len().saturating_sub(NAMED) {
+        0 => shown.join(", "),
+        more => format!("{} and {more} more", shown.join(", ")),
+    }
+}
+
+/// Why `dir` (which exists) may not be replaced, if it may not.
+fn refusal(dir: &Path) -> Option<String> {
+    let meta = match std::fs::metadata(dir) {
+        Ok(m) => m,
+        Err(e) => return Some(format!("cannot read output folder: {e}")),
+    };
+    if !meta.is_dir() {
+        return Some("exists and is not a folder; choose another --out".into());
+    }
+    let marked = matches!(manifest(dir), Ok(Some(_)));
+    match foreign(dir) {
+        Err(e) => Some(format!("cannot read output folder: {e}")),
+        Ok(names) if names.is_empty() => None,
+        Ok(names) if marked => Some(format!(
+            "is a tddob output folder but holds {}, which tddob did not write; tddob never removes them: move them or choose another --out",
+            some_of(&names)
+        )),
+        Ok(names) => Some(format!(
+            "exists and is not a tddob output folder (it holds {}, and no {MARKER} marker); tddob replaces only its own folders: choose another --out",
+            some_of(&names)
+        )),
+    }
+}
+
+/// `e` with the staging folder `from` named as the folder `to` it stands for: a message never
+/// names a hidden staging folder.
+pub fn unstage(e: Error, from: &Path, to: &Path) -> Error {
+    let swap_path = |p: PathBuf| match p.strip_prefix(from) {
+        Ok(rest) if rest.as_os_str().is_empty() => to.to_path_buf(),
+        Ok(rest) => to.join(rest),
+        Err(_) => p,
+    };
+    let (a, b) = (from.display().to_string(), to.display().to_string());
+    let swap_text = |m: String| m.replace(&a, &b);
+    match e {
+        Error::Io { path, message } => Error::Io {
+            path: swap_path(path),
+            message: swap_text(message),
+        },
+        Error::Recording { path, message } => Error::Recording {
+            path: swap_path(path),
+            message: swap_text(message),
+        },
+        Error::Scene {
+            file,
+            field,
+            message,
+        } => Error::Scene {
+            file,
+            field,
+            message: swap_text(message),
+        },
+        Error::Usage(m) => Error::Usage(swap_text(m)),
+        Error::Diverged {
+            scene,
+            time,
+            message,
+        } => Error::Diverged {
+            scene,
+            time,
+            message: swap_text(message),
+        },
+        other => other,
+    }
 }
 
 /// An output folder being written. [`Staged::commit`] puts it in place; dropped uncommitted,
 /// it is removed and the previous output stays as it was.
 pub struct Staged {
+    /// The folder replaced (symbolic links resolved).
     target: PathBuf,
+    /// The target as the user named it, for messages.
+    shown: PathBuf,
     staging: PathBuf,
     committed: bool,
 }
@@ -81,19 +257,18 @@ pub struct Staged {
 impl Staged {
     /// Checks that `target` can be replaced and creates its staging folder.
     pub fn new(target: &Path) -> Result<Self, Error> {
-        let target = if target.exists() {
-            target
+        let shown = target.to_path_buf();
+        let target = if std::fs::symlink_metadata(target).is_ok() {
+            let real = target
                 .canonicalize()
-                .map_err(|e| Error::io(target, format!("cannot read output folder: {e}")))?
+                .map_err(|e| Error::io(target, format!("cannot read output folder: {e}")))?;
+            if let Some(why) = refusal(&real) {
+                return Err(Error::io(target, why));
+            }
+            real
         } else {
             target.to_path_buf()
         };
-        if target.exists() && (!target.is_dir() || !is_output_folder(&target)) {
-            return Err(Error::io(
-                &target,
-                "exists and is not a tddob output folder (it holds other files); choose another --out",
-            ));
-        }
         let staging = sibling(&target, "tmp")?;
         let create = |dir: &Path| {
             std::fs::create_dir_all(dir)
@@ -103,13 +278,14 @@ impl Staged {
             create(parent)?;
         }
         create(&staging)?;
-        std::fs::write(staging.join(MARKER), "")
-            .map_err(|e| Error::io(&target, format!("cannot write output folder: {e}")))?;
-        Ok(Staged {
+        let staged = Staged {
             target,
+            shown,
             staging,
             committed: false,
-        })
+        };
+        staged.write_manifest()?;
+        Ok(staged)
     }
 
     /// Where the outputs are written until the commit.
@@ -117,22 +293,63 @@ impl Staged {
         &self.staging
     }
 
-    /// Replaces the target with the staged folder.
+    /// The folder the outputs are for.
+    pub fn target(&self) -> &Path {
+        &self.target
+    }
+
+    /// `e` naming the target rather than the staging folder.
+    pub fn unstage(&self, e: Error) -> Error {
+        unstage(e, &self.staging, &self.shown)
+    }
+
+    /// Lists everything in the staging folder in its marker.
+    fn write_manifest(&self) -> Result<(), Error> {
+        let files = listing(&self.staging)
+            .map_err(|e| Error::io(&self.shown, format!("cannot list the output folder: {e}")))?;
+        write_marker(&self.staging, files)
+            .map_err(|e| Error::io(&self.shown, format!("cannot write output folder: {e}")))
+    }
+
+    /// Replaces the target with the staged folder. The target is checked again: a file put
+    /// there during the run is never removed (the new output then stays beside it).
     pub fn commit(mut self) -> Result<PathBuf, Error> {
-        let old = sibling(&self.target, "old")?;
-        let had_old = self.target.exists();
+        self.write_manifest()?;
+        let had_old = std::fs::symlink_metadata(&self.target).is_ok();
         if had_old {
-            std::fs::rename(&self.target, &old).map_err(|e| Error::io(&self.target, e))?;
+            if let Some(why) = refusal(&self.target) {
+                self.committed = true;
+                return Err(Error::io(
+                    &self.shown,
+                    format!(
+                        "{why} (it changed during the run); the new output is kept in {}",
+                        self.staging.display()
+                    ),
+                ));
+            }
+        }
+        let old = sibling(&self.target, "old")?;
+        if had_old {
+            std::fs::rename(&self.target, &old).map_err(|e| Error::io(&self.shown, e))?;
         }
         if let Err(e) = std::fs::rename(&self.staging, &self.target) {
             if had_old {
                 let _ = std::fs::rename(&old, &self.target);
             }
-            return Err(Error::io(&self.target, e));
+            return Err(Error::io(&self.shown, e));
         }
         self.committed = true;
         if had_old {
-            let _ = std::fs::remove_dir_all(&old);
+            // Removed only when it still holds nothing but tddob's files.
+            if refusal(&old).is_none() {
+                let _ = std::fs::remove_dir_all(&old);
+            } else {
+                eprintln!(
+                    "warning: {}: the replaced output held files tddob did not write; kept in {}",
+                    crate::one_line(&self.shown.display().to_string()),
+                    crate::one_line(&old.display().to_string())
+                );
+            }
         }
         Ok(self.target.clone())
     }
@@ -146,10 +363,86 @@ impl Drop for Staged {
     }
 }
 
+fn write_marker(dir: &Path, files: BTreeSet<String>) -> std::io::Result<()> {
+    let manifest = Manifest {
+        tool: "tddob".into(),
+        version: env!("CARGO_PKG_VERSION").into(),
+        files,
+    };
+    let json = serde_json::to_string_pretty(&manifest).expect("a manifest serialises");
+    std::fs::write(dir.join(MARKER), json + "\n")
+}
+
+/// Checks that tddob may write the file `name` into the existing folder `dir`: it is new, or
+/// tddob wrote it (the folder's marker lists it).
+pub fn may_write(dir: &Path, name: &str) -> Result<(), Error> {
+    let path = dir.join(name);
+    if std::fs::symlink_metadata(&path).is_err() {
+        return Ok(());
+    }
+    let listed = matches!(manifest(dir), Ok(Some(Some(m))) if m.files.contains(name))
+        || matches!(manifest(dir), Ok(Some(None)) if LEGACY_FILES.contains(&name));
+    if listed && path.is_file() {
+        Ok(())
+    } else {
+        Err(Error::io(
+            &path,
+            "exists and was not written by tddob; tddob never overwrites it: give --out",
+        ))
+    }
+}
+
+/// Adds `names` (files tddob wrote into `dir` after its commit, e.g. `plot.svg`) to the
+/// folder's marker, and to the markers of the tddob folders it lies in (a run of a sweep), so
+/// that a later run may replace them with the folder. A folder without a marker is left
+/// without one.
+pub fn register(dir: &Path, names: &[&str]) -> Result<(), Error> {
+    let add = |folder: &Path, entries: Vec<String>| -> Result<bool, Error> {
+        let files = match manifest(folder) {
+            Ok(Some(Some(m))) => m.files,
+            // An earlier version's marker lists nothing: list what is there now if all of it
+            // is tddob's.
+            Ok(Some(None)) if foreign(folder).is_ok_and(|f| f.is_empty()) => {
+                listing(folder).map_err(|e| Error::io(folder, e))?
+            }
+            _ => return Ok(false),
+        };
+        let files = files.into_iter().chain(entries).collect();
+        write_marker(folder, files).map_err(|e| Error::io(folder, e))?;
+        Ok(true)
+    };
+    if !add(dir, names.iter().map(|n| n.to_string()).collect())? {
+        return Ok(());
+    }
+    let Ok(real) = dir.canonicalize() else {
+        return Ok(());
+    };
+    let mut relative = PathBuf::new();
+    let mut at = real.as_path();
+    while let (Some(parent), Some(name)) = (at.parent(), at.file_name()) {
+        relative = Path::new(name).join(&relative);
+        let prefix = relative.to_string_lossy().replace('\\', "/");
+        let prefix = prefix.trim_end_matches('/');
+        let listed = matches!(manifest(parent), Ok(Some(Some(m))) if m.files.contains(&format!("{prefix}/")));
+        if !listed {
+            break;
+        }
+        add(
+            parent,
+            names.iter().map(|n| format!("{prefix}/{n}")).collect(),
+        )?;
+        at = parent;
+    }
+    Ok(())
+}
+
 /// Writes a file whole or not at all: into a hidden sibling, then renamed over it.
 pub fn write_file(path: &Path, bytes: &[u8]) -> Result<(), Error> {
     let staging = sibling(path, "tmp")?;
-    std::fs::write(&staging, bytes).map_err(|e| Error::io(path, e))?;
+    std::fs::write(&staging, bytes).map_err(|e| {
+        let _ = std::fs::remove_file(&staging);
+        Error::io(path, e)
+    })?;
     std::fs::rename(&staging, path).map_err(|e| {
         let _ = std::fs::remove_file(&staging);
         Error::io(path, e)

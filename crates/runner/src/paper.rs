@@ -117,7 +117,10 @@ fn scene_files(dir: &Path) -> Result<Vec<PathBuf>, Error> {
     Ok(files)
 }
 
-/// Runs every plant scene under every variant.
+/// Runs every plant scene under every variant. The study's folder is staged as a run's is:
+/// it replaces `options.out` whole at the end (only a folder tddob wrote), and a failed start
+/// leaves it as it was. Ctrl-C (or SIGTERM) stops at the next sample: what ran is written,
+/// and the interrupt is returned.
 pub fn run(options: &PaperOptions) -> Result<Vec<PaperRow>, Error> {
     if !(options.q_bandwidth.is_finite() && options.q_bandwidth > 0.0) {
         return Err(Error::Usage(format!(
@@ -125,8 +128,32 @@ pub fn run(options: &PaperOptions) -> Result<Vec<PaperRow>, Error> {
             options.q_bandwidth
         )));
     }
+    let files = scene_files(&options.scenes)?;
+    // Every scene is checked before anything is written.
+    for file in &files {
+        crate::scene::load(file, &[])?;
+    }
+    let staged = crate::output::Staged::new(&options.out)?;
+    match run_staged(options, &files, staged.path()) {
+        Ok(rows) => {
+            staged.commit()?;
+            Ok(rows)
+        }
+        Err(e @ Error::Interrupted { .. }) => {
+            staged.commit()?;
+            Err(e)
+        }
+        Err(e) => Err(staged.unstage(e)),
+    }
+}
+
+fn run_staged(
+    options: &PaperOptions,
+    files: &[PathBuf],
+    out: &Path,
+) -> Result<Vec<PaperRow>, Error> {
     let mut rows = Vec::new();
-    for file in scene_files(&options.scenes)? {
+    for file in files {
         let plant = file
             .file_stem()
             .map_or_else(String::new, |s| s.to_string_lossy().into_owned());
@@ -144,11 +171,11 @@ pub fn run(options: &PaperOptions) -> Result<Vec<PaperRow>, Error> {
                     format!("controller.variant={}", variant.variant),
                     format!("controller.q_filter={q_filter}"),
                 ],
-                out: options.out.join(&plant).join(variant.label),
+                out: out.join(&plant).join(variant.label),
                 recording: options.recording,
                 viewer: Viewer::None,
             };
-            let metrics = match run_scene(&file, &run) {
+            let metrics = match run_scene(file, &run) {
                 Ok(report) => report.metrics,
                 Err(Error::Diverged { .. }) => {
                     rows.push(PaperRow {
@@ -166,7 +193,7 @@ pub fn run(options: &PaperOptions) -> Result<Vec<PaperRow>, Error> {
                 .joints
                 .values()
                 .next()
-                .ok_or_else(|| Error::io(&file, "plant has no joint"))?;
+                .ok_or_else(|| Error::io(file, "plant has no joint"))?;
             let window = |name: &str| {
                 joint
                     .windows

@@ -28,6 +28,9 @@ struct Trajectory {
 }
 
 fn read_trajectory(path: &Path) -> Result<Trajectory, Error> {
+    if let Some(why) = crate::scene::not_a_file(path) {
+        return Err(Error::io(path, why));
+    }
     let mut reader = csv::Reader::from_path(path).map_err(|e| Error::io(path, e))?;
     let header: Vec<String> = reader
         .headers()
@@ -64,12 +67,37 @@ fn read_trajectory(path: &Path) -> Result<Trajectory, Error> {
         .collect();
     let mut columns: BTreeMap<String, Vec<f64>> = header.into_iter().zip(values).collect();
     let t = columns.remove("t").unwrap_or_default();
+    if t.is_empty() {
+        return Err(Error::io(
+            path,
+            "holds no rows (a header only): there is nothing to draw",
+        ));
+    }
     Ok(Trajectory { t, columns, joints })
 }
 
 fn read_metrics(dir: &Path) -> Option<Metrics> {
-    let text = std::fs::read_to_string(dir.join(crate::output::METRICS)).ok()?;
+    let text = crate::scene::read_file(&dir.join(crate::output::METRICS), 64 << 20).ok()?;
     serde_json::from_str(&text).ok()
+}
+
+/// An error unless some sample of `trajectory` lies in `window`.
+fn window_has_samples(
+    trajectory: &Trajectory,
+    window: Option<(f64, f64)>,
+    file: &Path,
+) -> Result<(), Error> {
+    let Some((a, b)) = window else {
+        return Ok(());
+    };
+    if trajectory.t.iter().any(|t| *t >= a && *t <= b) {
+        return Ok(());
+    }
+    let (first, last) = (trajectory.t[0], trajectory.t[trajectory.t.len() - 1]);
+    Err(Error::Usage(format!(
+        "--window {a},{b}: holds no sample of {} (t = {first} … {last} s): the figure would be empty",
+        file.display()
+    )))
 }
 
 impl Trajectory {
@@ -200,6 +228,7 @@ fn markers(metrics: Option<&Metrics>, window: Option<(f64, f64)>) -> Vec<(f64, S
 fn run_panels(dir: &Path, options: &PlotOptions) -> Result<Vec<Figure>, Error> {
     let file = dir.join(crate::output::TRAJECTORY);
     let trajectory = read_trajectory(&file)?;
+    window_has_samples(&trajectory, options.window, &file)?;
     let metrics = read_metrics(dir);
     let name = metrics
         .as_ref()
@@ -260,10 +289,10 @@ fn compare_panels(dir: &Path, options: &PlotOptions) -> Result<Vec<Figure>, Erro
     let w = options.window;
     let mut trajectories = Vec::new();
     for (name, path) in &runs {
-        trajectories.push((
-            name.clone(),
-            read_trajectory(&path.join(crate::output::TRAJECTORY))?,
-        ));
+        let file = path.join(crate::output::TRAJECTORY);
+        let trajectory = read_trajectory(&file)?;
+        window_has_samples(&trajectory, w, &file)?;
+        trajectories.push((name.clone(), trajectory));
     }
     let Some((_, first)) = trajectories.first() else {
         return Err(Error::Usage(format!(
@@ -336,9 +365,10 @@ enum SweepFigure {
 /// marked; two axes → a map of RMS e with the diverged cells crossed.
 fn sweep_figure(dir: &Path) -> Result<SweepFigure, Error> {
     let path = dir.join(crate::output::SUMMARY_JSON);
-    let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
-    let summary: Summary = serde_json::from_str(&text)
-        .map_err(|e| Error::io(&path, format!("not a sweep summary: {e}")))?;
+    let summary: Summary = crate::sweep::read_summary(&path)?;
+    if summary.runs.is_empty() {
+        return Err(Error::io(&path, "holds no runs: there is nothing to draw"));
+    }
     let grid = &summary.sweep.grid;
     let scene = summary
         .sweep
@@ -446,10 +476,15 @@ pub fn plot(dir: &Path, options: &PlotOptions) -> Result<Vec<PathBuf>, Error> {
             )));
         }
     }
+    let defaults = ["plot.svg", "plot.png"];
     let targets = match &options.out {
         Some(path) => vec![path.clone()],
-        None => vec![dir.join("plot.svg"), dir.join("plot.png")],
+        // A file there that tddob did not write is never overwritten (figures::render).
+        None => defaults.iter().map(|n| dir.join(n)).collect(),
     };
+    for t in &targets {
+        figures::may_overwrite(t)?;
+    }
     let draw = |panels: &[Figure]| -> Result<(), Error> {
         for t in &targets {
             figures::render(panels, t)?;
@@ -474,6 +509,9 @@ pub fn plot(dir: &Path, options: &PlotOptions) -> Result<Vec<PathBuf>, Error> {
             "{}: not a run, comparison or sweep folder (no trajectory.csv, controller folders or summary.json)",
             dir.display()
         )));
+    }
+    if options.out.is_none() {
+        crate::output::register(dir, &defaults)?;
     }
     Ok(targets)
 }
@@ -528,9 +566,14 @@ pub fn paper_figure(out: &Path, rows: &[crate::paper::PaperRow]) -> Result<Vec<P
             &marks,
         ));
     }
-    let targets = vec![out.join("figure.svg"), out.join("figure.png")];
+    let names = ["figure.svg", "figure.png"];
+    let targets: Vec<PathBuf> = names.iter().map(|n| out.join(n)).collect();
+    for t in &targets {
+        figures::may_overwrite(t)?;
+    }
     for t in &targets {
         figures::render(&panels, t)?;
     }
+    crate::output::register(out, &names)?;
     Ok(targets)
 }

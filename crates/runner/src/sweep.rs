@@ -13,6 +13,13 @@ use crate::error::Error;
 use crate::recording::Viewer;
 use crate::{run_scene_metrics, RunOptions};
 
+/// Most runs in one sweep grid (the product of its axes' lengths), checked before anything
+/// is allocated or run: every run writes a folder.
+pub const MAX_RUNS: usize = 100_000;
+
+/// Largest `summary.json` read, bytes.
+pub const MAX_SUMMARY_BYTES: u64 = 256 << 20;
+
 /// One axis of the grid: a dotted key and its values (as `--set` reads them).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Axis {
@@ -20,16 +27,65 @@ pub struct Axis {
     pub values: Vec<String>,
 }
 
-/// Parses `key=v1,v2,...`.
+/// Splits `v1,v2,...` at the commas outside brackets, braces and quotes, so that a value may
+/// be an array or an inline table: `{type="low-pass", order=1, bandwidth=10},{type="identity"}`.
+fn split_values(text: &str) -> Result<Vec<String>, String> {
+    let mut values = Vec::new();
+    let mut current = String::new();
+    let mut depth: Vec<char> = Vec::new();
+    let mut quote: Option<char> = None;
+    let mut escaped = false;
+    for c in text.chars() {
+        if let Some(q) = quote {
+            if escaped {
+                escaped = false;
+            } else if c == '\\' && q == '"' {
+                escaped = true;
+            } else if c == q {
+                quote = None;
+            }
+            current.push(c);
+            continue;
+        }
+        match c {
+            '"' | '\'' => quote = Some(c),
+            '[' => depth.push(']'),
+            '{' => depth.push('}'),
+            ']' | '}' => {
+                let open = depth.pop();
+                if open != Some(c) {
+                    return Err(format!("an unmatched `{c}`"));
+                }
+            }
+            ',' if depth.is_empty() => {
+                values.push(std::mem::take(&mut current));
+                continue;
+            }
+            _ => {}
+        }
+        current.push(c);
+    }
+    if quote.is_some() {
+        return Err("an unclosed quote".into());
+    }
+    if let Some(c) = depth.last() {
+        return Err(format!("a `{c}` is missing"));
+    }
+    values.push(current);
+    Ok(values
+        .into_iter()
+        .map(|v| v.trim().to_string())
+        .filter(|v| !v.is_empty())
+        .collect())
+}
+
+/// Parses `key=v1,v2,...`; a value may be an inline table or array (its commas do not split).
 pub fn parse_axis(text: &str) -> Result<Axis, Error> {
     let (key, values) = text
         .split_once('=')
         .ok_or_else(|| Error::Usage(format!("--grid {text}: expected key=v1,v2,...")))?;
-    let values: Vec<String> = values
-        .split(',')
-        .map(|v| v.trim().to_string())
-        .filter(|v| !v.is_empty())
-        .collect();
+    let values = split_values(values)
+        .map_err(|why| Error::Usage(format!("--grid {text}: the values have {why}")))?;
     if key.trim().is_empty() || values.is_empty() {
         return Err(Error::Usage(format!(
             "--grid {text}: needs a key and at least one value"
@@ -41,11 +97,52 @@ pub fn parse_axis(text: &str) -> Result<Axis, Error> {
     })
 }
 
-/// Parses `i/n` with `0 <= i < n`.
+/// The number of runs of `grid`, when it is at most [`MAX_RUNS`].
+fn runs_of(grid: &[(String, Vec<String>)]) -> Result<usize, String> {
+    let mut product: usize = 1;
+    for (_, values) in grid {
+        product = product
+            .checked_mul(values.len())
+            .filter(|p| *p <= MAX_RUNS)
+            .ok_or_else(|| {
+                let sizes: Vec<String> = grid.iter().map(|(_, v)| v.len().to_string()).collect();
+                format!(
+                    "the grid has {} runs, more than the limit of {MAX_RUNS}",
+                    sizes.join(" × ")
+                )
+            })?;
+    }
+    Ok(product)
+}
+
+/// Checks a grid before anything runs: at least one axis, each key once, and at most
+/// [`MAX_RUNS`] runs. Returns the number of runs.
+pub fn check_grid(grid: &[Axis]) -> Result<usize, Error> {
+    if grid.is_empty() {
+        return Err(Error::Usage(
+            "--grid: give at least one key=v1,v2,... axis".into(),
+        ));
+    }
+    for (i, axis) in grid.iter().enumerate() {
+        if grid[..i].iter().any(|a| a.key == axis.key) {
+            return Err(Error::Usage(format!(
+                "--grid {}: the key is given twice; put every value in one --grid",
+                axis.key
+            )));
+        }
+    }
+    let pairs: Vec<(String, Vec<String>)> = grid
+        .iter()
+        .map(|a| (a.key.clone(), a.values.clone()))
+        .collect();
+    runs_of(&pairs).map_err(|m| Error::Usage(format!("--grid: {m}")))
+}
+
+/// Parses `i/n` with `0 <= i < n <= MAX_RUNS`.
 pub fn parse_shard(text: &str) -> Result<(usize, usize), Error> {
     let bad = || {
         Error::Usage(format!(
-            "--shard {text}: expected i/n with 0 <= i < n, e.g. 0/4"
+            "--shard {text}: expected i/n with 0 <= i < n <= {MAX_RUNS}, e.g. 0/4"
         ))
     };
     let (i, n) = text.split_once('/').ok_or_else(bad)?;
@@ -53,32 +150,43 @@ pub fn parse_shard(text: &str) -> Result<(usize, usize), Error> {
         i.trim().parse().map_err(|_| bad())?,
         n.trim().parse().map_err(|_| bad())?,
     );
-    if n == 0 || i >= n {
+    if n == 0 || i >= n || n > MAX_RUNS {
         return Err(bad());
     }
     Ok((i, n))
 }
 
-/// Every combination of the axes, first axis slowest: `(run index, [(key, value)])`.
-pub fn combinations(grid: &[Axis]) -> Vec<(usize, Vec<(String, String)>)> {
-    let mut runs: Vec<Vec<(String, String)>> = vec![Vec::new()];
-    for axis in grid {
-        runs = runs
-            .into_iter()
-            .flat_map(|prefix| {
-                axis.values.iter().map(move |v| {
-                    let mut run = prefix.clone();
-                    run.push((axis.key.clone(), v.clone()));
-                    run
-                })
-            })
-            .collect();
+/// The grid values of run `index` (first axis slowest), `None` past the grid.
+pub fn point(grid: &[(String, Vec<String>)], index: usize) -> Option<Vec<(String, String)>> {
+    let mut rest = index;
+    let mut out = Vec::with_capacity(grid.len());
+    for (key, values) in grid.iter().rev() {
+        if values.is_empty() {
+            return None;
+        }
+        out.push((key.clone(), values[rest % values.len()].clone()));
+        rest /= values.len();
     }
-    runs.into_iter().enumerate().collect()
+    out.reverse();
+    (rest == 0).then_some(out)
+}
+
+/// Every combination of the axes, first axis slowest: `(run index, [(key, value)])`. The
+/// grid must have been checked ([`check_grid`]).
+pub fn combinations(grid: &[Axis]) -> Vec<(usize, Vec<(String, String)>)> {
+    let pairs: Vec<(String, Vec<String>)> = grid
+        .iter()
+        .map(|a| (a.key.clone(), a.values.clone()))
+        .collect();
+    let runs = runs_of(&pairs).unwrap_or(0);
+    (0..runs)
+        .filter_map(|i| point(&pairs, i).map(|p| (i, p)))
+        .collect()
 }
 
 /// One run of a sweep, as stored in `summary.json`.
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
 pub struct SweepRow {
     /// Index in the full grid (stable across shards).
     pub run: usize,
@@ -95,11 +203,20 @@ pub struct SweepRow {
 
 /// What a summary belongs to: `merge` joins only shards of one sweep.
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
 pub struct SweepHeader {
     /// The scene file.
     pub scene: PathBuf,
-    /// SHA-256 of the scene text and the fixed overrides.
+    /// SHA-256 of everything the runs read: the scene text and the fixed overrides, and the
+    /// content of every input file (the URDF and its meshes); paths left out, so shards made
+    /// on machines with other folders still match.
     pub scene_hash: String,
+    /// SHA-256 of each input file (the scene, the URDF, each mesh), by path.
+    #[serde(default)]
+    pub inputs: BTreeMap<String, String>,
+    /// The version of tddob that ran the sweep.
+    #[serde(default)]
+    pub tool_version: String,
     /// The fixed overrides of every run.
     pub overrides: Vec<String>,
     /// The grid: `(key, values)` per axis, first axis slowest.
@@ -112,6 +229,7 @@ pub struct SweepHeader {
 
 /// `summary.json`.
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
 pub struct Summary {
     pub sweep: SweepHeader,
     pub runs: Vec<SweepRow>,
@@ -158,28 +276,128 @@ fn run_one(
     })
 }
 
-/// Runs the sweep (or its shard) and writes `summary.json` and `summary.csv` into `out` (a
-/// staged folder: an older sweep there is replaced whole, never mixed with this one). Ctrl-C
-/// stops starting runs; the summary of those that finished is written, marked interrupted.
-pub fn run(options: &SweepOptions) -> Result<Vec<SweepRow>, Error> {
-    if options.grid.is_empty() {
-        return Err(Error::Usage(
-            "--grid: give at least one key=v1,v2,... axis".into(),
-        ));
+/// Every input file of the sweep with its SHA-256, and every grid point checked before the
+/// first run: each combination's scene is read and checked, and the plant is built for the
+/// fixed overrides and for each value of each axis (the input files are those builds').
+fn check_points(
+    options: &SweepOptions,
+    text: &str,
+    runs: &[(usize, Vec<(String, String)>)],
+) -> Result<BTreeMap<String, String>, Error> {
+    let with = |values: &[(String, String)]| {
+        let mut overrides = options.overrides.clone();
+        overrides.extend(values.iter().map(|(k, v)| format!("{k}={v}")));
+        overrides
+    };
+    let first: Vec<(String, String)> = options
+        .grid
+        .iter()
+        .map(|a| (a.key.clone(), a.values[0].clone()))
+        .collect();
+    // A bad value names the grid point it is in.
+    let at = |values: &[(String, String)], e: Error| match e {
+        Error::Scene {
+            file,
+            field,
+            message,
+        } => {
+            let point: Vec<String> = values.iter().map(|(k, v)| format!("{k}={v}")).collect();
+            Error::Scene {
+                file,
+                field,
+                message: format!("{message} (in the grid point {})", point.join(", ")),
+            }
+        }
+        e => e,
+    };
+    let mut files = std::collections::BTreeSet::new();
+    let mut build = |values: &[(String, String)]| -> Result<(), Error> {
+        let loaded =
+            crate::scene::parse(&options.scene, text, &with(values)).map_err(|e| at(values, e))?;
+        let (_, plant) = crate::experiment::build(&loaded).map_err(|e| at(values, e))?;
+        files.extend(tddob_lab::experiment::input_files(&loaded, plant.as_ref()));
+        Ok(())
+    };
+    build(&first)?;
+    for (k, axis) in options.grid.iter().enumerate() {
+        for value in axis.values.iter().skip(1) {
+            let mut values = first.clone();
+            values[k].1 = value.clone();
+            build(&values)?;
+        }
     }
-    for (i, axis) in options.grid.iter().enumerate() {
-        if options.grid[..i].iter().any(|a| a.key == axis.key) {
+    for (_, values) in runs {
+        if crate::experiment::INTERRUPT.load(std::sync::atomic::Ordering::Relaxed) {
+            return Err(Error::Interrupted {
+                scene: options.scene.clone(),
+                time: 0.0,
+            });
+        }
+        crate::scene::parse(&options.scene, text, &with(values)).map_err(|e| at(values, e))?;
+    }
+    let mut inputs = BTreeMap::new();
+    for file in files {
+        let bytes = read_input(&file)?;
+        inputs.insert(file.display().to_string(), crate::scene::hash_bytes(&bytes));
+    }
+    Ok(inputs)
+}
+
+/// The bytes of an input file (bounded as the loaders bound it).
+fn read_input(file: &Path) -> Result<Vec<u8>, Error> {
+    use std::io::Read;
+    if let Some(why) = crate::scene::not_a_file(file) {
+        return Err(Error::io(file, why));
+    }
+    let limit: u64 = 1 << 30;
+    let mut bytes = Vec::new();
+    std::fs::File::open(file)
+        .and_then(|f| f.take(limit + 1).read_to_end(&mut bytes))
+        .map_err(|e| Error::io(file, format!("cannot read input: {e}")))?;
+    if bytes.len() as u64 > limit {
+        return Err(Error::io(file, "larger than the limit of 1 GiB"));
+    }
+    Ok(bytes)
+}
+
+/// The hash of a sweep: the scene text and overrides, and the contents of its input files
+/// (sorted by digest, so paths do not count).
+fn sweep_hash(text: &str, overrides: &[String], inputs: &BTreeMap<String, String>) -> String {
+    let mut digests: Vec<&str> = inputs.values().map(String::as_str).collect();
+    digests.sort_unstable();
+    let mut all = crate::scene::hash(text, overrides);
+    for d in digests {
+        all.push('\n');
+        all.push_str(d);
+    }
+    crate::scene::hash_bytes(all.as_bytes())
+}
+
+/// Runs the sweep (or its shard) and writes `summary.json` and `summary.csv` into `out` (a
+/// staged folder: an older sweep there is replaced whole, never mixed with this one). Every
+/// grid point is checked before the first run. Ctrl-C stops starting runs; the summary of
+/// those that finished is written, marked interrupted.
+pub fn run(options: &SweepOptions) -> Result<Vec<SweepRow>, Error> {
+    check_grid(&options.grid)?;
+    if let Some((i, n)) = options.shard {
+        if n == 0 || i >= n || n > MAX_RUNS {
             return Err(Error::Usage(format!(
-                "--grid {}: the key is given twice; put every value in one --grid",
-                axis.key
+                "--shard {i}/{n}: expected i/n with 0 <= i < n <= {MAX_RUNS}"
             )));
         }
     }
-    let text = tddob_sim::robot::read_text(&options.scene, crate::scene::MAX_SCENE_BYTES)
+    let text = crate::scene::read_file(&options.scene, crate::scene::MAX_SCENE_BYTES)
         .map_err(|e| Error::io(&options.scene, format!("cannot read scene: {e}")))?;
+    let mut runs = combinations(&options.grid);
+    if let Some((i, n)) = options.shard {
+        runs.retain(|(index, _)| index % n == i);
+    }
+    let inputs = check_points(options, &text, &runs)?;
     let mut header = SweepHeader {
         scene: options.scene.clone(),
-        scene_hash: crate::scene::hash(&text, &options.overrides),
+        scene_hash: sweep_hash(&text, &options.overrides, &inputs),
+        inputs,
+        tool_version: env!("CARGO_PKG_VERSION").to_string(),
         overrides: options.overrides.clone(),
         grid: options
             .grid
@@ -189,13 +407,9 @@ pub fn run(options: &SweepOptions) -> Result<Vec<SweepRow>, Error> {
         shard: options.shard,
         interrupted: false,
     };
-    let mut runs = combinations(&options.grid);
-    if let Some((i, n)) = options.shard {
-        runs.retain(|(index, _)| index % n == i);
-    }
     let staged = crate::output::Staged::new(&options.out)?;
     let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(options.jobs.max(1))
+        .num_threads(options.jobs.clamp(1, crate::max_jobs()))
         .build()
         .map_err(|e| Error::Usage(format!("-j: {e}")))?;
     // indicatif draws to stderr only when it is a terminal.
@@ -222,7 +436,7 @@ pub fn run(options: &SweepOptions) -> Result<Vec<SweepRow>, Error> {
         match result {
             Ok(row) => rows.push(row),
             Err(e @ Error::Interrupted { .. }) => interrupt = Some(e),
-            Err(e) => return Err(e),
+            Err(e) => return Err(staged.unstage(e)),
         }
     }
     header.interrupted = interrupt.is_some();
@@ -270,19 +484,90 @@ pub fn write_summary(out: &Path, summary: &Summary) -> Result<(), Error> {
     writer.flush().map_err(|e| Error::io(&csv_path, e))
 }
 
+/// `path` made absolute and free of symbolic links as far as it exists.
+fn real(path: &Path) -> PathBuf {
+    if let Ok(p) = path.canonicalize() {
+        return p;
+    }
+    match (path.parent(), path.file_name()) {
+        (Some(parent), Some(name)) if !parent.as_os_str().is_empty() => real(parent).join(name),
+        _ => std::env::current_dir().map_or_else(|_| path.to_path_buf(), |d| d.join(path)),
+    }
+}
+
+/// Reads a `summary.json` (bounded, a regular file).
+pub fn read_summary(path: &Path) -> Result<Summary, Error> {
+    let text = crate::scene::read_file(path, MAX_SUMMARY_BYTES).map_err(|e| Error::io(path, e))?;
+    serde_json::from_str(&text).map_err(|e| Error::io(path, format!("not a sweep summary: {e}")))
+}
+
+/// Why the headers `h` (of `path`) and `first` (of `first_path`) are not of one sweep.
+fn other_sweep(h: &SweepHeader, first: &SweepHeader) -> Option<String> {
+    if h.tool_version != first.tool_version {
+        return Some(format!(
+            "was made by tddob {}, not {}",
+            or_unknown(&h.tool_version),
+            or_unknown(&first.tool_version)
+        ));
+    }
+    if h.scene_hash != first.scene_hash {
+        let changed: Vec<&String> = h
+            .inputs
+            .iter()
+            .filter(|(file, digest)| first.inputs.get(*file).is_some_and(|d| d != *digest))
+            .map(|(file, _)| file)
+            .collect();
+        return Some(match changed.first() {
+            Some(file) => {
+                format!("its input {file} differs (the scene or a file it reads was edited)")
+            }
+            None => "its inputs differ (the scene, its overrides, its URDF or meshes)".into(),
+        });
+    }
+    if h.overrides != first.overrides {
+        return Some("its --set overrides differ".into());
+    }
+    if h.grid != first.grid {
+        return Some("its grid differs".into());
+    }
+    if h.shard.map(|s| s.1) != first.shard.map(|s| s.1) {
+        return Some("its shard count differs".into());
+    }
+    None
+}
+
+fn or_unknown(version: &str) -> &str {
+    if version.is_empty() {
+        "(unknown: a summary without a tool version)"
+    } else {
+        version
+    }
+}
+
 /// Joins the `summary.json` of the shards of one sweep into one summary in `out`, ordered by
-/// run. Shards of different sweeps (scene, overrides, grid or shard count), interrupted
-/// shards, a shard given twice and missing shards are errors.
+/// run. Shards of different sweeps (inputs, tool version, overrides, grid or shard count),
+/// interrupted shards, a shard given twice, missing shards and summaries that are not whole
+/// (a run missing, twice, off the grid or in another shard) are errors; `out` may not be one
+/// of the shards.
 pub fn merge(shards: &[PathBuf], out: &Path) -> Result<Vec<SweepRow>, Error> {
     if shards.is_empty() {
         return Err(Error::Usage("merge: name the shard folders".into()));
     }
+    let target = real(out);
+    for dir in shards {
+        let shard = real(dir);
+        if shard == target || shard.starts_with(&target) {
+            return Err(Error::Usage(format!(
+                "merge --out {}: is (or holds) the shard {}; merging would replace it: choose another --out",
+                out.display(),
+                dir.display()
+            )));
+        }
+    }
     let mut parts: Vec<(PathBuf, Summary)> = Vec::new();
     for dir in shards {
         let path = dir.join(crate::output::SUMMARY_JSON);
-        let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
-        let part: Summary = serde_json::from_str(&text)
-            .map_err(|e| Error::io(&path, format!("not a sweep summary: {e}")))?;
+        let part = read_summary(&path)?;
         parts.push((path, part));
     }
     let (first_path, first) = &parts[0];
@@ -292,19 +577,36 @@ pub fn merge(shards: &[PathBuf], out: &Path) -> Result<Vec<SweepRow>, Error> {
             "is a whole sweep, not a shard (--shard i/n)",
         ));
     };
-    let mut seen = vec![false; count];
+    let grid = &first.sweep.grid;
+    if grid.is_empty() || grid.iter().any(|(_, v)| v.is_empty()) {
+        return Err(Error::io(
+            first_path,
+            "sweep.grid: has an axis without values",
+        ));
+    }
+    let total = runs_of(grid).map_err(|m| Error::io(first_path, format!("sweep.grid: {m}")))?;
+    let mut seen_shard = BTreeMap::new();
+    let mut seen_run: Vec<bool> = vec![false; total];
     let mut rows = Vec::new();
     for (path, part) in &parts {
         let h = &part.sweep;
-        let same = h.scene_hash == first.sweep.scene_hash
-            && h.overrides == first.sweep.overrides
-            && h.grid == first.sweep.grid
-            && h.shard.map(|s| s.1) == Some(count);
-        if !same {
+        let Some((i, n)) = h.shard else {
+            return Err(Error::io(
+                path,
+                "is a whole sweep, not a shard (--shard i/n)",
+            ));
+        };
+        if n == 0 || i >= n || n > MAX_RUNS {
+            return Err(Error::io(
+                path,
+                format!("sweep.shard: [{i}, {n}] is not a shard i/n with 0 <= i < n <= {MAX_RUNS}"),
+            ));
+        }
+        if let Some(why) = other_sweep(h, &first.sweep) {
             return Err(Error::io(
                 path,
                 format!(
-                    "belongs to another sweep than {} (scene, overrides, grid or shard count differ)",
+                    "belongs to another sweep than {}: {why}",
                     first_path.display()
                 ),
             ));
@@ -312,20 +614,72 @@ pub fn merge(shards: &[PathBuf], out: &Path) -> Result<Vec<SweepRow>, Error> {
         if h.interrupted {
             return Err(Error::io(path, "is an interrupted shard: run it again"));
         }
-        let i = h.shard.map_or(0, |s| s.0);
-        if std::mem::replace(&mut seen[i], true) {
-            return Err(Error::io(path, format!("shard {i}/{count} is given twice")));
+        if let Some(other) = seen_shard.insert(i, path.clone()) {
+            return Err(Error::io(
+                path,
+                format!(
+                    "shard {i}/{count} is given twice (also {})",
+                    other.display()
+                ),
+            ));
         }
-        rows.extend(part.runs.iter().cloned());
+        for row in &part.runs {
+            let r = row.run;
+            let Some(expected) = point(grid, r) else {
+                return Err(Error::io(
+                    path,
+                    format!("run {r}: not a run of the grid's {total}"),
+                ));
+            };
+            if r % n != i {
+                return Err(Error::io(
+                    path,
+                    format!("run {r}: belongs to shard {}/{n}, not {i}/{n}", r % n),
+                ));
+            }
+            let expected: BTreeMap<String, String> = expected.into_iter().collect();
+            if row.values != expected {
+                let show = |m: &BTreeMap<String, String>| {
+                    m.iter()
+                        .map(|(k, v)| format!("{k}={v}"))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                };
+                return Err(Error::io(
+                    path,
+                    format!(
+                        "run {r}: its grid values ({}) are not the grid's ({})",
+                        show(&row.values),
+                        show(&expected)
+                    ),
+                ));
+            }
+            if std::mem::replace(&mut seen_run[r], true) {
+                return Err(Error::io(path, format!("run {r} appears twice")));
+            }
+            rows.push(row.clone());
+        }
     }
     let missing: Vec<String> = (0..count)
-        .filter(|&i| !seen[i])
+        .filter(|i| !seen_shard.contains_key(i))
         .map(|i| format!("{i}/{count}"))
         .collect();
     if !missing.is_empty() {
         return Err(Error::Usage(format!(
             "merge: shards {} are missing",
             missing.join(", ")
+        )));
+    }
+    let absent: Vec<String> = (0..total)
+        .filter(|&r| !seen_run[r])
+        .map(|r| r.to_string())
+        .collect();
+    if !absent.is_empty() {
+        let shown: Vec<&str> = absent.iter().take(5).map(String::as_str).collect();
+        return Err(Error::Usage(format!(
+            "merge: runs {}{} of the grid's {total} are in no shard's summary: a summary is incomplete; run its shard again",
+            shown.join(", "),
+            if absent.len() > 5 { ", …" } else { "" }
         )));
     }
     rows.sort_by_key(|r| r.run);
@@ -348,7 +702,7 @@ fn publish(
         sweep,
         runs: rows.to_vec(),
     };
-    write_summary(staged.path(), &summary)?;
+    write_summary(staged.path(), &summary).map_err(|e| staged.unstage(e))?;
     staged.commit().map(|_| ())
 }
 
@@ -403,7 +757,63 @@ mod tests {
         assert_eq!(parse_shard("1/4").unwrap(), (1, 4));
         assert!(parse_shard("3/2").is_err());
         assert!(parse_shard("0/0").is_err());
+        assert!(parse_shard("0/18446744073709551615").is_err());
         assert!(parse_shard("x").is_err());
         assert!(parse_axis("a=").is_err());
+    }
+
+    #[test]
+    fn grid_values_split_only_at_top_level_commas() {
+        let axis = parse_axis(
+            "controller.q_filter={type=\"low-pass\", order=1, bandwidth=10},{type=\"identity\"}",
+        )
+        .unwrap();
+        assert_eq!(
+            axis.values,
+            [
+                "{type=\"low-pass\", order=1, bandwidth=10}",
+                "{type=\"identity\"}"
+            ]
+        );
+        assert_eq!(
+            parse_axis("plant.gravity=[0,0,-9.81],[0,0,-1.62]")
+                .unwrap()
+                .values,
+            ["[0,0,-9.81]", "[0,0,-1.62]"]
+        );
+        assert_eq!(
+            parse_axis("name=\"a,b\",c").unwrap().values,
+            ["\"a,b\"", "c"]
+        );
+        assert!(parse_axis("a={x=1").is_err());
+        assert!(parse_axis("a=\"open").is_err());
+    }
+
+    #[test]
+    fn a_huge_grid_is_refused_before_it_is_allocated() {
+        let axis = |k: &str| Axis {
+            key: k.into(),
+            values: (0..1000).map(|v| v.to_string()).collect(),
+        };
+        let e = check_grid(&[axis("a"), axis("b"), axis("c")]).unwrap_err();
+        assert!(e.to_string().contains("limit of 100000"), "{e}");
+        assert_eq!(check_grid(&[axis("a"), axis("b")]).ok(), None);
+        assert_eq!(check_grid(&[axis("a")]).ok(), Some(1000));
+    }
+
+    #[test]
+    fn a_point_is_decoded_first_axis_slowest() {
+        let grid = vec![
+            ("a".to_string(), vec!["1".to_string(), "2".to_string()]),
+            ("b".to_string(), vec!["x".into(), "y".into(), "z".into()]),
+        ];
+        assert_eq!(
+            point(&grid, 4).unwrap(),
+            [
+                ("a".to_string(), "2".to_string()),
+                ("b".to_string(), "y".to_string())
+            ]
+        );
+        assert!(point(&grid, 6).is_none());
     }
 }

@@ -3,8 +3,8 @@
 //! the plant (joint and link names) are made where the plant is built.
 
 use super::{
-    DisturbanceSpec, LoadedScene, ObstacleSpec, PayloadSpec, PlantSpec, ReferenceSpec, Scene,
-    UrdfSpec,
+    DiscretisationSpec, DisturbanceSpec, LoadedScene, NominalInertia, ObstacleSpec, PayloadSpec,
+    PerJoint, PlantSpec, QFilterSpec, ReferenceSpec, Scene, UrdfSpec,
 };
 use crate::error::Error;
 
@@ -16,8 +16,21 @@ pub const MAX_PHYSICS_STEPS: f64 = 2e7;
 pub const MAX_SUBSTEPS: f64 = 1e4;
 /// Most Rapier solver iterations per physics step.
 pub const MAX_SOLVER_ITERATIONS: usize = 64;
-/// Longest actuation delay, control samples (it is a buffer of that many torques per joint).
-pub const MAX_ACTUATION_DELAY: usize = 10_000;
+/// Longest actuation delay, control samples. The pre-run analysis holds one state per delayed
+/// sample and its cost grows as the cube of the delay: about 1 s at 50 samples (7 s at 100,
+/// a minute at 200).
+pub const MAX_ACTUATION_DELAY: usize = 50;
+/// Heaviest payload, kg (ten tonnes: far beyond any arm, far below where the physics loses
+/// its digits).
+pub const MAX_PAYLOAD_MASS: f64 = 1e4;
+/// Farthest a payload's centre of mass may lie from its link's frame, m (per coordinate).
+pub const MAX_PAYLOAD_OFFSET: f64 = 10.0;
+/// Largest principal moment of a payload, kg·m².
+pub const MAX_PAYLOAD_INERTIA: f64 = 1e4;
+/// Largest `ω·T` (rad) of a low-pass Q or an estimator bandwidth: the Nyquist frequency `π/T`.
+/// Past it a Tustin Q is no low-pass at all and an estimator passes its raw measurement
+/// through.
+pub const MAX_BANDWIDTH_PERIOD: f64 = std::f64::consts::PI;
 /// Largest λ of the contact wrench's damped pseudo-inverse, N·m: far above it the damping,
 /// not the torques, sets the estimate (it shrinks to 0, and λ² overflows beyond ~1e154).
 pub const MAX_WRENCH_DAMPING: f64 = 1e3;
@@ -73,10 +86,17 @@ pub fn finite_numbers(table: &toml::Table) -> Result<(), (String, String)> {
 pub fn ranges(scene: &LoadedScene) -> Result<(), Error> {
     let s = &scene.scene;
     let err = |field: &str, message: String| Err(scene.error(field, message));
-    if let Some(name) = &s.name {
-        if let Some(why) = not_a_name(name) {
-            return err("name", format!("`{name}` is not a name: {why}"));
-        }
+    let name = scene.name();
+    if let Some(why) = not_a_name(&name) {
+        return match &s.name {
+            Some(_) => err("name", format!("`{name}` is not a name: {why}")),
+            None => err(
+                "name",
+                format!(
+                    "the default name `{name}` (the scene file's stem) is not a name: {why}; give the scene a `name`"
+                ),
+            ),
+        };
     }
     positive(scene, "duration", s.duration)?;
     positive(scene, "control_period", s.control_period)?;
@@ -139,6 +159,7 @@ pub fn ranges(scene: &LoadedScene) -> Result<(), Error> {
             "end",
         )?;
     }
+    estimator(scene)?;
     non_negative(
         scene,
         "estimator.wrench_damping",
@@ -155,6 +176,14 @@ pub fn ranges(scene: &LoadedScene) -> Result<(), Error> {
     }
     for (name, [start, end]) in &s.metrics.windows {
         let field = format!("metrics.windows.{name}");
+        if reserved_window(name) {
+            return err(
+                &field,
+                format!(
+                    "`{name}` is a window tddob computes itself (all, before_switch_on, after_switch_on, payload<i>_before, payload<i>_during, payload<i>_after); give yours another name"
+                ),
+            );
+        }
         if start >= end {
             return err(
                 &field,
@@ -163,6 +192,19 @@ pub fn ranges(scene: &LoadedScene) -> Result<(), Error> {
         }
     }
     Ok(())
+}
+
+/// True for the names of the windows tddob adds itself: a scene's window of that name would
+/// replace them in every figure that run, sweep and check report.
+pub fn reserved_window(name: &str) -> bool {
+    if ["all", "before_switch_on", "after_switch_on"].contains(&name) {
+        return true;
+    }
+    let Some(rest) = name.strip_prefix("payload") else {
+        return false;
+    };
+    let digits = rest.chars().take_while(char::is_ascii_digit).count();
+    digits > 0 && ["_before", "_during", "_after"].contains(&&rest[digits..])
 }
 
 /// Why `name` cannot name an output folder or baseline, if it cannot.
@@ -240,6 +282,11 @@ fn window(
 
 fn urdf(scene: &LoadedScene, spec: &UrdfSpec, samples: f64) -> Result<(), Error> {
     let s = &scene.scene;
+    let base = scene.path.parent().unwrap_or(std::path::Path::new("."));
+    let file = base.join(&spec.urdf);
+    if let Some(why) = super::not_a_file(&file) {
+        return Err(scene.error("plant.urdf", format!("{}: {why}", file.display())));
+    }
     positive(scene, "plant.physics_dt", spec.physics_dt)?;
     let substeps = (s.control_period / spec.physics_dt).round();
     if substeps > MAX_SUBSTEPS {
@@ -309,7 +356,7 @@ fn sensors(scene: &LoadedScene) -> Result<(), Error> {
         return Err(scene.error(
             "sensors.actuation_delay",
             format!(
-                "{} samples exceed the limit of {MAX_ACTUATION_DELAY}",
+                "{} samples exceed the limit of {MAX_ACTUATION_DELAY}: the pre-run analysis of the loop grows as the cube of the delay (about 1 s at {MAX_ACTUATION_DELAY})",
                 sensors.actuation_delay
             ),
         ));
@@ -339,8 +386,72 @@ fn references(scene: &LoadedScene) -> Result<(), Error> {
     Ok(())
 }
 
+/// The entries of a per-joint table, each named by its joint; a single number as itself.
+fn entries(field: &str, value: &PerJoint) -> Vec<(String, f64)> {
+    match value {
+        PerJoint::All(v) => vec![(field.to_string(), *v)],
+        PerJoint::Each(table) => table
+            .iter()
+            .map(|(joint, v)| (format!("{field}.{joint}"), *v))
+            .collect(),
+    }
+}
+
+/// A per-joint table's entries (a single number is checked where the plant is built).
+fn each(field: &str, value: &PerJoint) -> Vec<(String, f64)> {
+    match value {
+        PerJoint::All(_) => Vec::new(),
+        PerJoint::Each(_) => entries(field, value),
+    }
+}
+
+/// A bandwidth (rad/s) that the control period can represent: `ω·T` at most π.
+fn below_nyquist(scene: &LoadedScene, field: &str, omega: f64, what: &str) -> Result<(), Error> {
+    let t = scene.scene.control_period;
+    if omega * t > MAX_BANDWIDTH_PERIOD {
+        return Err(scene.error(
+            field,
+            format!(
+                "{omega:e} rad/s is past the Nyquist frequency π/T = {:.4e} rad/s of the control period ({t} s): {what}",
+                MAX_BANDWIDTH_PERIOD / t
+            ),
+        ));
+    }
+    Ok(())
+}
+
 fn controller(scene: &LoadedScene) -> Result<(), Error> {
     let c = &scene.scene.controller;
+    for (key, value) in [("kp", &c.kp), ("kd", &c.kd)] {
+        for (field, v) in each(&format!("controller.{key}"), value) {
+            non_negative(scene, &field, v)?;
+        }
+    }
+    if let NominalInertia::Given(m) = &c.nominal_inertia {
+        for (field, v) in each("controller.nominal_inertia", m) {
+            positive(scene, &field, v)?;
+        }
+    }
+    if let Some(limit) = &c.torque_limit {
+        for (field, v) in each("controller.torque_limit", limit) {
+            if v.is_nan() || v <= 0.0 {
+                return Err(scene.error(field, format!("must be > 0 (inf for none), got {v}")));
+            }
+        }
+    }
+    if let QFilterSpec::LowPass {
+        bandwidth,
+        discretisation: DiscretisationSpec::Tustin,
+        ..
+    } = c.q_filter
+    {
+        below_nyquist(
+            scene,
+            "controller.q_filter.bandwidth",
+            bandwidth,
+            "a Tustin low-pass there is no low-pass (its estimate vanishes); lower it, or use discretisation = \"exact\"",
+        )?;
+    }
     positive(scene, "controller.nominal_scale", c.nominal_scale)?;
     non_negative(scene, "controller.switch_on_ramp", c.switch_on_ramp)?;
     if c.switch_on_time < 0.0 {
@@ -348,6 +459,31 @@ fn controller(scene: &LoadedScene) -> Result<(), Error> {
             "controller.switch_on_time",
             format!("must be >= 0 s, got {}", c.switch_on_time),
         ));
+    }
+    Ok(())
+}
+
+fn estimator(scene: &LoadedScene) -> Result<(), Error> {
+    let e = &scene.scene.estimator;
+    // The default K (50 rad/s) is not the scene's choice: at a period too long for it the
+    // estimate is merely unfiltered.
+    let chosen = e.bandwidth != PerJoint::All(super::DEFAULT_ESTIMATOR_BANDWIDTH);
+    for (field, k) in entries("estimator.bandwidth", &e.bandwidth) {
+        positive(scene, &field, k)?;
+        if !chosen {
+            continue;
+        }
+        below_nyquist(
+            scene,
+            &field,
+            k,
+            "the estimate would pass its raw measurement through, no low-pass at all",
+        )?;
+    }
+    if let Some(threshold) = &e.threshold {
+        for (field, v) in each("estimator.threshold", threshold) {
+            positive(scene, &field, v)?;
+        }
     }
     Ok(())
 }
@@ -368,6 +504,33 @@ fn disturbance(scene: &LoadedScene, field: &str, d: &DisturbanceSpec) -> Result<
 
 fn payload(scene: &LoadedScene, field: &str, p: &PayloadSpec) -> Result<(), Error> {
     positive(scene, &format!("{field}.mass"), p.mass)?;
+    if p.mass > MAX_PAYLOAD_MASS {
+        return Err(scene.error(
+            format!("{field}.mass"),
+            format!(
+                "{:e} kg is more than the limit of {MAX_PAYLOAD_MASS:e} kg",
+                p.mass
+            ),
+        ));
+    }
+    for (i, c) in p.com.iter().enumerate() {
+        if c.abs() > MAX_PAYLOAD_OFFSET {
+            return Err(scene.error(
+                format!("{field}.com[{i}]"),
+                format!(
+                    "{c:e} m is farther from the link than the limit of {MAX_PAYLOAD_OFFSET} m"
+                ),
+            ));
+        }
+    }
+    for (i, moment) in p.inertia.iter().enumerate() {
+        if *moment > MAX_PAYLOAD_INERTIA {
+            return Err(scene.error(
+                format!("{field}.inertia[{i}]"),
+                format!("{moment:e} kg·m² is more than the limit of {MAX_PAYLOAD_INERTIA:e} kg·m²"),
+            ));
+        }
+    }
     let [a, b, c] = p.inertia;
     if p.inertia.iter().any(|v| *v < 0.0) || a + b < c || b + c < a || a + c < b {
         return Err(scene.error(

@@ -13,7 +13,7 @@ use crate::error::Error;
 pub mod check;
 mod parse;
 
-pub use parse::{hash, load, parse, MAX_SCENE_BYTES};
+pub use parse::{hash, hash_bytes, load, not_a_file, parse, read_file, MAX_SCENE_BYTES};
 
 /// One experiment.
 #[derive(Clone, Debug, Deserialize, PartialEq)]
@@ -312,8 +312,9 @@ pub struct WrenchSpec {
     pub end: f64,
 }
 
-/// Sensor noise (standard deviations) and actuation delay.
-#[derive(Clone, Debug, Default, Deserialize, PartialEq)]
+/// The sensors: encoders, velocity and acceleration sources, noise (standard deviations),
+/// latency and actuation delay.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct SensorSpec {
     /// rad (m).
@@ -331,6 +332,90 @@ pub struct SensorSpec {
     /// Seed of the noise.
     #[serde(default)]
     pub seed: u64,
+    /// Encoder counts per revolution (per metre on a prismatic joint) that quantize q; none:
+    /// q is not quantized.
+    #[serde(default)]
+    pub encoder_resolution: Option<PerJoint>,
+    /// Where q̇ comes from: a velocity sensor (with `velocity_noise`), the encoder's backward
+    /// difference, or a filtered differentiator of it.
+    #[serde(default = "default_velocity_sensor")]
+    pub velocity: DerivativeSpec,
+    /// Where the measured q̈ (`td-direct`'s, and the CSV's `qdd_meas`) comes from: an
+    /// accelerometer (with `acceleration_noise` and `accelerometer_bias`), the backward
+    /// difference of the measured q̇, or a filtered differentiator of it.
+    #[serde(default = "default_acceleration_sensor")]
+    pub acceleration: DerivativeSpec,
+    /// Constant accelerometer bias, rad/s² (m/s²).
+    #[serde(default)]
+    pub accelerometer_bias: f64,
+    /// Control samples between a sample and the controller seeing it (latency).
+    #[serde(default)]
+    pub measurement_delay: usize,
+}
+
+/// A derivative sensor: `"measured"` (`velocity`) or `"accelerometer"` (`acceleration`),
+/// `"difference"`, or `{ type = "filtered", bandwidth = ω }` (rad/s).
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
+#[serde(
+    untagged,
+    expecting = "must be \"measured\" or \"accelerometer\", \"difference\", or { type = \"filtered\", bandwidth = ω }"
+)]
+pub enum DerivativeSpec {
+    Named(DerivativeSource),
+    Filtered(FilteredDerivative),
+}
+
+/// The named derivative sources.
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum DerivativeSource {
+    /// A velocity sensor (for `velocity` only).
+    Measured,
+    /// An accelerometer (for `acceleration` only).
+    Accelerometer,
+    /// The backward difference `(x_k − x_{k−1})/T`.
+    Difference,
+}
+
+/// `{ type = "filtered", bandwidth = ω }`.
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct FilteredDerivative {
+    #[serde(rename = "type")]
+    pub kind: FilteredTag,
+    /// ω, rad/s.
+    pub bandwidth: f64,
+}
+
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum FilteredTag {
+    Filtered,
+}
+
+fn default_velocity_sensor() -> DerivativeSpec {
+    DerivativeSpec::Named(DerivativeSource::Measured)
+}
+
+fn default_acceleration_sensor() -> DerivativeSpec {
+    DerivativeSpec::Named(DerivativeSource::Accelerometer)
+}
+
+impl Default for SensorSpec {
+    fn default() -> Self {
+        SensorSpec {
+            position_noise: 0.0,
+            velocity_noise: 0.0,
+            acceleration_noise: 0.0,
+            actuation_delay: 0,
+            seed: 0,
+            encoder_resolution: None,
+            velocity: default_velocity_sensor(),
+            acceleration: default_acceleration_sensor(),
+            accelerometer_bias: 0.0,
+            measurement_delay: 0,
+        }
+    }
 }
 
 /// A joint's reference trajectory; each gives q_ref, q̇_ref and q̈_ref.

@@ -8,11 +8,59 @@ use crate::error::Error;
 
 /// Reads, overrides and checks a scene file.
 pub fn load(path: &Path, overrides: &[String]) -> Result<LoadedScene, Error> {
-    let text = tddob_sim::robot::read_text(path, MAX_SCENE_BYTES).map_err(|e| Error::Io {
+    let text = read_file(path, MAX_SCENE_BYTES).map_err(|e| Error::Io {
         path: path.to_path_buf(),
         message: format!("cannot read scene: {e}"),
     })?;
     parse(path, &text, overrides)
+}
+
+/// Why tddob does not read `path`, if it does not: a FIFO (whose read waits for a writer that
+/// may never come), a socket, a block device, a terminal or a folder. Regular files and the
+/// other character devices are read, with a size bound (`/dev/zero` stops at the bound).
+/// `None` as well when `path` cannot be examined: reading it then says why.
+pub fn not_a_file(path: &Path) -> Option<&'static str> {
+    let meta = std::fs::metadata(path).ok()?;
+    let kind = meta.file_type();
+    if kind.is_file() {
+        return None;
+    }
+    if kind.is_dir() {
+        return Some("is a folder, not a file");
+    }
+    #[cfg(unix)]
+    {
+        use std::io::IsTerminal;
+        use std::os::unix::fs::FileTypeExt;
+        if kind.is_fifo() {
+            return Some("is a FIFO (named pipe), not a regular file; tddob reads only files");
+        }
+        if kind.is_socket() {
+            return Some("is a socket, not a regular file; tddob reads only files");
+        }
+        if kind.is_block_device() {
+            return Some("is a block device, not a regular file; tddob reads only files");
+        }
+        if kind.is_char_device() {
+            // A terminal would wait for typing; /dev/zero and the like are read with the bound.
+            return match std::fs::File::open(path) {
+                Ok(f) if f.is_terminal() => {
+                    Some("is a terminal, not a regular file; tddob reads only files")
+                }
+                _ => None,
+            };
+        }
+    }
+    Some("is not a regular file; tddob reads only files")
+}
+
+/// Reads the text of `path`: refused unless it is a file ([`not_a_file`]), and at most
+/// `limit` bytes.
+pub fn read_file(path: &Path, limit: u64) -> Result<String, String> {
+    if let Some(why) = not_a_file(path) {
+        return Err(why.to_string());
+    }
+    tddob_sim::robot::read_text(path, limit)
 }
 
 /// Largest scene file read, bytes.
@@ -54,6 +102,15 @@ pub fn parse(path: &Path, text: &str, overrides: &[String]) -> Result<LoadedScen
     };
     check::ranges(&loaded)?;
     Ok(loaded)
+}
+
+/// SHA-256 (hex) of some bytes.
+pub fn hash_bytes(bytes: &[u8]) -> String {
+    use sha2::{Digest, Sha256};
+    Sha256::digest(bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
 }
 
 /// SHA-256 (hex) of a scene's text and its overrides.

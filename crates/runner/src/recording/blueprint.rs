@@ -278,7 +278,9 @@ pub fn send(rec: &RecordingStream, blueprint: &Blueprint, eyes: &[Eye]) -> Resul
     blueprint
         .send(&memory, activation)
         .map_err(|e| e.to_string())?;
-    memory.flush_blocking().map_err(|e| e.to_string())?;
+    memory
+        .flush_with_timeout(std::time::Duration::from_secs(10))
+        .map_err(|e| e.to_string())?;
     let msgs = storage.take();
     let command = msgs
         .iter()

@@ -1,0 +1,414 @@
+//! Reliability, round 3 (issue 21), classes 1, 7 and 10: no file tddob did not write is ever
+//! removed or overwritten, a viewer never costs a run or holds it up, and a message is one
+//! line that never names a hidden staging folder.
+
+#[path = "binary.rs"]
+#[allow(dead_code)] // shared by the CLI test files
+mod binary;
+
+use std::path::Path;
+use std::time::Duration;
+
+use binary::{hidden_entries, scratch, tddob, tddob_within, text};
+
+const PLANT2: &str = "scenes/paper/plant2-damped.toml";
+const PANDA: &str = "scenes/arms/panda-payload.toml";
+
+/// Every file below `dir` with its bytes, sorted.
+fn snapshot(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    fn walk(base: &Path, dir: &Path, out: &mut Vec<(String, Vec<u8>)>) {
+        for entry in std::fs::read_dir(dir).unwrap() {
+            let path = entry.unwrap().path();
+            if path.is_dir() {
+                walk(base, &path, out);
+            } else {
+                let name = path.strip_prefix(base).unwrap().display().to_string();
+                out.push((name, std::fs::read(&path).unwrap()));
+            }
+        }
+    }
+    let mut out = Vec::new();
+    walk(dir, dir, &mut out);
+    out.sort();
+    out
+}
+
+fn refused(o: &std::process::Output, words: &[&str]) {
+    let (_, stderr) = text(o);
+    assert_eq!(o.status.code(), Some(2), "{stderr}");
+    assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
+    for w in words {
+        assert!(stderr.contains(w), "`{w}` missing in {stderr}");
+    }
+}
+
+#[test]
+fn a_users_file_in_a_run_folder_is_never_removed() {
+    let dir = scratch("r3_notes");
+    let out = dir.join("run");
+    let out_arg = out.to_str().unwrap();
+    let quick = ["--set", "duration=1", "--no-recording"];
+    let args = |extra: &[&str]| {
+        let mut a = vec!["run", PLANT2, "--out", out_arg];
+        a.extend_from_slice(&quick);
+        a.extend_from_slice(extra);
+        a.into_iter().map(String::from).collect::<Vec<_>>()
+    };
+    let run = |extra: &[&str]| {
+        let a = args(extra);
+        tddob(&a.iter().map(String::as_str).collect::<Vec<_>>())
+    };
+    assert!(run(&[]).status.success());
+    // A rerun replaces tddob's own folder...
+    assert!(run(&[]).status.success());
+    // ... but not once it holds a file tddob did not write, nor in a folder below it.
+    std::fs::write(out.join("notes.txt"), "mine").unwrap();
+    let before = snapshot(&out);
+    refused(&run(&[]), &["notes.txt", "did not write"]);
+    assert!(snapshot(&out) == before, "the folder changed");
+    std::fs::remove_file(out.join("notes.txt")).unwrap();
+    std::fs::create_dir(out.join("mine")).unwrap();
+    std::fs::write(out.join("mine/data.bin"), "mine").unwrap();
+    refused(&run(&[]), &["mine", "did not write"]);
+    assert_eq!(std::fs::read(out.join("mine/data.bin")).unwrap(), b"mine");
+    assert!(
+        hidden_entries(&dir).is_empty(),
+        "{:?}",
+        hidden_entries(&dir)
+    );
+
+    // A sweep's run folder with a user's file inside: the sweep is not replaced either.
+    let sweep = dir.join("sweep");
+    let sweep_args = [
+        "sweep",
+        PLANT2,
+        "--grid",
+        "controller.kp=10,20",
+        "--set",
+        "duration=1",
+        "--out",
+        sweep.to_str().unwrap(),
+    ];
+    assert!(tddob(&sweep_args).status.success());
+    // A plot of one of its runs is tddob's file too: the sweep is still replaced.
+    assert!(tddob(&["plot", sweep.join("run00001").to_str().unwrap()])
+        .status
+        .success());
+    assert!(tddob(&sweep_args).status.success());
+    std::fs::write(sweep.join("run00001/notes.txt"), "mine").unwrap();
+    refused(&tddob(&sweep_args), &["run00001/notes.txt"]);
+    assert_eq!(
+        std::fs::read(sweep.join("run00001/notes.txt")).unwrap(),
+        b"mine"
+    );
+}
+
+#[test]
+fn a_folder_tddob_never_wrote_is_never_replaced_whatever_its_files_are_called() {
+    let dir = scratch("r3_foreign");
+    let out = dir.join("results");
+    std::fs::create_dir_all(&out).unwrap();
+    // Named like tddob's outputs, written by someone else.
+    for name in [
+        "summary.csv",
+        "trajectory.csv",
+        "metrics.json",
+        "comparison.rrd",
+    ] {
+        std::fs::write(out.join(name), "mine").unwrap();
+    }
+    let before = snapshot(&out);
+    let o = out.to_str().unwrap();
+    for args in [
+        vec!["run", PLANT2, "--out", o],
+        vec![
+            "sweep",
+            PLANT2,
+            "--grid",
+            "controller.kp=10",
+            "--set",
+            "duration=1",
+            "--out",
+            o,
+        ],
+        vec![
+            "compare",
+            PLANT2,
+            "--controllers",
+            "pd,td-direct",
+            "--set",
+            "duration=1",
+            "--out",
+            o,
+        ],
+        vec!["analyze", PLANT2, "--out", o],
+    ] {
+        let output = tddob(&args);
+        refused(&output, &["not a tddob output folder"]);
+        assert!(snapshot(&out) == before, "{args:?} changed the folder");
+    }
+    // An empty folder holds nothing to lose: it may be used.
+    let empty = dir.join("empty");
+    std::fs::create_dir_all(&empty).unwrap();
+    let o = tddob(&["run", PLANT2, "--out", empty.to_str().unwrap()]);
+    assert!(o.status.success(), "{:?}", text(&o));
+}
+
+#[test]
+fn compare_is_staged_like_run() {
+    let dir = scratch("r3_compare");
+    let out = dir.join("cmp");
+    let args = |controllers: &str| {
+        vec![
+            "compare".to_string(),
+            PLANT2.into(),
+            "--controllers".into(),
+            controllers.into(),
+            "--set".into(),
+            "duration=1".into(),
+            "--out".into(),
+            out.to_str().unwrap().into(),
+        ]
+    };
+    let compare = |controllers: &str| {
+        let a = args(controllers);
+        tddob(&a.iter().map(String::as_str).collect::<Vec<_>>())
+    };
+    let o = compare("pd,td-direct");
+    assert!(o.status.success(), "{:?}", text(&o));
+    assert!(out.join(".tddob-output").is_file());
+    let before = snapshot(&out);
+    // A bad controller fails before anything is written: the comparison stays byte for byte.
+    let o = compare("pd,td-magic");
+    assert_eq!(o.status.code(), Some(2), "{:?}", text(&o));
+    assert!(
+        snapshot(&out) == before,
+        "a failed compare changed the folder"
+    );
+    // A smaller comparison replaces it whole: no folder of the old controller is left.
+    let o = compare("pd");
+    assert!(o.status.success(), "{:?}", text(&o));
+    assert!(!out.join("td-direct").exists());
+    assert!(out.join("pd/trajectory.csv").is_file() && out.join("comparison.rrd").is_file());
+    assert!(
+        hidden_entries(&dir).is_empty(),
+        "{:?}",
+        hidden_entries(&dir)
+    );
+    // A user's file beside it: refused, kept.
+    std::fs::write(out.join("notes.txt"), "mine").unwrap();
+    refused(&compare("pd"), &["notes.txt"]);
+    assert_eq!(std::fs::read(out.join("notes.txt")).unwrap(), b"mine");
+}
+
+#[test]
+fn a_250_byte_folder_name_is_not_refused_for_its_staging_sibling() {
+    let dir = scratch("r3_long_name");
+    let out = dir.join("n".repeat(250));
+    for _ in 0..2 {
+        let o = tddob(&[
+            "run",
+            PLANT2,
+            "--set",
+            "duration=1",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{:?}", text(&o));
+    }
+    assert!(out.join("trajectory.csv").is_file());
+    assert!(
+        hidden_entries(&dir).is_empty(),
+        "{:?}",
+        hidden_entries(&dir)
+    );
+}
+
+#[test]
+fn figures_and_reports_never_overwrite_a_users_file() {
+    let dir = scratch("r3_figures");
+    let run = dir.join("run");
+    let o = tddob(&[
+        "run",
+        PLANT2,
+        "--set",
+        "duration=1",
+        "--out",
+        run.to_str().unwrap(),
+    ]);
+    assert!(o.status.success());
+    // plot's own files: written, and written again.
+    for _ in 0..2 {
+        let o = tddob(&["plot", run.to_str().unwrap()]);
+        assert!(o.status.success(), "{:?}", text(&o));
+    }
+    // A rerun replaces a folder holding tddob's plots.
+    let o = tddob(&[
+        "run",
+        PLANT2,
+        "--set",
+        "duration=1",
+        "--out",
+        run.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{:?}", text(&o));
+    // A user's figure of the same name, or named by --out: never overwritten.
+    std::fs::write(run.join("plot.svg"), "mine").unwrap();
+    refused(&tddob(&["plot", run.to_str().unwrap()]), &["plot.svg"]);
+    assert_eq!(std::fs::read(run.join("plot.svg")).unwrap(), b"mine");
+    let thesis = dir.join("thesis.png");
+    std::fs::write(&thesis, "mine").unwrap();
+    refused(
+        &tddob(&[
+            "plot",
+            run.to_str().unwrap(),
+            "--out",
+            thesis.to_str().unwrap(),
+        ]),
+        &["thesis.png", "not a figure tddob wrote"],
+    );
+    assert_eq!(std::fs::read(&thesis).unwrap(), b"mine");
+    let junit = dir.join("notes.xml");
+    std::fs::write(&junit, "mine").unwrap();
+    let o = tddob(&[
+        "check",
+        PLANT2,
+        "--baselines",
+        dir.join("b").to_str().unwrap(),
+        "--bless",
+        "--out",
+        dir.join("check").to_str().unwrap(),
+        "--junit",
+        junit.to_str().unwrap(),
+    ]);
+    refused(&o, &["--junit", "notes.xml"]);
+    assert_eq!(std::fs::read(&junit).unwrap(), b"mine");
+}
+
+/// A TCP server on 127.0.0.1 that plays a broken viewer for 60 s at most, then stops.
+fn broken_viewer(mode: &'static str) -> u16 {
+    use std::io::{Read, Write};
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let port = listener.local_addr().unwrap().port();
+    listener.set_nonblocking(true).unwrap();
+    std::thread::spawn(move || {
+        let start = std::time::Instant::now();
+        let mut held = Vec::new();
+        while start.elapsed() < Duration::from_secs(60) {
+            match listener.accept() {
+                Ok((mut socket, _)) => match mode {
+                    // Accepts and never reads: a stopped viewer.
+                    "stalled" => held.push(socket),
+                    // Accepts and closes at once.
+                    "closing" => drop(socket),
+                    // A plain HTTP server, not a viewer.
+                    _ => {
+                        let _ = socket.set_nonblocking(false);
+                        let _ = socket.set_read_timeout(Some(Duration::from_secs(1)));
+                        let mut buffer = [0u8; 1024];
+                        let _ = socket.read(&mut buffer);
+                        let _ = socket
+                            .write_all(b"HTTP/1.1 404 Not Found\r\nContent-Length: 0\r\n\r\n");
+                    }
+                },
+                Err(_) => std::thread::sleep(Duration::from_millis(5)),
+            }
+        }
+    });
+    port
+}
+
+#[test]
+fn a_broken_viewer_is_a_warning_and_the_files_are_written() {
+    for mode in ["stalled", "closing", "http"] {
+        let port = broken_viewer(mode);
+        let dir = scratch(&format!("r3_viewer_{mode}"));
+        let out = dir.join("run");
+        let start = std::time::Instant::now();
+        let o = tddob_within(
+            &[
+                "run",
+                PANDA,
+                "--set",
+                "duration=2.2",
+                "--out",
+                out.to_str().unwrap(),
+                "--connect",
+                &format!("rerun+http://127.0.0.1:{port}/proxy"),
+            ],
+            Duration::from_secs(60),
+        );
+        let (_, stderr) = text(&o);
+        assert!(o.status.success(), "{mode}: {stderr}");
+        assert!(
+            start.elapsed() < Duration::from_secs(20),
+            "{mode}: {:?}",
+            start.elapsed()
+        );
+        assert!(stderr.contains("warning: viewer"), "{mode}: {stderr}");
+        assert!(
+            !stderr.contains(".tddob-"),
+            "{mode}: staging named: {stderr}"
+        );
+        let metrics = std::fs::read_to_string(out.join("metrics.json")).unwrap();
+        assert!(
+            metrics.contains("viewer"),
+            "{mode}: the warning is in the metrics"
+        );
+        let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+        assert_eq!(csv.lines().count(), 2201, "{mode}: every row");
+        let entities = tddob::recording::entity_paths(&out.join("recording.rrd"))
+            .unwrap_or_else(|e| panic!("{mode}: the recording is readable: {e}"));
+        assert!(
+            entities.iter().any(|e| e.starts_with("/tracking/")),
+            "{mode}"
+        );
+    }
+}
+
+#[test]
+fn a_full_stdout_is_an_io_error_not_an_internal_one() {
+    let dir = scratch("r3_dev_full");
+    let o = std::process::Command::new("sh")
+        .arg("-c")
+        .arg("exec \"$0\" run \"$1\" --set duration=1 --set metrics.windows={} --set controller.switch_on_time=0 --out \"$2\" > /dev/full")
+        .arg(env!("CARGO_BIN_EXE_tddob"))
+        .arg(PLANT2)
+        .arg(dir.join("run"))
+        .current_dir(binary::root())
+        .output()
+        .unwrap();
+    refused(&o, &["stdout", "No space left"]);
+    assert!(!text(&o).1.contains("internal error"), "{:?}", text(&o));
+}
+
+#[test]
+fn a_full_disk_ends_the_run_with_its_message_naming_the_output_not_the_staging_folder() {
+    // RLIMIT_FSIZE makes every write past 64 KiB fail (EFBIG) as a full disk would, at once.
+    let dir = scratch("r3_full_disk");
+    let out = dir.join("run");
+    let o = std::process::Command::new("sh")
+        .arg("-c")
+        .arg("trap '' XFSZ; ulimit -f 128; exec \"$0\" run \"$1\" --out \"$2\"")
+        .arg(env!("CARGO_BIN_EXE_tddob"))
+        .arg(PANDA)
+        .arg(&out)
+        .current_dir(binary::root())
+        .output()
+        .unwrap();
+    let (_, stderr) = text(&o);
+    let error: Vec<&str> = stderr.lines().filter(|l| l.starts_with("error")).collect();
+    assert_eq!(o.status.code(), Some(2), "{stderr}");
+    assert_eq!(error.len(), 1, "{stderr}");
+    assert!(error[0].contains(out.to_str().unwrap()), "{stderr}");
+    assert!(
+        error[0].contains("too large") || error[0].contains("disk"),
+        "{stderr}"
+    );
+    assert!(!stderr.contains(".tddob-"), "{stderr}");
+    assert!(
+        hidden_entries(&dir).is_empty(),
+        "{:?}",
+        hidden_entries(&dir)
+    );
+}
