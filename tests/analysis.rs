@@ -371,3 +371,98 @@ fn a_heavy_payload_rings_at_the_predicted_frequency_and_a_heavier_one_is_predict
     let worst = rows.worst_error();
     assert!(worst > 0.5, "predicted unstable, max |e| {worst}");
 }
+
+#[test]
+fn every_stable_interval_is_reported_and_the_simulation_agrees_inside_and_between() {
+    // Plant 2 with one sample of actuation delay: the stable set of m̂/m falls apart into
+    // two intervals, and the analysis reports both.
+    let delay = vec![
+        "controller.variant=td-delayed".to_string(),
+        "sensors.actuation_delay=1".to_string(),
+    ];
+    let report = report_of("scenes/paper/plant2-damped.toml", &delay);
+    let ranges = &report.nominal_scale_ranges;
+    assert!(ranges.len() >= 2, "{ranges:?}");
+    let (first, second) = (ranges[0], ranges[1]);
+    assert!(first[1] < second[0], "{ranges:?}");
+    let text = tddob::analyze::text(&report);
+    assert!(
+        text.contains("every stable controller.nominal_scale interval"),
+        "{text}"
+    );
+    let relative = "scenes/paper/plant2-damped.toml";
+    let geometric = |[a, b]: [f64; 2]| (a.max(1e-3) * b).sqrt();
+    // Inside each interval the run holds; in the gap between them it grows.
+    for inside in [geometric(first), geometric(second)] {
+        assert!(
+            !simulated_unstable(relative, &delay, 0.01, inside),
+            "scale {inside} in {ranges:?} grew"
+        );
+    }
+    let gap = (first[1] * second[0]).sqrt();
+    assert!(
+        simulated_unstable(relative, &delay, 0.01, gap),
+        "scale {gap} between {ranges:?} held"
+    );
+}
+
+#[test]
+fn a_payload_beyond_the_effort_limit_is_predicted_to_saturate_and_does() {
+    // 25 kg on the UR5's wrist: holding it at the attach configuration takes more than the
+    // shoulder's 150 N·m. The forecast says so, with a warning, and the run saturates there.
+    let heavy = ["payload.0.mass=25.0"];
+    let path = scene_path("scenes/arms/ur5-payload.toml");
+    let overrides: Vec<String> = heavy.iter().map(|s| s.to_string()).collect();
+    let loaded = scene::load(&path, &overrides).unwrap_or_else(|e| panic!("{e}"));
+    let (experiment, _) = experiment::build(&loaded).unwrap_or_else(|e| panic!("{e}"));
+    let forecast = tddob_lab::analysis::forecast(&experiment);
+    let prediction = forecast.prediction.as_ref().expect("a prediction");
+    let shoulder = prediction
+        .saturates
+        .iter()
+        .find(|s| s.joint == "shoulder_lift_joint" && s.at == "payload0 attached")
+        .unwrap_or_else(|| panic!("{:?}", prediction.saturates));
+    assert!(
+        shoulder.margin < 0.0 && shoulder.limit == 150.0,
+        "{shoulder:?}"
+    );
+    assert!(
+        forecast
+            .warnings
+            .iter()
+            .any(|w| w.contains("shoulder_lift_joint") && w.contains("saturate")),
+        "{:?}",
+        forecast.warnings
+    );
+    let (_, metrics) = tddob_tests::run_file_with_metrics("scenes/arms/ur5-payload.toml", &heavy);
+    let saturated = metrics.joints["shoulder_lift_joint"].saturated_fraction;
+    assert!(saturated > 0.2, "saturated {saturated} of the run");
+    // The shipped 3 kg is held within every limit: no prediction, no warning.
+    let (experiment, _) = experiment::build(&scene::load(&path, &[]).unwrap()).unwrap();
+    let light = tddob_lab::analysis::forecast(&experiment);
+    assert!(light.prediction.unwrap().saturates.is_empty());
+}
+
+#[test]
+fn a_measurement_delay_moves_the_predicted_and_the_simulated_boundary_together() {
+    // One sample of latency on plant 2's TD-DOB: the stable m̂/m interval shrinks, and the
+    // simulation holds 0.005 inside the predicted upper end and grows 0.005 outside it.
+    let relative = "scenes/paper/plant2-damped.toml";
+    let variant = vec!["controller.variant=td-delayed".to_string()];
+    let mut delayed = variant.clone();
+    delayed.push("sensors.measurement_delay=1".into());
+    let high = |o: &[String]| report_of(relative, o).nominal_scale_range.unwrap()[1];
+    let (without, with) = (high(&variant), high(&delayed));
+    assert!(
+        without - with > 0.05,
+        "the latency moves the bound: {without} → {with}"
+    );
+    assert!(
+        !simulated_unstable(relative, &delayed, 0.01, with - 0.005),
+        "{with}"
+    );
+    assert!(
+        simulated_unstable(relative, &delayed, 0.01, with + 0.005),
+        "{with}"
+    );
+}

@@ -18,7 +18,7 @@ fn run_writes_trajectory_metrics_and_recording() {
     let mut lines = csv.lines();
     assert_eq!(
         lines.next().unwrap(),
-        "t,q.y,qd.y,qdd.y,q_ref.y,e.y,tau.y,d_hat.y,d_lumped.y,tau_ext.y,tau_ext_hat.y"
+        "t,q.y,qd.y,qdd.y,q_meas.y,qd_meas.y,qdd_meas.y,q_ref.y,e.y,tau.y,d_hat.y,d_lumped.y,tau_ext.y,tau_ext_hat.y"
     );
     let rows: Vec<Vec<f64>> = lines
         .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
@@ -28,8 +28,10 @@ fn run_writes_trajectory_metrics_and_recording() {
         1000,
         "one row per control sample over 10 s at T = 0.01"
     );
-    // e is the tracking error q_ref − q (no wrapping on a linear joint).
-    assert!(rows.iter().all(|r| r[5] == r[4] - r[1]));
+    // e is the true tracking error q_ref − q (no wrapping on a linear joint), and with ideal
+    // sensors the controller saw the true q.
+    assert!(rows.iter().all(|r| r[8] == r[7] - r[1]));
+    assert!(rows.iter().all(|r| r[4] == r[1] && r[5] == r[2]));
 
     let metrics: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
@@ -228,14 +230,34 @@ fn inspect_json_reports_the_model_as_the_simulator_sees_it() {
 fn inspect_of_a_broken_urdf_names_the_file_and_exits_2() {
     let dir = scratch("inspect_broken");
     let urdf = dir.join("broken.urdf");
-    std::fs::write(&urdf, "<robot name=\"x\"><link name=\"a\"><collision><geometry><mesh filename=\"package://gone/x.stl\"/></geometry></collision></link></robot>").unwrap();
+    let mesh =
+        "<collision><geometry><mesh filename=\"package://gone/x.stl\"/></geometry></collision>";
+    std::fs::write(
+        &urdf,
+        format!("<robot name=\"x\"><link name=\"a\">{mesh}</link></robot>"),
+    )
+    .unwrap();
     let o = tddob(&["inspect", urdf.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2));
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(
-        err.contains("broken.urdf")
-            && err.contains("package://gone/x.stl")
-            && !err.contains("panicked"),
+        err.contains("broken.urdf") && err.contains("has no joints") && !err.contains("panicked"),
         "{err}"
+    );
+    // With a joint it inspects: the collision mesh nobody needs here is a warning that names it.
+    let arm = format!(
+        "<robot name=\"x\"><link name=\"a\"/><link name=\"b\"><inertial><mass value=\"1\"/><inertia ixx=\"0.1\" iyy=\"0.1\" izz=\"0.1\" ixy=\"0\" ixz=\"0\" iyz=\"0\"/></inertial>{mesh}</link><joint name=\"j\" type=\"continuous\"><parent link=\"a\"/><child link=\"b\"/><axis xyz=\"0 0 1\"/></joint></robot>"
+    );
+    std::fs::write(&urdf, arm).unwrap();
+    let o = tddob(&["inspect", urdf.to_str().unwrap(), "--json"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert!(
+        r["warnings"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|w| w.as_str().unwrap().contains("package://gone/x.stl")),
+        "{r}"
     );
 }

@@ -198,3 +198,80 @@ fn reduced_hulls_press_the_same_table_with_the_same_force() {
         "full hulls {full} N, 64 vertices {reduced} N"
     );
 }
+
+#[test]
+fn a_wrench_on_the_hand_is_scored_as_the_external_force_it_is() {
+    // A 20 N push on the hand from 1 s to 3 s, no obstacle: the true external force is the
+    // wrench (not [0, 0, 0]), F̂ at the hand matches it, and its detection is a detection of
+    // that force, not a false positive.
+    let (_, m) = run_file_with_metrics(
+        PANDA_PAYLOAD,
+        &[
+            "payload=[]",
+            "duration=3.0",
+            "wrench=[{link=\"panda_hand\", force=[0.0, 12.0, -16.0], start=1.0, end=3.0}]",
+            "estimator.contact_link=\"panda_hand\"",
+            "estimator.threshold=3.0",
+            "metrics.windows={pushed=[1.5, 3.0]}",
+        ],
+    );
+    let e = m.estimator.expect("estimator metrics");
+    let window = &e.contact_wrench.expect("contact wrench").windows["pushed"];
+    let truth = nalgebra::Vector3::from(window.force);
+    assert!(
+        (truth - nalgebra::Vector3::new(0.0, 12.0, -16.0)).norm() < 1e-9,
+        "{:?}",
+        window.force
+    );
+    let error = window
+        .relative_error
+        .expect("a relative error with a force");
+    assert!(error < 0.01, "|F̂ − F|/|F| = {error}");
+    let c = e.collision.expect("collision metrics");
+    let first = c.first_contact.expect("the wrench is an external force");
+    assert!(
+        (first - 1.001).abs() < 1e-9,
+        "first external force at {first}"
+    );
+    assert_eq!(c.false_positives, 0, "{c:?}");
+    let delay = c.detection_delay.expect("detected");
+    assert!(delay <= 0.02, "detection delay {delay} s");
+}
+
+#[test]
+fn a_contact_link_with_fewer_than_six_joints_behind_it_is_reported_unidentifiable() {
+    // panda_link5 has five joints behind it: J is 6×5 at most rank 5, one wrench direction
+    // moves no joint torque. The run warns, and the metrics give the rank and that direction.
+    let press = "scenes/arms/panda-press.toml";
+    let (_, m) = run_file_with_metrics(
+        press,
+        &["duration=0.2", "estimator.contact_link=\"panda_link5\""],
+    );
+    assert!(
+        m.warnings
+            .iter()
+            .any(|w| w.contains("panda_link5") && w.contains("rank 5 < 6")),
+        "{:?}",
+        m.warnings
+    );
+    let w = m.estimator.unwrap().contact_wrench.unwrap();
+    let facts = w.identifiability.expect("identifiability");
+    assert_eq!(facts.rank, 5);
+    assert_eq!(facts.condition_number, None);
+    assert_eq!(facts.unidentifiable.len(), 1);
+    let blind = nalgebra::Vector6::from_column_slice(&facts.unidentifiable[0]);
+    assert!((blind.norm() - 1.0).abs() < 1e-9);
+    // At the hand, with all seven joints behind it, every wrench is seen.
+    let (_, m) = run_file_with_metrics(press, &["duration=0.2"]);
+    let facts = m
+        .estimator
+        .unwrap()
+        .contact_wrench
+        .unwrap()
+        .identifiability
+        .unwrap();
+    assert_eq!(facts.rank, 6);
+    assert!(facts.unidentifiable.is_empty());
+    let condition = facts.condition_number.expect("full rank");
+    assert!(condition.is_finite() && condition >= 1.0, "{condition}");
+}

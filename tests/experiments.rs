@@ -410,6 +410,8 @@ fn recording_blueprint_has_a_tab_per_joint_and_frames_the_arm() {
 #[test]
 fn comparison_recording_holds_every_controller_bit_for_bit_and_overlays_them_per_joint() {
     let out = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("comparison");
+    // A fresh folder each time: tddob replaces only folders it marked as its own.
+    let _ = std::fs::remove_dir_all(&out);
     let scene = tddob_tests::scene_path("scenes/arms/planar-paper.toml");
     let controllers = ["pd".to_string(), "td-delayed".to_string()];
     tddob::compare::run(&scene, &controllers, &["duration=0.3".into()], &out, true)
@@ -479,4 +481,47 @@ fn comparison_recording_holds_every_controller_bit_for_bit_and_overlays_them_per
     let arm = views.values().find(|v| v.class == "3D").expect("3D view");
     assert_eq!(arm.contents.len(), 2, "both arms: {:?}", arm.contents);
     assert!(arm.eye.is_some());
+}
+
+#[test]
+fn warnings_are_true_hulls_only_with_obstacles_and_td_direct_equal_to_td_delayed_said_once() {
+    // Without an obstacle no collider is built, so nothing is a convex hull: no such warning.
+    let (_, free) = tddob_tests::run_file_with_metrics(
+        "scenes/arms/panda-payload.toml",
+        &["duration=0.1", "payload=[]"],
+    );
+    assert!(
+        !free.warnings.iter().any(|w| w.contains("convex hull")),
+        "{:?}",
+        free.warnings
+    );
+    let (_, press) =
+        tddob_tests::run_file_with_metrics("scenes/arms/panda-press.toml", &["duration=0.1"]);
+    assert!(
+        press.warnings.iter().any(|w| w.contains("convex hull")),
+        "{:?}",
+        press.warnings
+    );
+    // td-direct with one physics step per control period reads the Δv of the whole period:
+    // it equals td-delayed bit for bit, and the run says so.
+    let direct = ["duration=0.5", "payload=[]", "controller.variant=td-direct"];
+    let (rows_direct, m) =
+        tddob_tests::run_file_with_metrics("scenes/arms/panda-payload.toml", &direct);
+    assert!(
+        m.warnings
+            .iter()
+            .any(|w| w.contains("td-direct") && w.contains("bit for bit")),
+        "{:?}",
+        m.warnings
+    );
+    let (rows_delayed, m) = tddob_tests::run_file_with_metrics(
+        "scenes/arms/panda-payload.toml",
+        &[
+            "duration=0.5",
+            "payload=[]",
+            "controller.variant=td-delayed",
+        ],
+    );
+    assert!(!m.warnings.iter().any(|w| w.contains("td-direct")));
+    assert_eq!(rows_direct.all, rows_delayed.all);
 }

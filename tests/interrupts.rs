@@ -42,7 +42,7 @@ fn ctrl_c_leaves_a_readable_recording_and_trajectory() {
     let rows = csv.lines().count() - 1;
     assert!(rows > 10, "{rows} rows");
     assert!(
-        csv.lines().last().unwrap().split(',').count() == 11,
+        csv.lines().last().unwrap().split(',').count() == 14,
         "last row is complete"
     );
     let metrics: serde_json::Value =

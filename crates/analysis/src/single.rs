@@ -8,18 +8,49 @@
 //! with unit vectors, so the analysis and the simulation cannot disagree about the controller.
 
 use nalgebra::{Complex, DMatrix, DVector, Matrix2, Vector2};
-use tddob_control::{JointLaw, JointLawState, JointModel, JointSample, ParamError, Reference};
+use tddob_control::{
+    Differentiator, DifferentiatorState, JointLaw, JointLawState, JointModel, JointSample,
+    ParamError, Reference,
+};
 
 use crate::{LinearPlant, Response};
 
 /// Inputs of one period, in this order in Γ's columns.
-const INPUTS: usize = 4;
+const INPUTS: usize = 6;
 const REFERENCE: usize = 0;
 const DISTURBANCE: usize = 1;
 const NOISE: usize = 2;
 const REFERENCE_VELOCITY: usize = 3;
+const VELOCITY_NOISE: usize = 4;
+const ACCELERATION_NOISE: usize = 5;
+
+/// Channels of a sample in the latency line: q, q̇, q̈, τ_ext.
+const CHANNELS: usize = 4;
+
+/// How the sensors measure the joint: q̇ and q̈ from sensors (`None`) or differentiated, and
+/// the latency between a sample and the law seeing it.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SensorChain {
+    /// q̇ from the (noisy) encoder q, or `None` for a velocity sensor.
+    pub velocity: Option<Differentiator>,
+    /// q̈ from the measured q̇, or `None` for an accelerometer.
+    pub acceleration: Option<Differentiator>,
+    /// Control samples between a sample and the law seeing it.
+    pub measurement_delay: usize,
+}
+
+/// White noise on the sensors (standard deviations per sample): q (rad or m; an encoder's
+/// quantum Δ adds Δ²/12 to its variance), q̇ (velocity sensor), q̈ (accelerometer).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SensorNoise {
+    pub position: f64,
+    pub velocity: f64,
+    pub acceleration: f64,
+}
 
 /// The sampled closed loop of one joint after switch-on, without torque limits.
+///
+/// The loop state is extended by the sensor chain's differentiators and latency line.
 #[derive(Clone, Debug)]
 pub struct ClosedLoop {
     /// T, s.
@@ -107,6 +138,25 @@ impl ClosedLoop {
         actuation_delay: usize,
         integrator: Integrator,
     ) -> Result<Self, ParamError> {
+        Self::with_sensors(
+            plant,
+            law,
+            period,
+            actuation_delay,
+            integrator,
+            &SensorChain::default(),
+        )
+    }
+
+    /// As [`ClosedLoop::with_integrator`], the law fed through `sensors`.
+    pub fn with_sensors(
+        plant: &LinearPlant,
+        law: &JointLaw,
+        period: f64,
+        actuation_delay: usize,
+        integrator: Integrator,
+        sensors: &SensorChain,
+    ) -> Result<Self, ParamError> {
         let law = JointLaw {
             torque_limit: f64::INFINITY,
             ..*law
@@ -123,13 +173,19 @@ impl ClosedLoop {
             Integrator::Exact => zoh(&a, &b, period),
             Integrator::SemiImplicitEuler { substeps } => semi_implicit(plant, period, substeps),
         };
-        let n = 3 + JointLawState::LEN + actuation_delay;
+        let n = 3
+            + JointLawState::LEN
+            + actuation_delay
+            + 2 * DifferentiatorState::LEN
+            + CHANNELS * sensors.measurement_delay;
         let probe = Probe {
             plant,
             model: &model,
             a_d,
             b_d,
             delay: actuation_delay,
+            sensors: *sensors,
+            period,
             // Long after switch-on: the compensation at full weight.
             time: law.switch_on_time + law.switch_on_ramp + 1.0,
         };
@@ -252,6 +308,45 @@ impl ClosedLoop {
     }
 }
 
+impl ClosedLoop {
+    /// The stationary RMS of the commanded torque (N·m or N) and of the tracking error (rad or
+    /// m) that white sensor noise `noise` causes, from the discrete Lyapunov equation
+    /// `P = Φ P Φᵀ + Σⱼ σⱼ² γⱼ γⱼᵀ` (solved by doubling); infinite for an unstable loop.
+    pub fn noise_rms(&self, noise: &SensorNoise) -> (f64, f64) {
+        if self.spectral_radius() >= 1.0 {
+            return (f64::INFINITY, f64::INFINITY);
+        }
+        let inputs = [
+            (NOISE, noise.position),
+            (VELOCITY_NOISE, noise.velocity),
+            (ACCELERATION_NOISE, noise.acceleration),
+        ];
+        let n = self.phi.nrows();
+        let mut p = DMatrix::zeros(n, n);
+        for (j, sigma) in inputs {
+            let g = self.gamma.column(j);
+            p += g * g.transpose() * (sigma * sigma);
+        }
+        let mut a = self.phi.clone();
+        for _ in 0..60 {
+            let next = &p + &a * &p * a.transpose();
+            let done = (&next - &p).amax() <= 1e-15 * next.amax();
+            p = next;
+            if done {
+                break;
+            }
+            a = &a * &a;
+        }
+        let c = &self.torque_state;
+        let direct: f64 = inputs
+            .iter()
+            .map(|(j, sigma)| (self.torque_input[*j] * sigma).powi(2))
+            .sum();
+        let torque = (c.transpose() * &p * c)[(0, 0)] + direct;
+        (torque.max(0.0).sqrt(), p[(0, 0)].max(0.0).sqrt())
+    }
+}
+
 /// The states that act on the loop. A variant leaves parts of the law's state unused (the PD
 /// has no observer, the TD-DOB no velocity filter); such a state keeps its value for ever
 /// (a pole at z = 1) or is written and never read, and acts on nothing. It is removed, and so
@@ -276,6 +371,8 @@ struct Probe<'a> {
     a_d: Matrix2<f64>,
     b_d: Vector2<f64>,
     delay: usize,
+    sensors: SensorChain,
+    period: f64,
     time: f64,
 }
 
@@ -285,15 +382,53 @@ impl Probe<'_> {
     fn step(&self, x: &DVector<f64>, u: &[f64; INPUTS]) -> (DVector<f64>, f64) {
         let p = self.plant;
         let (q, v, held) = (x[0], x[1], x[2]);
+        let law_at = 3;
+        let line_at = law_at + JointLawState::LEN;
+        let sensors_at = line_at + self.delay;
+        let latency_at = sensors_at + 2 * DifferentiatorState::LEN;
         let mut law = [0.0; JointLawState::LEN];
-        law.copy_from_slice(&x.as_slice()[3..3 + JointLawState::LEN]);
+        law.copy_from_slice(&x.as_slice()[law_at..line_at]);
         let mut state = JointLawState::from_array(law);
         let disturbance = u[DISTURBANCE];
+        let read = |at: usize| {
+            let mut a = [0.0; DifferentiatorState::LEN];
+            a.copy_from_slice(&x.as_slice()[at..at + DifferentiatorState::LEN]);
+            DifferentiatorState::from_array(a)
+        };
+        let (mut dv, mut da) = (read(sensors_at), read(sensors_at + 2));
+        // What the sensors read now.
+        let position = q + u[NOISE];
+        let velocity = match self.sensors.velocity {
+            None => v + u[VELOCITY_NOISE],
+            Some(d) => d.step(&mut dv, position, self.period),
+        };
+        let acceleration = match self.sensors.acceleration {
+            None => {
+                (held + disturbance - p.damping * v - p.stiffness * q) / p.mass
+                    + u[ACCELERATION_NOISE]
+            }
+            Some(d) => d.step(&mut da, velocity, self.period),
+        };
+        let now = [position, velocity, acceleration, disturbance];
+        // ... and what the law sees: the sample `measurement_delay` periods old.
+        let latency = &x.as_slice()[latency_at..];
+        let d = self.sensors.measurement_delay;
+        let seen = if d == 0 {
+            now
+        } else {
+            let at = CHANNELS * (d - 1);
+            [
+                latency[at],
+                latency[at + 1],
+                latency[at + 2],
+                latency[at + 3],
+            ]
+        };
         let sample = JointSample {
-            position: q + u[NOISE],
-            velocity: v,
-            acceleration: (held + disturbance - p.damping * v - p.stiffness * q) / p.mass,
-            external_torque: disturbance,
+            position: seen[0],
+            velocity: seen[1],
+            acceleration: seen[2],
+            external_torque: seen[3],
         };
         let reference = Reference {
             position: u[REFERENCE],
@@ -304,7 +439,7 @@ impl Probe<'_> {
             .model
             .step(&mut state, self.time, &reference, &sample, 0.0)
             .torque;
-        let line = &x.as_slice()[3 + JointLawState::LEN..];
+        let line = &x.as_slice()[line_at..sensors_at];
         let applied = if self.delay == 0 {
             command
         } else {
@@ -315,11 +450,17 @@ impl Probe<'_> {
         next[0] = plant[0];
         next[1] = plant[1];
         next[2] = applied;
-        next.as_mut_slice()[3..3 + JointLawState::LEN].copy_from_slice(&state.to_array());
+        let out = next.as_mut_slice();
+        out[law_at..line_at].copy_from_slice(&state.to_array());
         if self.delay > 0 {
-            let out = &mut next.as_mut_slice()[3 + JointLawState::LEN..];
-            out[0] = command;
-            out[1..].copy_from_slice(&line[..self.delay - 1]);
+            out[line_at] = command;
+            out[line_at + 1..sensors_at].copy_from_slice(&line[..self.delay - 1]);
+        }
+        out[sensors_at..sensors_at + 2].copy_from_slice(&dv.to_array());
+        out[sensors_at + 2..latency_at].copy_from_slice(&da.to_array());
+        if d > 0 {
+            out[latency_at..latency_at + CHANNELS].copy_from_slice(&now);
+            out[latency_at + CHANNELS..].copy_from_slice(&latency[..CHANNELS * (d - 1)]);
         }
         (next, command)
     }
@@ -334,24 +475,32 @@ pub fn stable_interval(build: impl Fn(f64) -> Option<ClosedLoop>, around: f64) -
     )
 }
 
-/// The run of scales where `stable` holds, on a log grid from 1e-3 to 1e2, nearest `around`,
-/// its ends refined by bisection to 1e-6 relative (an end at the grid's edge is left there);
-/// `None` when no scale on the grid is stable.
-pub fn interval_of(stable: impl Fn(f64) -> bool, around: f64) -> Option<[f64; 2]> {
-    let grid = crate::log_grid(1e-3, 1e2, 251);
-    let flags: Vec<bool> = grid.iter().map(|s| stable(*s)).collect();
-    let distance = |s: f64| (s.ln() - around.ln()).abs();
-    let start = (0..grid.len())
-        .filter(|&i| flags[i])
-        .min_by(|&a, &b| distance(grid[a]).total_cmp(&distance(grid[b])))?;
-    let mut lo = start;
-    while lo > 0 && flags[lo - 1] {
-        lo -= 1;
+/// Every run of scales where the loop built at that scale is stable (see [`intervals_of`]).
+pub fn stable_intervals(build: impl Fn(f64) -> Option<ClosedLoop>) -> Vec<[f64; 2]> {
+    intervals_of(|s| build(s).is_some_and(|l| l.spectral_radius() < 1.0))
+}
+
+/// The log grid of scales the intervals are searched on.
+fn scale_grid() -> Vec<f64> {
+    crate::log_grid(1e-3, 1e2, 251)
+}
+
+/// The runs `(first, last)` of consecutive grid points where `flags` holds.
+fn runs(flags: &[bool]) -> Vec<(usize, usize)> {
+    let mut out: Vec<(usize, usize)> = Vec::new();
+    for (i, &f) in flags.iter().enumerate() {
+        match out.last_mut() {
+            Some((_, last)) if f && *last + 1 == i => *last = i,
+            _ if f => out.push((i, i)),
+            _ => {}
+        }
     }
-    let mut hi = start;
-    while hi + 1 < grid.len() && flags[hi + 1] {
-        hi += 1;
-    }
+    out
+}
+
+/// A run of grid points `(lo, hi)` as an interval, its ends refined by bisection to 1e-6
+/// relative (an end at the grid's edge is left there).
+fn refine(stable: &impl Fn(f64) -> bool, grid: &[f64], (lo, hi): (usize, usize)) -> [f64; 2] {
     let edge = |inside: f64, outside: f64| {
         let (mut a, mut b) = (inside, outside);
         while (b - a).abs() > 1e-6 * a.abs() {
@@ -374,7 +523,35 @@ pub fn interval_of(stable: impl Fn(f64) -> bool, around: f64) -> Option<[f64; 2]
     } else {
         edge(grid[hi], grid[hi + 1])
     };
-    Some([low, high])
+    [low, high]
+}
+
+/// Every run of scales where `stable` holds, on a log grid from 1e-3 to 1e2, ascending, each
+/// refined as in [`interval_of`]. A stable stretch narrower than the grid's step (4.7 %) can
+/// be missed.
+pub fn intervals_of(stable: impl Fn(f64) -> bool) -> Vec<[f64; 2]> {
+    let grid = scale_grid();
+    let flags: Vec<bool> = grid.iter().map(|s| stable(*s)).collect();
+    runs(&flags)
+        .into_iter()
+        .map(|run| refine(&stable, &grid, run))
+        .collect()
+}
+
+/// The run of scales where `stable` holds, on a log grid from 1e-3 to 1e2, nearest `around`,
+/// its ends refined by bisection to 1e-6 relative (an end at the grid's edge is left there);
+/// `None` when no scale on the grid is stable.
+pub fn interval_of(stable: impl Fn(f64) -> bool, around: f64) -> Option<[f64; 2]> {
+    let grid = scale_grid();
+    let flags: Vec<bool> = grid.iter().map(|s| stable(*s)).collect();
+    let distance = |s: f64| (s.ln() - around.ln()).abs();
+    let start = (0..grid.len())
+        .filter(|&i| flags[i])
+        .min_by(|&a, &b| distance(grid[a]).total_cmp(&distance(grid[b])))?;
+    let run = runs(&flags)
+        .into_iter()
+        .find(|(lo, hi)| (*lo..=*hi).contains(&start))?;
+    Some(refine(&stable, &grid, run))
 }
 
 #[cfg(test)]

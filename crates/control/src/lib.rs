@@ -11,11 +11,13 @@
 //! The crate knows nothing of physics engines and does no I/O. Units are SI: torques in N·m
 //! (forces in N for prismatic joints), angles in rad, inertias in kg·m² (kg).
 
+mod differentiator;
 mod estimator;
 mod filter;
 mod law;
 mod observer;
 
+pub use differentiator::{Differentiator, DifferentiatorState};
 pub use estimator::{
     inverse_dynamics_residual, momentum_residual, ExternalTorqueObserver, ExternalTorqueState,
     MomentumSample,

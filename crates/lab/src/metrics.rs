@@ -103,10 +103,11 @@ pub struct EstimatorMetrics {
     pub contact_wrench: Option<WrenchMetrics>,
 }
 
-/// Collision detection against the contacts Rapier reports.
+/// Collision detection against the true external forces: Rapier's contacts and the scene's
+/// wrench pulses.
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 pub struct CollisionMetrics {
-    /// When the arm first touched an obstacle, s; `null` if it never did.
+    /// When an external force (a contact or a wrench) first acted, s; `null` if none did.
     pub first_contact: Option<f64>,
     /// Every time a detection started, s.
     pub detections: Vec<f64>,
@@ -120,13 +121,16 @@ pub struct CollisionMetrics {
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 pub struct WrenchMetrics {
     pub link: String,
+    /// Rank, conditioning and blind directions of the link's Jacobian at q0.
+    #[serde(flatten)]
+    pub identifiability: Option<crate::experiment::estimator::Identifiability>,
     pub windows: BTreeMap<String, WrenchWindow>,
 }
 
 /// Mean contact force over one window, world frame.
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 pub struct WrenchWindow {
-    /// Rapier's total contact force on the arm, N.
+    /// The true external force on the arm (contacts and wrench pulses), N.
     pub force: [f64; 3],
     /// The estimate, N.
     pub force_estimate: [f64; 3],
@@ -305,6 +309,7 @@ impl MetricsSink {
         });
         let contact_wrench = e.contact_link.as_ref().map(|(_, name)| WrenchMetrics {
             link: name.clone(),
+            identifiability: e.identifiability.clone(),
             windows: experiment
                 .windows
                 .iter()

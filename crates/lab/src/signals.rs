@@ -20,11 +20,11 @@ pub struct Signal {
 }
 
 /// Every signal, in CSV column order (the recording-only ones last).
-pub const SIGNALS: [Signal; 13] = [
+pub const SIGNALS: [Signal; 16] = [
     Signal {
         name: "q",
         unit: "rad",
-        meaning: "position at t, as measured",
+        meaning: "true position at t",
         group: Some("tracking"),
         csv: true,
         value: |r| r.q,
@@ -32,7 +32,7 @@ pub const SIGNALS: [Signal; 13] = [
     Signal {
         name: "qd",
         unit: "rad/s",
-        meaning: "velocity at t, as measured",
+        meaning: "true velocity at t",
         group: None,
         csv: true,
         value: |r| r.qd,
@@ -40,10 +40,34 @@ pub const SIGNALS: [Signal; 13] = [
     Signal {
         name: "qdd",
         unit: "rad/s²",
-        meaning: "mean measured acceleration over [t, t+T], produced by tau",
+        meaning: "true mean acceleration over [t, t+T], produced by tau",
         group: None,
         csv: true,
         value: |r| r.qdd,
+    },
+    Signal {
+        name: "q_meas",
+        unit: "rad",
+        meaning: "position at t as the controller saw it (encoder, noise, latency)",
+        group: None,
+        csv: true,
+        value: |r| r.q_meas,
+    },
+    Signal {
+        name: "qd_meas",
+        unit: "rad/s",
+        meaning: "velocity at t as the controller saw it (sensor or differentiated encoder)",
+        group: None,
+        csv: true,
+        value: |r| r.qd_meas,
+    },
+    Signal {
+        name: "qdd_meas",
+        unit: "rad/s²",
+        meaning: "acceleration at t as the controller saw it (accelerometer or differentiated)",
+        group: None,
+        csv: true,
+        value: |r| r.qdd_meas,
     },
     Signal {
         name: "q_ref",

@@ -4,11 +4,12 @@ use tddob_analysis::LinearPlant;
 use tddob_sim::{JointState, Plant};
 
 use super::controller::{build_controller, nominal_inertia, torque_limits};
+use super::estimator::Identifiability;
 use super::plant::build_plant;
 use super::{ArmModel, Event, Experiment, NominalModel, PlantFacts, Sensors, Window};
 use crate::error::Error;
 use crate::scene::check::has_sample;
-use crate::scene::{InitialEstimate, LoadedScene, PlantSpec, ReferenceSpec, Scene};
+use crate::scene::{InitialEstimate, LoadedScene, PlantSpec, ReferenceSpec, Scene, Variant};
 use tddob_sim::on_grid;
 
 /// The nominal model of a scene's plant: the URDF model as loaded (what the arm was built
@@ -83,7 +84,18 @@ pub fn build(scene: &LoadedScene) -> Result<(Experiment, Box<dyn Plant>), Error>
         &wraps,
     )?;
     let nominal = nominal_model(s, plant.as_ref());
-    let estimator = super::estimator::build_estimator(scene, &joints, &nominal)?;
+    let mut estimator = super::estimator::build_estimator(scene, &joints, &nominal)?;
+    if let (Some((link, name)), Some(arm)) = (&estimator.contact_link, plant.arm()) {
+        let facts = arm.link_jacobian(*link).map(|j| Identifiability::of(&j));
+        if let Some(f) = facts.as_ref().filter(|f| f.rank < 6) {
+            warnings.push(format!(
+                "estimator.contact_link: the Jacobian of `{name}` has rank {} < 6 at q0, so F̂ = (Jᵀ)⁺τ̂_ext cannot see {} wrench direction(s) there (listed in metrics.estimator.contact_wrench.unidentifiable) and its force can be far off",
+                f.rank,
+                6 - f.rank
+            ));
+        }
+        estimator.identifiability = facts;
+    }
     let steps = (s.duration / s.control_period).round() as usize;
     let (windows, mut events) = windows_and_events(s);
     let switch_on_time = on_grid(s.controller.switch_on_time, s.control_period);
@@ -95,10 +107,27 @@ pub fn build(scene: &LoadedScene) -> Result<(Experiment, Box<dyn Plant>), Error>
     }
     events.sort_by(|a, b| a.0.total_cmp(&b.0));
     warnings.extend(empty_window_warnings(s));
+    if let (Variant::TdDirect, PlantSpec::Urdf(u)) = (s.controller.variant, &s.plant) {
+        if u.physics_dt == s.control_period {
+            warnings.push(
+                "controller.variant: `td-direct` with plant.physics_dt = control_period reads the Δv of the whole period, so it equals `td-delayed` bit for bit".to_string(),
+            );
+        }
+    }
     let velocity_limits = match plant.arm() {
         Some(arm) => arm.model.dofs().map(|j| j.velocity_limit).collect(),
         None => vec![None; joints.len()],
     };
+    let prismatic: Vec<bool> = match plant.arm() {
+        Some(arm) => arm
+            .model
+            .dofs()
+            .map(|j| j.kind == tddob_sim::robot::JointKind::Prismatic)
+            .collect(),
+        None => vec![true; joints.len()],
+    };
+    let sensors = Sensors::of(scene, &joints, &prismatic)?;
+    let disturbances = super::plant::disturbances(scene, &joints)?;
     let facts = match &s.plant {
         PlantSpec::Linear(_) => PlantFacts {
             substeps: None,
@@ -111,6 +140,7 @@ pub fn build(scene: &LoadedScene) -> Result<(Experiment, Box<dyn Plant>), Error>
             obstacles: !s.obstacle.is_empty(),
         },
     };
+    warnings.extend(super::checks::warnings(scene));
     let experiment = Experiment {
         name: scene.name(),
         scene_file: scene.path.clone(),
@@ -132,11 +162,13 @@ pub fn build(scene: &LoadedScene) -> Result<(Experiment, Box<dyn Plant>), Error>
         hold_torque: hold_torque(s, plant.as_ref(), &initial),
         estimator,
         nominal,
-        sensors: Sensors::of(&s.sensors),
+        sensors,
+        disturbances,
         payloads,
         plant: facts,
         initial_position: initial.iter().map(|st| st.position).collect(),
     };
+    super::checks::plant(scene, &experiment, plant.as_ref())?;
     Ok((experiment, plant))
 }
 

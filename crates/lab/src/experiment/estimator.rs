@@ -34,6 +34,46 @@ pub struct Estimator {
     pub contact_link: Option<(usize, String)>,
     /// λ of the damped pseudo-inverse, N·m.
     pub wrench_damping: f64,
+    /// What the contact link's Jacobian lets `F̂` identify, at q0.
+    pub identifiability: Option<Identifiability>,
+}
+
+/// What `F̂ = (Jᵀ)⁺τ̂_ext` can identify at a link: the rank and conditioning of its 6×n
+/// Jacobian J, and the wrench directions Jᵀ maps to no joint torque (which F̂ cannot see).
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Identifiability {
+    /// The rank of J (singular values above 1e-9 of the largest); 6 identifies every wrench.
+    pub rank: usize,
+    /// σ_max/σ_min of J, `null` when the rank is below 6.
+    pub condition_number: Option<f64>,
+    /// Unit wrenches `[fx, fy, fz, mx, my, mz]` (world frame, moment about the link origin)
+    /// in the null space of Jᵀ: a contact wrench along them moves no joint torque.
+    pub unidentifiable: Vec<[f64; 6]>,
+}
+
+impl Identifiability {
+    /// The identifiability of `jacobian` (6×n).
+    pub fn of(jacobian: &nalgebra::DMatrix<f64>) -> Self {
+        // The left null space of J from the eigen-decomposition of J Jᵀ (6×6, symmetric).
+        let eig = nalgebra::SymmetricEigen::new(jacobian * jacobian.transpose());
+        let largest = eig.eigenvalues.iter().copied().fold(0.0, f64::max);
+        let tolerance = largest * 1e-18; // σ² below (1e-9 σ_max)²
+        let mut singular: Vec<f64> = eig.eigenvalues.iter().map(|v| v.max(0.0).sqrt()).collect();
+        singular.sort_by(f64::total_cmp);
+        let rank = eig.eigenvalues.iter().filter(|v| **v > tolerance).count();
+        let unidentifiable = (0..6)
+            .filter(|&i| eig.eigenvalues[i] <= tolerance)
+            .map(|i| {
+                let v = eig.eigenvectors.column(i);
+                [v[0], v[1], v[2], v[3], v[4], v[5]]
+            })
+            .collect();
+        Identifiability {
+            rank,
+            condition_number: (rank == 6).then(|| singular[5] / singular[0]),
+            unidentifiable,
+        }
+    }
 }
 
 /// The estimator's changing part: the observer, and the last measurement with its model terms.
@@ -84,6 +124,7 @@ pub(super) fn build_estimator(
         compensate: spec.compensate,
         contact_link,
         wrench_damping: spec.wrench_damping,
+        identifiability: None,
     })
 }
 

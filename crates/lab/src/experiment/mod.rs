@@ -15,6 +15,7 @@ use crate::error::Error;
 use crate::scene::{ReferenceSpec, Variant};
 
 mod build;
+mod checks;
 pub(crate) mod controller;
 pub mod estimator;
 mod plant;
@@ -23,12 +24,14 @@ pub mod sensors;
 mod step;
 
 pub use build::build;
+pub use checks::input_files;
 pub use controller::{compensation, q_filter};
 pub use reference::reference_at;
 pub use sensors::{SensorState, Sensors};
 pub use step::{model_feedforward, run, step, RunState};
 
-/// The event when the arm first touches an obstacle (at the row after the contact).
+/// The event when an external force first acts on the arm, a contact or a `[[wrench]]` (at
+/// the row after it).
 pub const FIRST_CONTACT: &str = "first contact";
 /// The event when the estimator's collision detection starts.
 pub const COLLISION_DETECTED: &str = "collision detected";
@@ -148,6 +151,8 @@ pub struct Experiment {
     /// What the controller and estimator know of the plant.
     pub nominal: NominalModel,
     pub sensors: Sensors,
+    /// The scene's disturbance torques as (joint index, profile).
+    pub disturbances: Vec<(usize, tddob_sim::TorqueProfile)>,
     pub payloads: Vec<Payload>,
     pub plant: PlantFacts,
     /// q at t = 0 as the plant starts, rad (m).
@@ -184,17 +189,22 @@ impl Measurement {
     }
 }
 
-/// One joint at one control sample, as every output sees it.
+/// One joint at one control sample, as every output sees it: the truth, and what the sensors
+/// reported to the controller.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct JointRow {
-    /// q at t as measured, rad (m).
+    /// The true q at t, rad (m).
     pub q: f64,
-    /// q̇ at t as measured.
+    /// The true q̇ at t.
     pub qd: f64,
-    /// Mean measured acceleration over [t, t+T], produced by `tau`.
+    /// The true mean acceleration over [t, t+T], produced by `tau`.
     pub qdd: f64,
+    /// q, q̇ and q̈ at t as the controller saw them (encoder, differentiators, noise, latency).
+    pub q_meas: f64,
+    pub qd_meas: f64,
+    pub qdd_meas: f64,
     pub q_ref: f64,
-    /// Tracking error `q_ref − q`, wrapped to (−π, π] on a continuous joint.
+    /// The true tracking error `q_ref − q`, wrapped to (−π, π] on a continuous joint.
     pub e: f64,
     /// Torque applied over [t, t+T], N·m (N).
     pub tau: f64,
@@ -214,6 +224,9 @@ pub struct JointRow {
 /// The contact forces on an arm over one control period (its last physics step).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct ContactSample {
+    /// An external force acted: a contact or a `[[wrench]]` pulse (what collision detection
+    /// is scored against).
+    pub external: bool,
     /// Sum of the contact force magnitudes (normal and friction), N.
     pub force_magnitude: f64,
     /// Every contact: point and force, world frame.
@@ -225,7 +238,7 @@ pub struct ContactSample {
 /// The contact force estimate `F̂ = (Jᵀ)⁺τ̂_ext` at a link, and the truth, world frame.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct WrenchSample {
-    /// Rapier's total contact force on the arm, N.
+    /// The total external force on the arm: Rapier's contacts and the wrench pulses, N.
     pub force: Vector3<f64>,
     /// F̂, N.
     pub force_estimate: Vector3<f64>,

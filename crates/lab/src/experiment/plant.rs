@@ -229,7 +229,7 @@ fn sim_error(scene: &LoadedScene, e: tddob_sim::SimError) -> Error {
 
 /// The scene's disturbance torques as (joint index in `joints`, profile); unknown joints are
 /// errors naming the entry.
-fn disturbances(
+pub(super) fn disturbances(
     scene: &LoadedScene,
     joints: &[String],
 ) -> Result<Vec<(usize, TorqueProfile)>, Error> {

@@ -138,17 +138,17 @@ fn world_sample(arm: &Arm) -> WorldSample {
 }
 
 /// The contacts of the period just simulated, and the contact force estimate from the row's
-/// measured q and τ̂_ext.
+/// measured q and τ̂_ext (what a robot would compute it from).
 fn contact_sample(experiment: &Experiment, arm: &Arm, rows: &[JointRow]) -> ContactSample {
     let wrench = experiment
         .estimator
         .contact_force_link()
         .zip(experiment.nominal.arm.as_ref())
         .map(|((link, damping), model)| {
-            let q: Vec<f64> = rows.iter().map(|r| r.q).collect();
+            let q: Vec<f64> = rows.iter().map(|r| r.q_meas).collect();
             let tau: Vec<f64> = rows.iter().map(|r| r.tau_ext_hat).collect();
             let (force_estimate, origin) = model.estimate_force(&q, link, &tau, damping);
-            let (force, _) = arm.contact_wrench(&origin);
+            let (force, _) = arm.external_wrench(&origin);
             WrenchSample {
                 force,
                 force_estimate,
@@ -156,6 +156,7 @@ fn contact_sample(experiment: &Experiment, arm: &Arm, rows: &[JointRow]) -> Cont
             }
         });
     ContactSample {
+        external: arm.external_force_acted(),
         force_magnitude: arm.contact_force(),
         contacts: arm.contacts().to_vec(),
         wrench,
@@ -218,30 +219,33 @@ pub fn step(experiment: &Experiment, state: &mut RunState, plant: &mut dyn Plant
     let next_measured = e.sensors.measure(&mut state.sensors, &next);
     let joints: Vec<JointRow> = (0..n)
         .map(|i| {
-            let (now, c) = (&measured.joints[i], &commands[i]);
-            let qdd = (next_measured.joints[i].velocity - now.velocity) / e.period;
+            let (seen, truth, c) = (&measured.joints[i], &state.truth[i], &commands[i]);
+            let qdd = (next[i].velocity - truth.velocity) / e.period;
             JointRow {
-                q: now.position,
-                qd: now.velocity,
+                q: truth.position,
+                qd: truth.velocity,
                 qdd,
+                q_meas: seen.position,
+                qd_meas: seen.velocity,
+                qdd_meas: seen.acceleration,
                 q_ref: references[i].position,
-                e: e.controller.joints[i].position_error(references[i].position, now.position),
+                e: e.controller.joints[i].position_error(references[i].position, truth.position),
                 tau: c.torque,
                 tau_commanded: c.commanded_torque,
                 saturated: c.saturated,
                 d_hat: c.disturbance_estimate,
                 d_lumped: c.torque - e.nominal_inertia[i] * qdd,
-                tau_ext: state.truth[i].external_torque,
+                tau_ext: truth.external_torque,
                 tau_ext_hat: tau_ext_hat[i],
             }
         })
         .collect();
     let contact = plant.arm().map(|arm| contact_sample(e, arm, &joints));
     if let Some(c) = &contact {
-        if c.force_magnitude > 0.0 && !state.touching {
+        if c.external && !state.touching {
             events.push((t + e.period, FIRST_CONTACT.to_string()));
         }
-        state.touching |= c.force_magnitude > 0.0;
+        state.touching |= c.external;
     }
     let failure = match stepped {
         Err(err) => Some(err.to_string()),

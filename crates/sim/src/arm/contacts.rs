@@ -9,19 +9,15 @@ use crate::profile::total_torque;
 
 impl Arm {
     /// The true external joint torque at the current state, DOF order: injected profiles,
-    /// the gravity of payloads, wrench pulses and the contacts of the last physics step.
+    /// the payloads (their gravity and inertial reaction), wrench pulses and the contacts of
+    /// the last physics step.
     pub fn external_torque(&self) -> Vec<f64> {
         let mut tau = DVector::from_vec(self.contact_torque.clone());
         for (i, profile) in self.profiles.iter().enumerate() {
             tau[i] += total_torque(profile, self.time);
         }
-        for (link, p) in self.payloads.iter().enumerate() {
-            let (Some(p), Some(at)) = (p, self.payload_position(link)) else {
-                continue;
-            };
-            if let Some(j) = self.point_jacobian(link, &at) {
-                tau += j.transpose() * (self.options.gravity * p.mass);
-            }
+        for (t, p) in tau.iter_mut().zip(self.payload_torque()) {
+            *t += p;
         }
         for w in self.active_wrenches() {
             let Some(id) = self.link_ids[w.link] else {
@@ -31,6 +27,30 @@ impl Arm {
             tau += jv.transpose() * w.force + jw.transpose() * w.torque;
         }
         tau.as_slice().to_vec()
+    }
+
+    /// What the carried payloads do to the arm, DOF order, N·m (N): the opposite of the torque
+    /// that moves them, `−τ_payload(q, q̇, q̈)` by the recursive Newton–Euler algorithm over the
+    /// payloads alone — their weight `Jᵀm·g` less their inertial reaction `Jᵀm·a` and the
+    /// rotational term `J_ωᵀ(I·α + ω × I·ω)` — with the mean acceleration of the last physics
+    /// step (the acceleration a sensor reads at the sample).
+    pub fn payload_torque(&self) -> Vec<f64> {
+        let n = self.dofs.len();
+        if self.payloads.iter().all(Option::is_none) {
+            return vec![0.0; n];
+        }
+        let q = self.positions();
+        let qd = self.velocities();
+        let qdd: Vec<f64> = qd
+            .iter()
+            .zip(&self.previous_velocity)
+            .map(|(v, before)| (v - before) / self.options.dt)
+            .collect();
+        let gravity = self.root_gravity();
+        let moved = self
+            .model
+            .inverse_dynamics_with(&q, &qd, &qdd, &gravity, |l| self.payloads[l]);
+        moved.iter().map(|t| -t).collect()
     }
 
     /// Sum of the contact force magnitudes (normal and friction) of the last physics step, N.

@@ -56,6 +56,21 @@ impl Arm {
         }
     }
 
+    /// The 6×n Jacobian of model link `link` at the current state, DOF columns: the linear
+    /// velocity of the link origin (rows 0–2) and the angular velocity (rows 3–5), world frame.
+    /// Its transpose maps a wrench at the link origin (force; moment) to joint torques.
+    pub fn link_jacobian(&self, link: usize) -> Option<DMatrix<f64>> {
+        let id = self.link_ids[link]?;
+        let origin = self.link_poses()[link].translation.vector;
+        let jv = self.point_jacobian(link, &origin)?;
+        let (_, jw) = self.dof_columns(self.multibody().body_jacobian(id));
+        let n = self.dofs.len();
+        let mut j = DMatrix::zeros(6, n);
+        j.view_mut((0, 0), (3, n)).copy_from(&jv);
+        j.view_mut((3, 0), (3, n)).copy_from(&jw);
+        Some(j)
+    }
+
     /// `M(q) = Σ m·J_vᵀJ_v + J_ωᵀ·I·J_ω` and `g(q) = −Σ m·J_vᵀ·g` at the current state, from
     /// Rapier's body Jacobians and the given link inertials.
     pub(super) fn dynamics_with(
@@ -128,7 +143,7 @@ impl Arm {
     }
 
     /// Gravity in the root link's frame, m/s².
-    fn root_gravity(&self) -> Vector3<f64> {
+    pub(super) fn root_gravity(&self) -> Vector3<f64> {
         self.options.base_pose.rotation.inverse() * self.options.gravity
     }
 
@@ -148,13 +163,39 @@ impl Arm {
         (base.rotation * force, base.rotation * moment, origin)
     }
 
-    /// The true contact wrench on the arm from the last physics step, about `point` (world,
-    /// m): total force, N, and moment, N·m.
-    pub fn contact_wrench(&self, point: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
-        self.contacts()
+    /// The true external wrench on the arm over the last physics step, about `point` (world,
+    /// m): the contacts and the wrench pulses that acted during it; total force, N, and
+    /// moment, N·m.
+    pub fn external_wrench(&self, point: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
+        let contacts = self
+            .contacts()
             .iter()
             .fold((Vector3::zeros(), Vector3::zeros()), |(f, m), c| {
                 (f + c.force, m + (c.point - point).cross(&c.force))
+            });
+        self.last_step_wrenches().fold(contacts, |(f, m), (at, w)| {
+            (f + w.force, m + w.torque + (at - point).cross(&w.force))
+        })
+    }
+
+    /// True when an external force acted on the arm over the last physics step: a contact or
+    /// a wrench pulse.
+    pub fn external_force_acted(&self) -> bool {
+        self.contact_force() > 0.0
+            || self
+                .last_step_wrenches()
+                .any(|(_, w)| w.force != Vector3::zeros() || w.torque != Vector3::zeros())
+    }
+
+    /// The wrench pulses of the last physics step, each with the world COM it acts at.
+    fn last_step_wrenches(&self) -> impl Iterator<Item = (Vector3<f64>, &super::WrenchPulse)> {
+        let t = crate::on_grid(self.time - self.options.dt, self.options.dt);
+        self.wrenches
+            .iter()
+            .filter(move |w| t >= w.start && t < w.end)
+            .map(|w| {
+                let c = self.world.bodies[self.bodies[w.link]].center_of_mass();
+                (Vector3::new(c.x, c.y, c.z), w)
             })
     }
 
@@ -181,7 +222,9 @@ impl Arm {
         (jv, jw)
     }
 
-    /// Rapier's free acceleration of the last substep (before constraints), DOF order.
+    /// Rapier's free acceleration of the last substep (before constraints), DOF order. It is
+    /// that of Rapier's implicit joint damping too, `(M + dt·D)⁻¹(τ − C q̇ − g − D q̇)` with D
+    /// the URDF's `<dynamics damping>`: with damping it is not `M⁻¹(τ − C q̇ − g)`.
     pub fn free_acceleration(&self) -> Vec<f64> {
         let a = self.multibody().generalized_acceleration();
         self.dofs.iter().map(|d| a[d.index]).collect()
