@@ -503,3 +503,85 @@ fn start_up_on_one_mesh_shared_by_many_links() {
         }
     }
 }
+
+#[test]
+fn every_size_is_bounded_before_work_links_and_declared_mesh_counts() {
+    // A 300-link chain is refused with the bound, before any multibody is built.
+    let mut text = String::from("<robot name=\"chain\"><link name=\"l0\"/>");
+    for i in 1..300 {
+        text.push_str(&format!(
+            "<link name=\"l{i}\"><inertial><mass value=\"1\"/><inertia ixx=\"0.01\" iyy=\"0.01\" izz=\"0.01\" ixy=\"0\" ixz=\"0\" iyz=\"0\"/></inertial></link><joint name=\"j{i}\" type=\"continuous\"><parent link=\"l{}\"/><child link=\"l{i}\"/><axis xyz=\"0 0 1\"/></joint>",
+            i - 1
+        ));
+    }
+    text.push_str("</robot>");
+    let dir = scratch("bounds");
+    let chain = dir.join("chain.urdf");
+    std::fs::write(&chain, &text).unwrap();
+    let error = robot::load(&chain, &LoadOptions::default())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        error.contains("300 links") && error.contains(&robot::MAX_LINKS.to_string()),
+        "{error}"
+    );
+    // A COLLADA mesh that declares more elements than its file has bytes is refused before
+    // the parser allocates for them.
+    let dae = dir.join("liar.dae");
+    std::fs::write(
+        &dae,
+        "<COLLADA><library_geometries><geometry><mesh><source><float_array count=\"999999999999\">0 0 0</float_array></source></mesh></geometry></library_geometries></COLLADA>",
+    )
+    .unwrap();
+    let urdf = dir.join("arm.urdf");
+    std::fs::write(
+        &urdf,
+        "<robot name=\"a\"><link name=\"base\"/><link name=\"b\"><inertial><mass value=\"1\"/><inertia ixx=\"0.01\" iyy=\"0.01\" izz=\"0.01\" ixy=\"0\" ixz=\"0\" iyz=\"0\"/></inertial><collision><geometry><mesh filename=\"liar.dae\"/></geometry></collision></link><joint name=\"j\" type=\"continuous\"><parent link=\"base\"/><child link=\"b\"/><axis xyz=\"0 0 1\"/></joint></robot>",
+    )
+    .unwrap();
+    let model = robot::load(&urdf, &LoadOptions::default()).expect("loads");
+    let error = Arm::new(model, ArmOptions::default())
+        .err()
+        .expect("refused")
+        .to_string();
+    assert!(
+        error.contains("liar.dae") && error.contains("999999999999"),
+        "{error}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[cfg(unix)]
+#[test]
+fn a_fifo_is_not_a_mesh_or_a_urdf_and_never_blocks_the_load() {
+    let dir = scratch("fifo");
+    let fifo = dir.join("pipe.stl");
+    assert!(std::process::Command::new("mkfifo")
+        .arg(&fifo)
+        .status()
+        .unwrap()
+        .success());
+    let urdf = dir.join("arm.urdf");
+    std::fs::write(
+        &urdf,
+        "<robot name=\"a\"><link name=\"base\"/><link name=\"b\"><inertial><mass value=\"1\"/><inertia ixx=\"0.01\" iyy=\"0.01\" izz=\"0.01\" ixy=\"0\" ixz=\"0\" iyz=\"0\"/></inertial><collision><geometry><mesh filename=\"pipe.stl\"/></geometry></collision></link><joint name=\"j\" type=\"continuous\"><parent link=\"base\"/><child link=\"b\"/><axis xyz=\"0 0 1\"/></joint></robot>",
+    )
+    .unwrap();
+    let model = robot::load(&urdf, &LoadOptions::default()).expect("loads, the mesh missing");
+    let error = Arm::new(model, ArmOptions::default())
+        .err()
+        .expect("refused")
+        .to_string();
+    assert!(error.contains("pipe.stl"), "{error}");
+    let urdf_fifo = dir.join("pipe.urdf");
+    assert!(std::process::Command::new("mkfifo")
+        .arg(&urdf_fifo)
+        .status()
+        .unwrap()
+        .success());
+    let error = robot::load(&urdf_fifo, &LoadOptions::default())
+        .unwrap_err()
+        .to_string();
+    assert!(error.contains("not a regular file"), "{error}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

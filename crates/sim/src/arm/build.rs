@@ -145,8 +145,17 @@ fn mesh_hull(
     scale: &Vector3<f64>,
     hull_vertex_cap: Option<usize>,
 ) -> Result<Hull, String> {
+    let bytes = crate::robot::read_bytes(path, crate::robot::MAX_MESH_BYTES)
+        .map_err(|e| format!("{}: cannot read mesh: {e}", path.display()))?;
+    if path
+        .extension()
+        .is_some_and(|x| x.eq_ignore_ascii_case("dae"))
+    {
+        crate::robot::check_declared_counts(&bytes)
+            .map_err(|e| format!("{}: cannot load mesh: {e}", path.display()))?;
+    }
     let scene = mesh_loader::Loader::default()
-        .load(path)
+        .load_from_slice(&bytes, path)
         .map_err(|e| format!("{}: cannot load mesh: {e}", path.display()))?;
     let mut points: Vec<Vector> = scene
         .meshes

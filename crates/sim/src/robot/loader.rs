@@ -111,6 +111,16 @@ impl Loader<'_> {
     }
 
     pub fn build(mut self, urdf: &urdf_rs::Robot) -> Result<RobotModel, RobotError> {
+        if urdf.links.len() > super::MAX_LINKS {
+            return Err(self.invalid(
+                "robot",
+                format!(
+                    "{} links, more than the {} this tool simulates (a multibody's cost grows as the cube of its links)",
+                    urdf.links.len(),
+                    super::MAX_LINKS
+                ),
+            ));
+        }
         let index: BTreeMap<&str, usize> = urdf
             .links
             .iter()

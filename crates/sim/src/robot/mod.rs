@@ -27,6 +27,58 @@ use loader::Loader;
 /// path from exhausting memory.
 pub const MAX_URDF_BYTES: u64 = 64 << 20;
 
+/// Links a URDF may have: real arms, hands and humanoids have tens to about a hundred, and a
+/// Rapier multibody's step grows as the cube of its links (a 1000-link chain takes minutes).
+pub const MAX_LINKS: usize = 256;
+
+/// Bytes a mesh file may have.
+pub const MAX_MESH_BYTES: u64 = 256 << 20;
+
+/// The bytes of the regular file `path`, refused past `limit` bytes (checked on its size
+/// before reading) and for anything but a regular file (a FIFO would block the read).
+pub fn read_bytes(path: &Path, limit: u64) -> Result<Vec<u8>, String> {
+    use std::io::Read;
+    let meta = std::fs::metadata(path).map_err(|e| e.to_string())?;
+    if !meta.is_file() {
+        return Err("not a regular file".to_string());
+    }
+    if meta.len() > limit {
+        return Err(format!(
+            "{} bytes, larger than the limit of {} MiB",
+            meta.len(),
+            limit >> 20
+        ));
+    }
+    let mut bytes = Vec::new();
+    std::fs::File::open(path)
+        .and_then(|f| f.take(limit + 1).read_to_end(&mut bytes))
+        .map_err(|e| e.to_string())?;
+    if bytes.len() as u64 > limit {
+        return Err(format!("larger than the limit of {} MiB", limit >> 20));
+    }
+    Ok(bytes)
+}
+
+/// Checks the element counts a COLLADA file declares (`count="N"`) against its size: every
+/// element takes at least one byte of text, so a larger count is a lie the parser would
+/// allocate for.
+pub fn check_declared_counts(bytes: &[u8]) -> Result<(), String> {
+    let text = String::from_utf8_lossy(bytes);
+    for part in text.split("count=\"").skip(1) {
+        let digits: String = part.chars().take_while(char::is_ascii_digit).collect();
+        let Ok(count) = digits.parse::<u64>() else {
+            continue;
+        };
+        if count > bytes.len() as u64 {
+            return Err(format!(
+                "declares count=\"{count}\" in a file of {} bytes",
+                bytes.len()
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// Why a URDF could not be loaded. Each names the file and the element.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum RobotError {
@@ -271,16 +323,7 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<RobotModel, RobotError
 
 /// Reads a UTF-8 text file of at most `limit` bytes; the error says what went wrong.
 pub fn read_text(path: &Path, limit: u64) -> Result<String, String> {
-    use std::io::Read;
-    let file = std::fs::File::open(path).map_err(|e| e.to_string())?;
-    let mut bytes = Vec::new();
-    file.take(limit + 1)
-        .read_to_end(&mut bytes)
-        .map_err(|e| e.to_string())?;
-    if bytes.len() as u64 > limit {
-        return Err(format!("larger than the limit of {} MiB", limit >> 20));
-    }
-    String::from_utf8(bytes).map_err(|_| "not UTF-8 text".to_string())
+    String::from_utf8(read_bytes(path, limit)?).map_err(|_| "not UTF-8 text".to_string())
 }
 
 /// Parses and checks URDF text; `path` names it in errors and anchors relative mesh paths.
