@@ -5,32 +5,12 @@
 #[allow(dead_code)] // shared by the CLI test files
 mod binary;
 
-use std::path::Path;
 use std::process::Command;
 
-use binary::{root, scratch, tddob, text};
+use binary::{root, scratch, snapshot, tddob, text};
 
 const PLANT2: &str = "scenes/paper/plant2-damped.toml";
 const PANDA: &str = "scenes/arms/panda-payload.toml";
-
-/// Every file below `dir`, by relative path, with its bytes.
-fn snapshot(dir: &Path) -> Vec<(String, Vec<u8>)> {
-    fn walk(base: &Path, dir: &Path, out: &mut Vec<(String, Vec<u8>)>) {
-        for entry in std::fs::read_dir(dir).unwrap() {
-            let path = entry.unwrap().path();
-            if path.is_dir() {
-                walk(base, &path, out);
-            } else {
-                let name = path.strip_prefix(base).unwrap().display().to_string();
-                out.push((name, std::fs::read(&path).unwrap()));
-            }
-        }
-    }
-    let mut out = Vec::new();
-    walk(dir, dir, &mut out);
-    out.sort();
-    out
-}
 
 #[test]
 fn a_failed_start_leaves_the_previous_run_as_it_was_and_a_new_run_replaces_it_whole() {

@@ -9,7 +9,7 @@ mod binary;
 use std::path::Path;
 use std::time::Duration;
 
-use binary::{scratch, tddob, tddob_within, text};
+use binary::{refused, scratch, tddob, tddob_within, text};
 
 const PLANT2: &str = "scenes/paper/plant2-damped.toml";
 
@@ -20,15 +20,6 @@ fn fifo(path: &Path) {
         .status()
         .unwrap();
     assert!(made.success());
-}
-
-fn refused(o: &std::process::Output, words: &[&str]) {
-    let (_, stderr) = text(o);
-    assert_eq!(o.status.code(), Some(2), "{stderr}");
-    assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
-    for w in words {
-        assert!(stderr.contains(w), "`{w}` missing in {stderr}");
-    }
 }
 
 #[test]

@@ -6,41 +6,12 @@
 #[allow(dead_code)] // shared by the CLI test files
 mod binary;
 
-use std::path::Path;
 use std::time::Duration;
 
-use binary::{hidden_entries, scratch, tddob, tddob_within, text};
+use binary::{hidden_entries, refused, scratch, snapshot, tddob, tddob_within, text};
 
 const PLANT2: &str = "scenes/paper/plant2-damped.toml";
 const PANDA: &str = "scenes/arms/panda-payload.toml";
-
-/// Every file below `dir` with its bytes, sorted.
-fn snapshot(dir: &Path) -> Vec<(String, Vec<u8>)> {
-    fn walk(base: &Path, dir: &Path, out: &mut Vec<(String, Vec<u8>)>) {
-        for entry in std::fs::read_dir(dir).unwrap() {
-            let path = entry.unwrap().path();
-            if path.is_dir() {
-                walk(base, &path, out);
-            } else {
-                let name = path.strip_prefix(base).unwrap().display().to_string();
-                out.push((name, std::fs::read(&path).unwrap()));
-            }
-        }
-    }
-    let mut out = Vec::new();
-    walk(dir, dir, &mut out);
-    out.sort();
-    out
-}
-
-fn refused(o: &std::process::Output, words: &[&str]) {
-    let (_, stderr) = text(o);
-    assert_eq!(o.status.code(), Some(2), "{stderr}");
-    assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
-    for w in words {
-        assert!(stderr.contains(w), "`{w}` missing in {stderr}");
-    }
-}
 
 #[test]
 fn a_users_file_in_a_run_folder_is_never_removed() {

@@ -10,7 +10,7 @@ mod binary;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use binary::{scratch, tddob, text};
+use binary::{refused, scratch, tddob, text};
 
 const PLANT2: &str = "scenes/paper/plant2-damped.toml";
 
@@ -20,16 +20,6 @@ fn args(v: &[&str]) -> Vec<String> {
 
 fn run(a: &[String]) -> std::process::Output {
     tddob(&a.iter().map(String::as_str).collect::<Vec<_>>())
-}
-
-fn refused(o: &std::process::Output, words: &[&str]) {
-    let (_, stderr) = text(o);
-    assert_eq!(o.status.code(), Some(2), "{stderr}");
-    assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
-    assert!(!stderr.contains("internal error"), "{stderr}");
-    for w in words {
-        assert!(stderr.contains(w), "`{w}` missing in {stderr}");
-    }
 }
 
 fn shard(scene: &str, extra: &[&str], out: &Path, shard: &str) {

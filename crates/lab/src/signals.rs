@@ -64,7 +64,8 @@ pub const SIGNALS: [Signal; 16] = [
     Signal {
         name: "qdd_meas",
         unit: "rad/s²",
-        meaning: "acceleration at t as the controller saw it (accelerometer or differentiated)",
+        meaning:
+            "the measurement's acceleration at t (accelerometer or differentiated q̇): td-direct's q̈",
         group: None,
         csv: true,
         value: |r| r.qdd_meas,

@@ -16,7 +16,10 @@ use tddob_lab::experiment::{model_feedforward, reference_at, ArmModel, NominalMo
 use tddob_lab::scene::{self, QFilterSpec, ReferenceSpec, Variant};
 use tddob_lab::{Error, Measurement};
 
-use crate::convert::{array, overrides, py_to_json, vector};
+use crate::convert::{array, limits, overrides, py_to_json, vector};
+
+/// Joints a controller may have (as a URDF may have links).
+const MAX_JOINTS: usize = tddob_sim::robot::MAX_LINKS;
 use crate::{detached, error, guarded};
 
 type Array<'py> = Bound<'py, PyArray1<f64>>;
@@ -139,7 +142,12 @@ impl Controller {
         let variant = variant_of(variant)?;
         let joints: Vec<String> = match joints.filter(|j| !j.is_none()) {
             Some(j) => match j.extract::<usize>() {
-                Ok(n) => (0..n).map(|i| format!("j{i}")).collect(),
+                Ok(n) if n <= MAX_JOINTS => (0..n).map(|i| format!("j{i}")).collect(),
+                Ok(n) => {
+                    return Err(PyValueError::new_err(format!(
+                        "joints: {n} joints, more than the {MAX_JOINTS} a URDF may have"
+                    )))
+                }
                 Err(_) => j.extract()?,
             },
             None => {
@@ -153,11 +161,26 @@ impl Controller {
             }
         };
         let n = joints.len();
+        if n == 0 || n > MAX_JOINTS {
+            return Err(PyValueError::new_err(format!(
+                "joints: {n} joints; a controller has 1 to {MAX_JOINTS}"
+            )));
+        }
+        let distinct: std::collections::BTreeSet<&String> = joints.iter().collect();
+        if distinct.len() != n {
+            return Err(PyValueError::new_err("joints: two joints share a name"));
+        }
+        if variant.is_model_based() {
+            return Err(PyValueError::new_err(format!(
+                "variant: `{}` needs the URDF model: use tddob.Controller.from_scene",
+                variant.name()
+            )));
+        }
         let kp = vector(kp, n, "kp")?;
         let kd = vector(kd, n, "kd")?;
         let m_hat = vector(nominal_inertia, n, "nominal_inertia")?;
         let limit = match torque_limit.filter(|v| !v.is_none()) {
-            Some(v) => vector(v, n, "torque_limit")?,
+            Some(v) => limits(v, n, "torque_limit")?,
             None => vec![f64::INFINITY; n],
         };
         let wraps: Vec<bool> = match wraps_position.filter(|v| !v.is_none()) {
@@ -281,6 +304,24 @@ impl Controller {
         let qdd = self.optional(qdd, "qdd")?;
         let tau_ext = self.optional(tau_ext, "tau_ext")?;
         let extra = self.optional(feedforward, "feedforward")?;
+        let needs = |name: &str, given: bool, sensor: &str| {
+            if given {
+                Ok(())
+            } else {
+                Err(PyValueError::new_err(format!(
+                    "{name}: `{}` reads {sensor}: pass {name}=",
+                    self.variant.name()
+                )))
+            }
+        };
+        match self.variant {
+            Variant::TdDirect => needs("qdd", qdd.is_some(), "an accelerometer")?,
+            Variant::TdIdeal => needs("tau_ext", tau_ext.is_some(), "the external torque")?,
+            _ => {}
+        }
+        if let Some(t) = t.filter(|t| !t.is_finite()) {
+            return Err(PyValueError::new_err(format!("t: must be finite, got {t}")));
+        }
         let t = t.unwrap_or(self.k as f64 * self.period);
         let references: Vec<Reference> = match q_ref.filter(|v| !v.is_none()) {
             Some(v) => {

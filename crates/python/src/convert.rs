@@ -28,13 +28,18 @@ fn toml_text(value: &Bound<'_, PyAny>, nested: bool) -> PyResult<String> {
         return Ok(value.str()?.to_cow()?.into_owned());
     }
     if value.is_instance_of::<PyFloat>() {
-        // Python's repr is the shortest round-trip text (`0.1`, `1e-05`, `inf`), valid TOML.
+        // A plain float's repr is the shortest round-trip text (`0.1`, `1e-05`, `inf`), valid
+        // TOML; a subclass such as numpy's float64 has its own repr (`np.float64(0.1)`).
         let v: f64 = value.extract()?;
         return Ok(if v.is_nan() {
             "nan".into()
         } else {
-            value.repr()?.to_cow()?.into_owned()
+            PyFloat::new(value.py(), v).repr()?.to_cow()?.into_owned()
         });
+    }
+    // numpy arrays and scalars as the Python values they hold.
+    if value.hasattr("tolist")? && !value.is_instance_of::<PyList>() {
+        return toml_text(&value.call_method0("tolist")?, nested);
     }
     if let Ok(m) = value.cast::<PyMapping>() {
         let mut parts = Vec::new();
@@ -147,7 +152,33 @@ pub fn array<'py>(py: Python<'py>, values: Vec<f64>) -> Bound<'py, PyArray1<f64>
 
 /// A vector of `n` numbers from a numpy array, a sequence or (for `n == 1`, or to fill every
 /// joint) a number. `n == 0`: any length.
+/// A vector of `n` finite numbers from an array, a list or one float (for every joint).
 pub fn vector(value: &Bound<'_, PyAny>, n: usize, name: &str) -> PyResult<Vec<f64>> {
+    let values = numbers(value, n, name)?;
+    if let Some((i, v)) = values.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+        return Err(PyValueError::new_err(format!(
+            "{name}[{i}]: must be finite, got {v}"
+        )));
+    }
+    Ok(values)
+}
+
+/// As [`vector`], +∞ allowed (a limit that is none).
+pub fn limits(value: &Bound<'_, PyAny>, n: usize, name: &str) -> PyResult<Vec<f64>> {
+    let values = numbers(value, n, name)?;
+    if let Some((i, v)) = values
+        .iter()
+        .enumerate()
+        .find(|(_, v)| v.is_nan() || **v == f64::NEG_INFINITY)
+    {
+        return Err(PyValueError::new_err(format!(
+            "{name}[{i}]: must be a number or inf, got {v}"
+        )));
+    }
+    Ok(values)
+}
+
+fn numbers(value: &Bound<'_, PyAny>, n: usize, name: &str) -> PyResult<Vec<f64>> {
     let values: Vec<f64> = if let Ok(a) = value.cast::<PyArray1<f64>>() {
         let r = a.readonly();
         match r.as_slice() {

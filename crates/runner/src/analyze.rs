@@ -49,6 +49,21 @@ pub fn interruptible(experiment: &tddob_lab::Experiment, samples: usize) -> Opti
     }
 }
 
+/// The per-joint sensor noise as text lines (none when the sensors add no noise).
+fn noise_text(report: &Report) -> String {
+    report
+        .noise
+        .iter()
+        .filter(|(_, n)| n.torque_rms > 0.0)
+        .map(|(joint, n)| {
+            format!(
+                "sensor noise, {joint}: torque {:.4e} RMS, tracking error {:.4e} RMS\n",
+                n.torque_rms, n.error_rms
+            )
+        })
+        .collect()
+}
+
 /// The report as text.
 pub fn text(report: &Report) -> String {
     let mut out = format!(
@@ -64,6 +79,7 @@ pub fn text(report: &Report) -> String {
             "; {} as T → 0 (the paper's formulas)\n",
             range(report.nominal_scale_range_continuous)
         ));
+        out.push_str(&noise_text(report));
         if !report.noise_trade_off.is_empty() {
             out.push_str("\nsensor noise against disturbance rejection (first-order Q):\n| Q bandwidth (rad/s) | RMS torque noise | RMS error from noise | abs(e/τ_ext) at 1 Hz | RMS error from the sine disturbances |\n|---:|---:|---:|---:|---:|\n");
             for t in &report.noise_trade_off {
@@ -124,6 +140,7 @@ pub fn text(report: &Report) -> String {
         }
     } else {
         out.push('\n');
+        out.push_str(&noise_text(report));
         for sat in &report.saturates {
             out.push_str(&format!(
                 "SATURATES: {} at {} (t = {:.3} s) holds with {:.4} N·m, limit {:.4} N·m (margin {:.4})\n",

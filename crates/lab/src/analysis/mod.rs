@@ -705,6 +705,17 @@ pub fn forecast(experiment: &Experiment) -> Forecast {
     let contraction =
         contraction::from_configurations(&report.configurations, experiment.period, &mut warnings);
     let prediction = Prediction::of(&report);
+    for (joint, law) in experiment.joints.iter().zip(&experiment.controller.joints) {
+        let Some(noise) = report.noise.get(joint) else {
+            continue;
+        };
+        if noise.torque_rms > 0.2 * law.law.torque_limit {
+            warnings.push(format!(
+                "sensors: joint `{joint}`'s predicted torque noise is {:.4e} N·m RMS, more than a fifth of its limit {:.4} N·m: the sensors will saturate it (see `tddob analyze`)",
+                noise.torque_rms, law.law.torque_limit
+            ));
+        }
+    }
     for sat in &prediction.saturates {
         warnings.push(format!(
             "controller.torque_limit: at {} (t = {} s) joint `{}` needs {:.4} N·m just to hold its configuration, beyond its limit {:.4} N·m (margin {:.4}): it will saturate",

@@ -127,6 +127,15 @@ pub fn build(scene: &LoadedScene) -> Result<(Experiment, Box<dyn Plant>), Error>
         None => vec![true; joints.len()],
     };
     let sensors = Sensors::of(scene, &joints, &prismatic)?;
+    let accelerometer_set = sensors.acceleration.is_some()
+        || sensors.accelerometer_bias != 0.0
+        || sensors.acceleration_noise != 0.0;
+    if accelerometer_set && s.controller.variant != Variant::TdDirect {
+        warnings.push(format!(
+            "sensors.acceleration: only `td-direct` reads the measured q̈ (the CSV's qdd_meas); `{}` does not",
+            s.controller.variant.name()
+        ));
+    }
     let disturbances = super::plant::disturbances(scene, &joints)?;
     let facts = match &s.plant {
         PlantSpec::Linear(_) => PlantFacts {

@@ -15,8 +15,9 @@ use super::Measurement;
 use crate::error::Error;
 use crate::scene::{DerivativeSource, DerivativeSpec, LoadedScene};
 
-/// Latency bound, control samples: the measurement queue holds this many samples per joint.
-pub const MAX_MEASUREMENT_DELAY: usize = 50;
+/// Latency bound, control samples: the analysis carries four states per sample of latency
+/// (at 10, a linear plant's pre-run analysis takes about 1 s).
+pub const MAX_MEASUREMENT_DELAY: usize = 10;
 
 /// The sensor model of a scene.
 #[derive(Clone, Debug, Default, PartialEq)]

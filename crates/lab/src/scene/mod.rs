@@ -358,7 +358,7 @@ pub struct SensorSpec {
 #[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
 #[serde(
     untagged,
-    expecting = "must be \"measured\" or \"accelerometer\", \"difference\", or { type = \"filtered\", bandwidth = ω }"
+    expecting = "must be a sensor (\"measured\" for sensors.velocity, \"accelerometer\" for sensors.acceleration), \"difference\", or { type = \"filtered\", bandwidth = ω } with ω in rad/s"
 )]
 pub enum DerivativeSpec {
     Named(DerivativeSource),
