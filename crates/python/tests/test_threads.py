@@ -9,7 +9,7 @@ import threading
 import time
 
 import tddob
-from conftest import PANDA, PAPER
+from conftest import PANDA, PAPER, ROOT
 
 
 def test_two_runs_overlap_in_time():
@@ -95,3 +95,31 @@ def test_ctrl_c_interrupts_a_run_and_is_cleared_after(tmp_path):
     assert lines[0].startswith("run: interrupted after"), p.stdout
     assert float(lines[0].split()[-2]) < 5.0
     assert lines[1:] == ["next run: 1000", "experiment: interrupted True", "experiment: went on True"], p.stdout
+
+
+def test_sigterm_ends_a_run_with_its_outputs_and_exit_143(tmp_path):
+    # As the CLI: the run stops at the next sample, writes its folder (no staging folder is
+    # left), and the process exits 143.
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "run"
+    script = (
+        "import tddob\n"
+        f"tddob.run({str(ROOT / 'scenes/paper-rapier/plant2-damped.toml')!r}, "
+        f"set={{'duration': 1000}}, out={str(out)!r})\n"
+    )
+    child = subprocess.Popen([sys.executable, "-c", script], stderr=subprocess.PIPE)
+    deadline = time.time() + 60
+    while time.time() < deadline and not any(
+        (p / "trajectory.csv").is_file() for p in tmp_path.iterdir() if p.is_dir()
+    ):
+        time.sleep(0.05)
+    time.sleep(0.2)
+    child.send_signal(signal.SIGTERM)
+    child.wait(timeout=60)
+    assert child.returncode == 143, child.stderr.read().decode()
+    assert (out / "trajectory.csv").is_file() and (out / "metrics.json").is_file()
+    assert [p.name for p in tmp_path.iterdir()] == ["run"], list(tmp_path.iterdir())

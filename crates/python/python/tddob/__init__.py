@@ -19,6 +19,11 @@ from __future__ import annotations
 import os
 from typing import Any, Dict, List, Mapping, Optional, Sequence, Union
 
+import contextlib
+import functools
+import signal as _signal
+import threading
+
 from . import _tddob
 from ._tddob import (
     Controller,
@@ -28,13 +33,48 @@ from ._tddob import (
     InternalError,
     OutputError,
     SceneError,
-    analyze,
-    compare,
     csv_header,
     inspect,
     signals,
-    sweep,
 )
+
+
+@contextlib.contextmanager
+def _terminable():
+    """SIGTERM (what Slurm and Kubernetes send) ends a long call as Ctrl-C does: at the next
+    sample, with its outputs written, then ``SystemExit(143)``. Only where Python would have
+    died of it: the main thread, and no SIGTERM handler of the caller's own."""
+    if (
+        threading.current_thread() is not threading.main_thread()
+        or _signal.getsignal(_signal.SIGTERM) is not _signal.SIG_DFL
+    ):
+        yield
+        return
+
+    def terminate(signum, frame):
+        raise SystemExit(128 + signum)
+
+    _signal.signal(_signal.SIGTERM, terminate)
+    try:
+        yield
+    finally:
+        _signal.signal(_signal.SIGTERM, _signal.SIG_DFL)
+
+
+def _long(function):
+    """A long call of the Rust module under :func:`_terminable`."""
+
+    @functools.wraps(function)
+    def call(*args, **kwargs):
+        with _terminable():
+            return function(*args, **kwargs)
+
+    return call
+
+
+analyze = _long(_tddob.analyze)
+compare = _long(_tddob.compare)
+sweep = _long(_tddob.sweep)
 
 __version__ = _tddob.__version__
 
@@ -128,6 +168,9 @@ def run(
         DivergedError: the simulation left its bounds; ``e.trajectory`` and ``e.metrics`` hold
             the run up to then (and with ``out`` the folder is written as by the CLI).
         KeyboardInterrupt: Ctrl-C, at the next control sample.
+        SystemExit: SIGTERM (exit status 143), at the next control sample, the outputs
+            written.
     """
-    r = _tddob._run(scene, set=set, out=out, recording=recording)
+    with _terminable():
+        r = _tddob._run(scene, set=set, out=out, recording=recording)
     return Run(r["trajectory"], r["metrics"], r["warnings"], r["out"])
