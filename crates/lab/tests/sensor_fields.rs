@@ -8,7 +8,10 @@ use tddob_lab::{build, scene};
 fn bad_sensor_values_are_errors_that_name_the_field() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes/arms/panda-payload.toml");
     let cases = [
-        ("sensors.encoder_resolution=0", "sensors.encoder_resolution"),
+        (
+            "sensors.encoder_resolution=0",
+            "sensors.encoder_resolution: counts",
+        ),
         (
             "sensors.encoder_resolution=-4096",
             "sensors.encoder_resolution",
@@ -69,4 +72,21 @@ fn bad_sensor_values_are_errors_that_name_the_field() {
             "{set}: {error}"
         );
     }
+}
+
+#[test]
+fn an_encoder_table_quantizes_the_joints_it_names_and_no_other() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes/arms/panda-payload.toml");
+    let loaded = scene::load(
+        &path,
+        &["sensors.encoder_resolution={panda_joint1=4096}".into()],
+    )
+    .unwrap();
+    let (experiment, _) = build(&loaded).unwrap();
+    let q = &experiment.sensors.quantum;
+    assert!(
+        (q[0] - std::f64::consts::TAU / 4096.0).abs() < 1e-18,
+        "{q:?}"
+    );
+    assert!(q[1..].iter().all(|d| *d == 0.0), "{q:?}");
 }

@@ -13,7 +13,7 @@ use tddob_sim::JointState;
 
 use super::Measurement;
 use crate::error::Error;
-use crate::scene::{DerivativeSource, DerivativeSpec, LoadedScene};
+use crate::scene::{DerivativeSource, DerivativeSpec, LoadedScene, PerJoint};
 
 /// Latency bound, control samples: the analysis carries four states per sample of latency
 /// (at 10, a linear plant's pre-run analysis takes about 1 s).
@@ -109,27 +109,38 @@ impl Sensors {
     /// The sensors of a scene for `joints` (`prismatic[i]`: encoder counts are per metre).
     pub fn of(scene: &LoadedScene, joints: &[String], prismatic: &[bool]) -> Result<Self, Error> {
         let spec = &scene.scene.sensors;
-        let quantum = match &spec.encoder_resolution {
-            None => vec![0.0; joints.len()],
-            Some(counts) => {
-                let field = "sensors.encoder_resolution";
-                let counts = scene.per_joint(joints, field, counts)?;
-                counts
+        // A table names the joints that have encoders; a joint left out reads its exact q.
+        let field = "sensors.encoder_resolution";
+        let counts: Vec<Option<(f64, String)>> = match &spec.encoder_resolution {
+            None => vec![None; joints.len()],
+            Some(PerJoint::All(n)) => joints
+                .iter()
+                .map(|_| Some((*n, field.to_string())))
+                .collect(),
+            Some(PerJoint::Each(table)) => {
+                for name in table.keys() {
+                    scene.known_joint(joints, &format!("{field}.{name}"), name)?;
+                }
+                joints
                     .iter()
-                    .zip(joints.iter().zip(prismatic))
-                    .map(|(n, (joint, linear))| {
-                        if n.is_finite() && *n >= 1.0 {
-                            Ok(if *linear { 1.0 } else { std::f64::consts::TAU } / n)
-                        } else {
-                            Err(scene.error(
-                                format!("{field}.{joint}"),
-                                format!("counts must be finite and >= 1, got {n}"),
-                            ))
-                        }
-                    })
-                    .collect::<Result<Vec<_>, _>>()?
+                    .map(|j| table.get(j).map(|n| (*n, format!("{field}.{j}"))))
+                    .collect()
             }
         };
+        let quantum = counts
+            .iter()
+            .zip(prismatic)
+            .map(|(count, linear)| match count {
+                None => Ok(0.0),
+                Some((n, _)) if n.is_finite() && *n >= 1.0 => {
+                    Ok(if *linear { 1.0 } else { std::f64::consts::TAU } / n)
+                }
+                Some((n, at)) => Err(scene.error(
+                    at.clone(),
+                    format!("counts must be finite and >= 1, got {n}"),
+                )),
+            })
+            .collect::<Result<Vec<_>, _>>()?;
         if !spec.accelerometer_bias.is_finite() {
             return Err(scene.error(
                 "sensors.accelerometer_bias",
