@@ -8,9 +8,7 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use tddob_control::{
-    ControllerState, JointCommand, JointLaw, JointSample, PdGains, QFilter, Reference,
-};
+use tddob_control::{ControllerState, JointCommand, JointSample, PdGains, QFilter, Reference};
 use tddob_lab::experiment::estimator::{Estimator as LabEstimator, EstimatorState};
 use tddob_lab::experiment::{model_feedforward, reference_at, ArmModel, NominalModel};
 use tddob_lab::scene::{self, QFilterSpec, ReferenceSpec, Variant};
@@ -204,18 +202,19 @@ impl Controller {
         }
         let mut models = Vec::with_capacity(n);
         for i in 0..n {
-            let law = JointLaw {
-                gains: PdGains {
+            let law = tddob_lab::experiment::joint_law(
+                variant,
+                q,
+                PdGains {
                     kp: kp[i],
                     kd: kd[i],
                 },
-                nominal_inertia: m_hat[i],
-                torque_limit: limit[i],
-                compensation: tddob_lab::experiment::compensation(variant, q),
-                switch_on_time: tddob_sim::on_grid(switch_on_time, period),
-                switch_on_ramp,
-                wraps_position: wraps[i],
-            };
+                m_hat[i],
+                limit[i],
+                (switch_on_time, switch_on_ramp),
+                wraps[i],
+                period,
+            );
             let model = law.discretise(period).map_err(|e| {
                 PyValueError::new_err(format!(
                     "{} (joint `{}`): {}",

@@ -104,6 +104,31 @@ pub fn q_filter(spec: &QFilterSpec) -> QFilter {
     }
 }
 
+/// One joint's law of `variant` with Q filter `q_filter`: m̂ = `nominal_inertia`, |τ| ≤
+/// `torque_limit`, the compensation switched on at `(time, ramp)` s (the time moved onto the
+/// control grid of `period`), the error wrapped on a continuous joint (`wraps`).
+#[allow(clippy::too_many_arguments)]
+pub fn joint_law(
+    variant: Variant,
+    q_filter: QFilter,
+    gains: PdGains,
+    nominal_inertia: f64,
+    torque_limit: f64,
+    (switch_on_time, switch_on_ramp): (f64, f64),
+    wraps: bool,
+    period: f64,
+) -> JointLaw {
+    JointLaw {
+        gains,
+        nominal_inertia,
+        torque_limit,
+        compensation: compensation(variant, q_filter),
+        switch_on_time: tddob_sim::on_grid(switch_on_time, period),
+        switch_on_ramp,
+        wraps_position: wraps,
+    }
+}
+
 pub(super) fn build_controller(
     scene: &LoadedScene,
     joints: &[String],
@@ -123,18 +148,19 @@ pub(super) fn build_controller(
     let q = q_filter(&spec.q_filter);
     let mut models = Vec::with_capacity(joints.len());
     for (i, joint) in joints.iter().enumerate() {
-        let law = JointLaw {
-            gains: PdGains {
+        let law = joint_law(
+            spec.variant,
+            q,
+            PdGains {
                 kp: kp[i],
                 kd: kd[i],
             },
-            nominal_inertia: m_hat[i],
-            torque_limit: limit[i],
-            compensation: compensation(spec.variant, q),
-            switch_on_time: tddob_sim::on_grid(spec.switch_on_time, scene.scene.control_period),
-            switch_on_ramp: spec.switch_on_ramp,
-            wraps_position: wraps[i],
-        };
+            m_hat[i],
+            limit[i],
+            (spec.switch_on_time, spec.switch_on_ramp),
+            wraps[i],
+            scene.scene.control_period,
+        );
         let model = law.discretise(scene.scene.control_period).map_err(|e| {
             let field = if e.parameter == "control_period" {
                 e.parameter.to_string()

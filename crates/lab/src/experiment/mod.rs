@@ -25,7 +25,7 @@ mod step;
 
 pub use build::build;
 pub use checks::input_files;
-pub use controller::{compensation, q_filter};
+pub use controller::{compensation, joint_law, q_filter};
 pub use reference::reference_at;
 pub use sensors::{SensorState, Sensors};
 pub use step::{model_feedforward, run, step, RunState};
