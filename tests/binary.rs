@@ -159,3 +159,24 @@ pub fn refused(o: &std::process::Output, words: &[&str]) {
         assert!(stderr.contains(w), "`{w}` missing in {stderr}");
     }
 }
+
+/// Waits (at most 60 s) for `child` to end after a signal; its exit code and stderr.
+pub fn ended(child: std::process::Child) -> (Option<i32>, String) {
+    let start = std::time::Instant::now();
+    let mut child = child;
+    loop {
+        if child.try_wait().unwrap().is_some() {
+            break;
+        }
+        assert!(
+            start.elapsed() < std::time::Duration::from_secs(60),
+            "still running 60 s after the signal"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    let o = child.wait_with_output().unwrap();
+    (
+        o.status.code(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}

@@ -9,28 +9,7 @@ mod binary;
 
 use std::time::{Duration, Instant};
 
-use binary::{hidden_entries, scratch, send_signal, spawn_tddob, wait_for_file};
-
-/// Waits (at most 60 s) for `child` to end after a signal; its exit code and stderr.
-fn ended(child: std::process::Child) -> (Option<i32>, String) {
-    let start = Instant::now();
-    let mut child = child;
-    loop {
-        if child.try_wait().unwrap().is_some() {
-            break;
-        }
-        assert!(
-            start.elapsed() < Duration::from_secs(60),
-            "still running 60 s after the signal"
-        );
-        std::thread::sleep(Duration::from_millis(10));
-    }
-    let o = child.wait_with_output().unwrap();
-    (
-        o.status.code(),
-        String::from_utf8_lossy(&o.stderr).into_owned(),
-    )
-}
+use binary::{ended, hidden_entries, scratch, send_signal, spawn_tddob, wait_for_file};
 
 #[test]
 fn sigterm_ends_a_run_as_ctrl_c_does_with_exit_code_143() {
@@ -65,38 +44,6 @@ fn sigterm_ends_a_run_as_ctrl_c_does_with_exit_code_143() {
         serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
     assert!(metrics["interrupted_at"].as_f64().unwrap() > 0.0);
     tddob::recording::entity_paths(&out.join("recording.rrd")).expect("a readable recording");
-    assert!(
-        hidden_entries(&dir).is_empty(),
-        "{:?}",
-        hidden_entries(&dir)
-    );
-}
-
-#[test]
-fn sigterm_in_a_sweep_writes_the_interrupted_summary_with_exit_code_143() {
-    let dir = scratch("r3_sigterm_sweep");
-    let child = spawn_tddob(&[
-        "sweep",
-        "scenes/paper-rapier/plant2-damped.toml",
-        "--grid",
-        "controller.kp=10,20,30,40,50,60,70,80",
-        "--set",
-        "duration=10",
-        "-j",
-        "1",
-        "--out",
-        dir.join("sweep").to_str().unwrap(),
-    ]);
-    wait_for_file(&dir, "metrics.json", 1);
-    send_signal(&child, "TERM");
-    let (code, stderr) = ended(child);
-    assert_eq!(code, Some(143), "{stderr}");
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("sweep/summary.json")).unwrap())
-            .unwrap();
-    assert_eq!(summary["sweep"]["interrupted"], true);
-    let runs = summary["runs"].as_array().unwrap().len();
-    assert!((1..8).contains(&runs), "{runs} runs finished");
     assert!(
         hidden_entries(&dir).is_empty(),
         "{:?}",
