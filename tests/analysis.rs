@@ -466,3 +466,52 @@ fn a_measurement_delay_moves_the_predicted_and_the_simulated_boundary_together()
         "{with}"
     );
 }
+
+/// `I − M⁻¹M̂` past 1 (m̂ four times the URDF's on the Panda) is the unfiltered TD-DOB's
+/// instability; the scene's first-order Q holds the loop, and the warning says which: the
+/// exact modal loops (Q included) decide, and the simulation agrees with them.
+#[test]
+fn the_contraction_warning_heeds_the_q_filter() {
+    let worst_rms = |m: &tddob_lab::metrics::Metrics| {
+        m.worst_joint("all", |w| w.rms_error)
+            .expect("the run has samples")
+    };
+    let base = [
+        "controller.nominal_scale=4",
+        "payload=[]",
+        "duration=1.5",
+        "metrics.windows={}",
+        "sensors={}",
+    ];
+    let (_, filtered) = tddob_tests::run_file_with_metrics("scenes/arms/panda-encoder.toml", &base);
+    assert!(
+        filtered.warnings.iter().any(|w| w.contains(
+            "(td-delayed or td-direct with Q = 1) would be unstable there; this scene's controller, with its Q filter and sensors, holds it"
+        )),
+        "{:?}",
+        filtered.warnings
+    );
+    assert!(!filtered
+        .warnings
+        .iter()
+        .any(|w| w.contains("the TD-DOB is unstable there")));
+    let mut identity = base.to_vec();
+    identity.push("controller.q_filter={type=\"identity\"}");
+    let (_, unfiltered) =
+        tddob_tests::run_file_with_metrics("scenes/arms/panda-encoder.toml", &identity);
+    assert!(
+        unfiltered
+            .warnings
+            .iter()
+            .any(|w| w.contains("the TD-DOB is unstable there")),
+        "{:?}",
+        unfiltered.warnings
+    );
+    // Held: millimetres at most; unstable: the error grows until the torque limits bound it.
+    assert!(worst_rms(&filtered) < 5e-3, "{}", worst_rms(&filtered));
+    assert!(worst_rms(&unfiltered) > 0.1, "{}", worst_rms(&unfiltered));
+    assert!(unfiltered
+        .joints
+        .values()
+        .any(|j| j.saturated_fraction > 0.5));
+}

@@ -95,11 +95,19 @@ fn every_bad_input_gets_one_clear_message_and_exit_code_2() {
         };
         let o = tddob(&args.iter().map(String::as_str).collect::<Vec<_>>());
         let stderr = assert_one_clear_line(&case.name, &o, &case.expect);
+        // No Rust type name: no `...Spec`, no serde's `struct X`.
+        assert!(
+            !stderr
+                .split(|c: char| !c.is_alphanumeric())
+                .any(|w| w.len() > 4 && w.ends_with("Spec")),
+            "{}: internal name in {stderr}",
+            case.name
+        );
         for internal in [
             "PerJoint",
-            "QFilterSpec",
             "untagged",
             "NominalInertia",
+            "expected struct",
             "\\\"",
         ] {
             assert!(

@@ -524,4 +524,14 @@ fn warnings_are_true_hulls_only_with_obstacles_and_td_direct_equal_to_td_delayed
     );
     assert!(!m.warnings.iter().any(|w| w.contains("td-direct")));
     assert_eq!(rows_direct.all, rows_delayed.all);
+    // An accelerometer with noise is not the delayed difference: no such claim, other torques.
+    let noisy = [&direct[..], &["sensors.acceleration_noise=0.5"]].concat();
+    let (rows_noisy, m) =
+        tddob_tests::run_file_with_metrics("scenes/arms/panda-payload.toml", &noisy);
+    assert!(
+        !m.warnings.iter().any(|w| w.contains("bit for bit")),
+        "{:?}",
+        m.warnings
+    );
+    assert_ne!(rows_noisy.all, rows_delayed.all);
 }

@@ -271,3 +271,192 @@ fn plot_refuses_what_it_cannot_draw() {
     .to_string();
     assert!(e.contains(".svg or .png"), "{e}");
 }
+
+/// A sweep of plant 2's encoder over resolution × Q bandwidth, each run beside its noise-free
+/// twin (the scene's `metrics.sensor_noise`).
+fn encoder_sweep(dir: &Path) -> tddob::sweep::Summary {
+    tddob::sweep::run(&tddob::sweep::SweepOptions {
+        scene: tddob_tests::scene_path("scenes/sensors/plant2-encoder.toml"),
+        grid: [
+            "sensors.encoder_resolution=4096,65536",
+            "controller.q_filter.bandwidth=30,100,300",
+        ]
+        .iter()
+        .map(|g| tddob::sweep::parse_axis(g).unwrap())
+        .collect(),
+        overrides: vec![
+            "duration=8".into(),
+            "metrics.windows={settled=[3.0, 8.0]}".into(),
+        ],
+        jobs: 2,
+        shard: None,
+        out: dir.to_path_buf(),
+    })
+    .expect("sweep");
+    tddob::sweep::read_summary(&dir.join("summary.json")).expect("summary")
+}
+
+fn relation(x: &str, y: &str, along: Option<&str>) -> PlotOptions {
+    PlotOptions {
+        relation: Some(tddob::plot::Relation {
+            x: x.into(),
+            y: y.into(),
+            along: along.map(str::to_string),
+        }),
+        ..PlotOptions::default()
+    }
+}
+
+#[test]
+fn a_trade_off_figure_is_one_curve_per_resolution_through_the_q_bandwidths() {
+    let dir = scratch("trade-off");
+    let summary = encoder_sweep(&dir);
+    const NOISE: &str = "joints.y.windows.settled.sensor_noise.torque_rms";
+    const ERROR: &str = "joints.y.windows.settled.rms_error";
+    let at = |counts: &str, bandwidth: &str, key: &str| -> f64 {
+        let run = summary
+            .runs
+            .iter()
+            .find(|r| {
+                r.values["sensors.encoder_resolution"] == counts
+                    && r.values["controller.q_filter.bandwidth"] == bandwidth
+            })
+            .expect("run");
+        run.metrics[key]
+    };
+    // The physics the figure shows: the noise grows with the Q bandwidth and the error falls;
+    // the noise scales with the quantum Δ (16× the counts: 1/16, within 10 %).
+    for counts in ["4096", "65536"] {
+        let noise: Vec<f64> = ["30", "100", "300"].map(|w| at(counts, w, NOISE)).to_vec();
+        let error: Vec<f64> = ["30", "100", "300"].map(|w| at(counts, w, ERROR)).to_vec();
+        assert!(noise.windows(2).all(|p| p[0] < p[1]), "{counts}: {noise:?}");
+        assert!(error.windows(2).all(|p| p[0] > p[1]), "{counts}: {error:?}");
+    }
+    for w in ["30", "100", "300"] {
+        let ratio = at("4096", w, NOISE) / at("65536", w, NOISE);
+        assert!((ratio / 16.0 - 1.0).abs() < 0.10, "ω = {w}: ratio {ratio}");
+    }
+
+    // Short keys resolve to the unique metric they end; the curves run along the last axis.
+    plot(
+        &dir,
+        &relation("settled.sensor_noise.torque_rms", "settled.rms_error", None),
+    )
+    .expect("plot");
+    let svg = check_pair(&dir.join("plot"), (960, 600));
+    for (colour, counts) in [("#1F77B4", "4096"), ("#FF7F0E", "65536")] {
+        let curves = polylines(&svg, colour);
+        let curve = curves
+            .iter()
+            .find(|p| p.len() == 3)
+            .expect("a 3-point curve");
+        // Left to right in noise, top to bottom in error (pixel y grows downwards).
+        assert!(
+            curve.windows(2).all(|p| p[0].0 < p[1].0 && p[0].1 < p[1].1),
+            "{colour}: {curve:?}"
+        );
+        assert!(svg.contains(&format!("\nencoder_resolution = {counts}\n")));
+    }
+    for w in ["30", "100", "300"] {
+        assert!(
+            svg.contains(&format!("\nbandwidth = {w}\n")),
+            "note ω = {w}"
+        );
+    }
+
+    // Along the other axis instead: one curve per bandwidth, two points each.
+    let file = dir.join("along.svg");
+    plot(
+        &dir,
+        &PlotOptions {
+            out: Some(file.clone()),
+            ..relation(NOISE, ERROR, Some("sensors.encoder_resolution"))
+        },
+    )
+    .expect("along");
+    let svg = std::fs::read_to_string(&file).unwrap();
+    assert!(
+        svg.contains("\nbandwidth = 300\n"),
+        "a curve's legend names its bandwidth"
+    );
+    assert_eq!(
+        polylines(&svg, "#2CA02C")
+            .iter()
+            .filter(|p| p.len() == 2)
+            .count(),
+        2,
+        "the third bandwidth's curve, and its legend swatch (also two points)"
+    );
+}
+
+#[test]
+fn a_trade_off_figure_refuses_keys_it_cannot_resolve() {
+    let dir = scratch("trade-off-refused");
+    encoder_sweep(&dir);
+    let refused = |options: PlotOptions| plot(&dir, &options).unwrap_err().to_string();
+    let e = refused(relation("no_such_metric", "settled.rms_error", None));
+    assert!(e.starts_with("--x: `no_such_metric` is neither"), "{e}");
+    // `rms_error` ends several keys (every window's): ambiguous, named with its matches.
+    let e = refused(relation(
+        "settled.sensor_noise.torque_rms",
+        "rms_error",
+        None,
+    ));
+    assert!(
+        e.starts_with("--y: `rms_error` matches") && e.contains("give more"),
+        "{e}"
+    );
+    let e = refused(relation(
+        "settled.sensor_noise.torque_rms",
+        "settled.rms_error",
+        Some("control_period"),
+    ));
+    assert!(
+        e.contains("--along: `control_period` is not an axis"),
+        "{e}"
+    );
+    let run_dir = dir.join("run00000");
+    let e = plot(&run_dir, &relation("a", "b", None))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("not a sweep folder"), "{e}");
+}
+
+#[test]
+fn a_map_of_a_sweep_whose_every_run_diverged_is_drawn_all_crossed() {
+    // No cell with a positive RMS e: the colour bar has no range (this once never ended).
+    let dir = scratch("map-all-diverged");
+    sweep(
+        &dir,
+        &[
+            "controller.nominal_scale=2.3,2.5",
+            "control_period=0.005,0.01",
+        ],
+    );
+    let file = dir.join("map.svg");
+    plot(
+        &dir,
+        &PlotOptions {
+            out: Some(file.clone()),
+            ..PlotOptions::default()
+        },
+    )
+    .expect("map");
+    let svg = std::fs::read_to_string(&file).unwrap();
+    assert_eq!(
+        svg.matches("stroke=\"#AA0000\"").count(),
+        2 * 4,
+        "four crossed cells"
+    );
+    // --joints and --window choose within a run: on a sweep they are refused, not ignored.
+    let e = plot(
+        &dir,
+        &PlotOptions {
+            joints: vec!["y".into()],
+            ..PlotOptions::default()
+        },
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.starts_with("--joints/--window:"), "{e}");
+}

@@ -67,6 +67,11 @@ fn signal_in_a_sweep(signal: &str, code: i32) {
     assert_eq!(summary["sweep"]["interrupted"], true);
     let runs = summary["runs"].as_array().unwrap().len();
     assert!((1..8).contains(&runs), "{runs} runs finished");
+    // The message counts them (not a time: the sweep's runs stopped at several).
+    assert!(
+        stderr.contains(&format!("holds the {runs} of 8 runs that finished")),
+        "{stderr}"
+    );
     let csv = std::fs::read_to_string(dir.join("sweep/summary.csv")).unwrap();
     assert_eq!(csv.lines().count(), runs + 1);
     assert!(

@@ -102,7 +102,7 @@ pub fn run_file_with_metrics(
     let loaded = scene::parse(&path, &text, &overrides).expect("scene parses");
     let (experiment, mut plant) = experiment::build(&loaded).expect("scene builds");
     let mut rows = Rows::default();
-    let mut metrics = tddob_lab::metrics::MetricsSink::new();
+    let mut metrics = tddob_lab::metrics::MetricsSink::for_scene(&loaded).expect("twin builds");
     let outcome = experiment::run(&experiment, plant.as_mut(), &mut [&mut rows, &mut metrics])
         .expect("run completes");
     let forecast = tddob_lab::analysis::forecast(&experiment);

@@ -108,6 +108,11 @@ fn ctrl_c_during_the_analysis_is_not_ignored() {
         "{:?}",
         signalled.elapsed()
     );
+    // It wrote nothing (no --out), and says so rather than "outputs are written".
+    assert!(
+        stderr.contains("interrupted before any output was written"),
+        "{stderr}"
+    );
 }
 
 #[test]

@@ -4,14 +4,20 @@
 //! - [`single`]: the exact discrete-time closed loop of one joint — the ZOH-sampled linear plant
 //!   `1/(m s² + b s + k)` and the very control law that runs ([`tddob_control::JointModel`],
 //!   probed through its plain state), actuation delay included: eigenvalues, spectral radius,
-//!   frequency responses, the stable interval of `m̂`.
+//!   frequency responses.
+//! - [`intervals`]: the stable intervals of `m̂` (a scale of it) for such a loop, or for any
+//!   stability test of the scale.
 //! - [`continuous`]: the paper's continuous-time formulas (eqs 6, 9, 16, 21, 24) for comparison.
 //! - [`modes`]: a multi-joint arm's TD-DOB as independent single-joint loops, one per eigenvalue
 //!   of `M⁻¹M̂`.
+//! - [`coupled`]: an arm's joints, each the loop of [`single`], coupled through the linearised
+//!   `q̈ = M⁻¹τ`: the torque and tracking-error noise every joint's sensors cause in every joint.
 //!
 //! No physics engine and no I/O: plants come in as numbers (`m`, `b`, `k`, or `M(q)`).
 
 pub mod continuous;
+pub mod coupled;
+pub mod intervals;
 pub mod modes;
 pub mod single;
 

@@ -19,10 +19,15 @@ use crate::{LinearPlant, Response};
 const INPUTS: usize = 6;
 const REFERENCE: usize = 0;
 const DISTURBANCE: usize = 1;
-const NOISE: usize = 2;
+pub(crate) const NOISE: usize = 2;
 const REFERENCE_VELOCITY: usize = 3;
-const VELOCITY_NOISE: usize = 4;
-const ACCELERATION_NOISE: usize = 5;
+pub(crate) const VELOCITY_NOISE: usize = 4;
+pub(crate) const ACCELERATION_NOISE: usize = 5;
+
+/// Where q, q̇ and τ_held sit in a probed loop's state (before [`live_states`]).
+pub(crate) const POSITION: usize = 0;
+pub(crate) const VELOCITY: usize = 1;
+pub(crate) const HELD: usize = 2;
 
 /// Channels of a sample in the latency line: q, q̇, q̈, τ_ext.
 const CHANNELS: usize = 4;
@@ -59,7 +64,7 @@ pub struct ClosedLoop {
     pub phi: DMatrix<f64>,
     /// Input columns: reference position, τ_ext as the sensors see it (accelerometer, torque
     /// sensor; the plant's own response to it is [`ClosedLoop::disturbance_input`]), position
-    /// noise, reference velocity.
+    /// noise, reference velocity, velocity-sensor noise, accelerometer noise.
     gamma: DMatrix<f64>,
     /// The commanded torque τ_k = `torque_state`·X_k + `torque_input`·u_k.
     torque_state: DVector<f64>,
@@ -157,59 +162,12 @@ impl ClosedLoop {
         integrator: Integrator,
         sensors: &SensorChain,
     ) -> Result<Self, ParamError> {
-        let law = JointLaw {
-            torque_limit: f64::INFINITY,
-            ..*law
-        };
-        let model = law.discretise(period)?;
-        let a = Matrix2::new(
-            0.0,
-            1.0,
-            -plant.stiffness / plant.mass,
-            -plant.damping / plant.mass,
+        let p = Probed::new(plant, law, period, actuation_delay, integrator, sensors)?;
+        let keep = live_states(
+            &p.phi,
+            &DMatrix::from_row_slice(1, p.torque_state.len(), p.torque_state.as_slice()),
+            |i| i <= VELOCITY,
         );
-        let b = Vector2::new(0.0, 1.0 / plant.mass);
-        let (a_d, b_d) = match integrator {
-            Integrator::Exact => zoh(&a, &b, period),
-            Integrator::SemiImplicitEuler { substeps } => semi_implicit(plant, period, substeps),
-        };
-        let n = 3
-            + JointLawState::LEN
-            + actuation_delay
-            + 2 * DifferentiatorState::LEN
-            + CHANNELS * sensors.measurement_delay;
-        let probe = Probe {
-            plant,
-            model: &model,
-            a_d,
-            b_d,
-            delay: actuation_delay,
-            sensors: *sensors,
-            period,
-            // Long after switch-on: the compensation at full weight.
-            time: law.switch_on_time + law.switch_on_ramp + 1.0,
-        };
-        let zero_x = DVector::zeros(n);
-        let zero_u = [0.0; INPUTS];
-        let mut phi = DMatrix::zeros(n, n);
-        let mut torque_state = DVector::zeros(n);
-        for i in 0..n {
-            let mut x = zero_x.clone();
-            x[i] = 1.0;
-            let (next, torque) = probe.step(&x, &zero_u);
-            phi.set_column(i, &next);
-            torque_state[i] = torque;
-        }
-        let mut gamma = DMatrix::zeros(n, INPUTS);
-        let mut torque_input = DVector::zeros(INPUTS);
-        for j in 0..INPUTS {
-            let mut u = zero_u;
-            u[j] = 1.0;
-            let (next, torque) = probe.step(&zero_x, &u);
-            gamma.set_column(j, &next);
-            torque_input[j] = torque;
-        }
-        let keep = live_states(&phi, &torque_state);
         let pick = |m: &DMatrix<f64>, rows: bool| {
             if rows {
                 m.select_rows(keep.iter())
@@ -219,13 +177,13 @@ impl ClosedLoop {
         };
         Ok(ClosedLoop {
             period,
-            phi: pick(&pick(&phi, true), false),
-            gamma: pick(&gamma, true),
-            torque_state: torque_state.select_rows(keep.iter()),
-            torque_input,
-            a,
-            b,
-            a_d,
+            phi: pick(&pick(&p.phi, true), false),
+            gamma: pick(&p.gamma, true),
+            torque_state: p.torque_state.select_rows(keep.iter()),
+            torque_input: p.torque_input,
+            a: p.a,
+            b: p.b,
+            a_d: p.a_d,
         })
     }
 
@@ -308,6 +266,116 @@ impl ClosedLoop {
     }
 }
 
+/// One joint's loop as probed, every state kept: `X = [q, q̇, τ_held, law state, delay line,
+/// differentiators, latency line]` ([`POSITION`], [`VELOCITY`], [`HELD`] first), inputs as
+/// [`INPUTS`]. The plant enters in two places only: rows q, q̇ receive `b_d·τ_applied` (the
+/// held row's next value is τ_applied), and an accelerometer reads `τ_held/m` (column
+/// [`HELD`]); [`crate::coupled`] rewires both.
+pub(crate) struct Probed {
+    pub phi: DMatrix<f64>,
+    pub gamma: DMatrix<f64>,
+    /// The commanded torque τ_k = `torque_state`·X_k + `torque_input`·u_k.
+    pub torque_state: DVector<f64>,
+    pub torque_input: DVector<f64>,
+    pub a: Matrix2<f64>,
+    pub b: Vector2<f64>,
+    /// One period of the plant, `x ↦ a_d x + b_d τ`.
+    pub a_d: Matrix2<f64>,
+    pub b_d: Vector2<f64>,
+}
+
+impl Probed {
+    /// The loop of [`ClosedLoop::with_sensors`] before the unused states are removed.
+    pub(crate) fn new(
+        plant: &LinearPlant,
+        law: &JointLaw,
+        period: f64,
+        actuation_delay: usize,
+        integrator: Integrator,
+        sensors: &SensorChain,
+    ) -> Result<Self, ParamError> {
+        let law = JointLaw {
+            torque_limit: f64::INFINITY,
+            ..*law
+        };
+        let model = law.discretise(period)?;
+        let a = Matrix2::new(
+            0.0,
+            1.0,
+            -plant.stiffness / plant.mass,
+            -plant.damping / plant.mass,
+        );
+        let b = Vector2::new(0.0, 1.0 / plant.mass);
+        let (a_d, b_d) = match integrator {
+            Integrator::Exact => zoh(&a, &b, period),
+            Integrator::SemiImplicitEuler { substeps } => semi_implicit(plant, period, substeps),
+        };
+        let n = 3
+            + JointLawState::LEN
+            + actuation_delay
+            + 2 * DifferentiatorState::LEN
+            + CHANNELS * sensors.measurement_delay;
+        let probe = Probe {
+            plant,
+            model: &model,
+            a_d,
+            b_d,
+            delay: actuation_delay,
+            sensors: *sensors,
+            period,
+            // Long after switch-on: the compensation at full weight.
+            time: law.switch_on_time + law.switch_on_ramp + 1.0,
+        };
+        let zero_x = DVector::zeros(n);
+        let zero_u = [0.0; INPUTS];
+        let mut phi = DMatrix::zeros(n, n);
+        let mut torque_state = DVector::zeros(n);
+        for i in 0..n {
+            let mut x = zero_x.clone();
+            x[i] = 1.0;
+            let (next, torque) = probe.step(&x, &zero_u);
+            phi.set_column(i, &next);
+            torque_state[i] = torque;
+        }
+        let mut gamma = DMatrix::zeros(n, INPUTS);
+        let mut torque_input = DVector::zeros(INPUTS);
+        for j in 0..INPUTS {
+            let mut u = zero_u;
+            u[j] = 1.0;
+            let (next, torque) = probe.step(&zero_x, &u);
+            gamma.set_column(j, &next);
+            torque_input[j] = torque;
+        }
+        Ok(Probed {
+            phi,
+            gamma,
+            torque_state,
+            torque_input,
+            a,
+            b,
+            a_d,
+            b_d,
+        })
+    }
+}
+
+/// The stationary covariance `P = Φ P Φᵀ + W` of `X_{k+1} = Φ X_k + w_k` (w white of
+/// covariance W) by doubling, for a stable Φ.
+pub(crate) fn stationary_covariance(phi: &DMatrix<f64>, w: DMatrix<f64>) -> DMatrix<f64> {
+    let mut p = w;
+    let mut a = phi.clone();
+    for _ in 0..60 {
+        let next = &p + &a * &p * a.transpose();
+        let done = (&next - &p).amax() <= 1e-15 * next.amax();
+        p = next;
+        if done {
+            break;
+        }
+        a = &a * &a;
+    }
+    p
+}
+
 impl ClosedLoop {
     /// The stationary RMS of the commanded torque (N·m or N) and of the tracking error (rad or
     /// m) that white sensor noise `noise` causes, from the discrete Lyapunov equation
@@ -322,21 +390,12 @@ impl ClosedLoop {
             (ACCELERATION_NOISE, noise.acceleration),
         ];
         let n = self.phi.nrows();
-        let mut p = DMatrix::zeros(n, n);
+        let mut w = DMatrix::zeros(n, n);
         for (j, sigma) in inputs {
             let g = self.gamma.column(j);
-            p += g * g.transpose() * (sigma * sigma);
+            w += g * g.transpose() * (sigma * sigma);
         }
-        let mut a = self.phi.clone();
-        for _ in 0..60 {
-            let next = &p + &a * &p * a.transpose();
-            let done = (&next - &p).amax() <= 1e-15 * next.amax();
-            p = next;
-            if done {
-                break;
-            }
-            a = &a * &a;
-        }
+        let p = stationary_covariance(&self.phi, w);
         let c = &self.torque_state;
         let direct: f64 = inputs
             .iter()
@@ -350,12 +409,19 @@ impl ClosedLoop {
 /// The states that act on the loop. A variant leaves parts of the law's state unused (the PD
 /// has no observer, the TD-DOB no velocity filter); such a state keeps its value for ever
 /// (a pole at z = 1) or is written and never read, and acts on nothing. It is removed, and so
-/// is anything that then acts on nothing. q and q̇ always stay.
-fn live_states(phi: &DMatrix<f64>, torque: &DVector<f64>) -> Vec<usize> {
+/// is anything that then acts on nothing. `outputs` (one row per output, e.g. the torque) read
+/// the states; the states where `fixed` holds (q and q̇) always stay.
+pub(crate) fn live_states(
+    phi: &DMatrix<f64>,
+    outputs: &DMatrix<f64>,
+    fixed: impl Fn(usize) -> bool,
+) -> Vec<usize> {
     let mut keep: Vec<usize> = (0..phi.nrows()).collect();
     loop {
         let dead = keep.iter().copied().find(|&i| {
-            i > 1 && torque[i] == 0.0 && keep.iter().all(|&r| r == i || phi[(r, i)] == 0.0)
+            !fixed(i)
+                && outputs.column(i).iter().all(|&c| c == 0.0)
+                && keep.iter().all(|&r| r == i || phi[(r, i)] == 0.0)
         });
         match dead {
             Some(i) => keep.retain(|&k| k != i),
@@ -377,8 +443,8 @@ struct Probe<'a> {
 }
 
 impl Probe<'_> {
-    /// `(X_{k+1}, τ_k)` from `X_k` and `u_k = [r, τ_ext, n_q, ṙ]`; the plant's own response to
-    /// τ_ext is left out (see [`ClosedLoop::disturbance_input`]).
+    /// `(X_{k+1}, τ_k)` from `X_k` and `u_k = [r, τ_ext, n_q, ṙ, n_q̇, n_q̈]`; the plant's own
+    /// response to τ_ext is left out (see [`ClosedLoop::disturbance_input`]).
     fn step(&self, x: &DVector<f64>, u: &[f64; INPUTS]) -> (DVector<f64>, f64) {
         let p = self.plant;
         let (q, v, held) = (x[0], x[1], x[2]);
@@ -466,98 +532,10 @@ impl Probe<'_> {
     }
 }
 
-/// The interval of `scale` (multiplying m̂) over which the loop's spectral radius stays below
-/// 1 (see [`interval_of`]); `build` makes the loop for a scale.
-pub fn stable_interval(build: impl Fn(f64) -> Option<ClosedLoop>, around: f64) -> Option<[f64; 2]> {
-    interval_of(
-        |s| build(s).is_some_and(|l| l.spectral_radius() < 1.0),
-        around,
-    )
-}
-
-/// Every run of scales where the loop built at that scale is stable (see [`intervals_of`]).
-pub fn stable_intervals(build: impl Fn(f64) -> Option<ClosedLoop>) -> Vec<[f64; 2]> {
-    intervals_of(|s| build(s).is_some_and(|l| l.spectral_radius() < 1.0))
-}
-
-/// The log grid of scales the intervals are searched on.
-fn scale_grid() -> Vec<f64> {
-    crate::log_grid(1e-3, 1e2, 251)
-}
-
-/// The runs `(first, last)` of consecutive grid points where `flags` holds.
-fn runs(flags: &[bool]) -> Vec<(usize, usize)> {
-    let mut out: Vec<(usize, usize)> = Vec::new();
-    for (i, &f) in flags.iter().enumerate() {
-        match out.last_mut() {
-            Some((_, last)) if f && *last + 1 == i => *last = i,
-            _ if f => out.push((i, i)),
-            _ => {}
-        }
-    }
-    out
-}
-
-/// A run of grid points `(lo, hi)` as an interval, its ends refined by bisection to 1e-6
-/// relative (an end at the grid's edge is left there).
-fn refine(stable: &impl Fn(f64) -> bool, grid: &[f64], (lo, hi): (usize, usize)) -> [f64; 2] {
-    let edge = |inside: f64, outside: f64| {
-        let (mut a, mut b) = (inside, outside);
-        while (b - a).abs() > 1e-6 * a.abs() {
-            let mid = 0.5 * (a + b);
-            if stable(mid) {
-                a = mid;
-            } else {
-                b = mid;
-            }
-        }
-        a
-    };
-    let low = if lo == 0 {
-        grid[0]
-    } else {
-        edge(grid[lo], grid[lo - 1])
-    };
-    let high = if hi + 1 == grid.len() {
-        grid[hi]
-    } else {
-        edge(grid[hi], grid[hi + 1])
-    };
-    [low, high]
-}
-
-/// Every run of scales where `stable` holds, on a log grid from 1e-3 to 1e2, ascending, each
-/// refined as in [`interval_of`]. A stable stretch narrower than the grid's step (4.7 %) can
-/// be missed.
-pub fn intervals_of(stable: impl Fn(f64) -> bool) -> Vec<[f64; 2]> {
-    let grid = scale_grid();
-    let flags: Vec<bool> = grid.iter().map(|s| stable(*s)).collect();
-    runs(&flags)
-        .into_iter()
-        .map(|run| refine(&stable, &grid, run))
-        .collect()
-}
-
-/// The run of scales where `stable` holds, on a log grid from 1e-3 to 1e2, nearest `around`,
-/// its ends refined by bisection to 1e-6 relative (an end at the grid's edge is left there);
-/// `None` when no scale on the grid is stable.
-pub fn interval_of(stable: impl Fn(f64) -> bool, around: f64) -> Option<[f64; 2]> {
-    let grid = scale_grid();
-    let flags: Vec<bool> = grid.iter().map(|s| stable(*s)).collect();
-    let distance = |s: f64| (s.ln() - around.ln()).abs();
-    let start = (0..grid.len())
-        .filter(|&i| flags[i])
-        .min_by(|&a, &b| distance(grid[a]).total_cmp(&distance(grid[b])))?;
-    let run = runs(&flags)
-        .into_iter()
-        .find(|(lo, hi)| (*lo..=*hi).contains(&start))?;
-    Some(refine(&stable, &grid, run))
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-    use tddob_control::{AccelerationSource, Compensation, PdGains, QFilter};
+    use tddob_control::{Compensation, PdGains};
 
     fn law(compensation: Compensation, m_hat: f64) -> JointLaw {
         JointLaw {
@@ -571,13 +549,6 @@ mod tests {
             switch_on_time: 0.0,
             switch_on_ramp: 0.0,
             wraps_position: false,
-        }
-    }
-
-    fn delayed() -> Compensation {
-        Compensation::Observer {
-            q_filter: QFilter::Identity,
-            acceleration: AccelerationSource::DelayedAcceleration,
         }
     }
 
@@ -604,21 +575,5 @@ mod tests {
             "{} vs {radius}",
             l.spectral_radius()
         );
-    }
-
-    #[test]
-    fn the_td_dob_bound_is_two_times_the_mass_for_a_fast_loop() {
-        let plant = LinearPlant {
-            mass: 1.0,
-            damping: 2.0,
-            stiffness: 10.0,
-        };
-        let build = |s: f64| ClosedLoop::new(&plant, &law(delayed(), s), 1e-3, 0).ok();
-        // Below the interval the observer is too slow for the outer loop (T·m/m̂ ≫ 1/ω).
-        let [lo, hi] = stable_interval(build, 1.0).unwrap();
-        assert!(lo < 0.01, "{lo}");
-        // The sampled bound sits just below the paper's 2 (the plant's own b, k over one
-        // period); simulated: 1.975 holds, 1.985 diverges.
-        assert!(hi > 1.97 && hi < 2.0, "{hi}");
     }
 }

@@ -56,7 +56,7 @@ impl Differentiator {
                 return Err(ParamError::new(
                     "bandwidth",
                     format!(
-                        "{bandwidth} rad/s is past the Nyquist rate π/T = {:.6} rad/s",
+                        "{bandwidth:e} rad/s is past the Nyquist rate π/T = {:.4e} rad/s",
                         std::f64::consts::PI / period
                     ),
                 ));

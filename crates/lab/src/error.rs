@@ -28,6 +28,16 @@ pub enum Error {
     /// Ctrl-C stopped the run; outputs up to `time` were written.
     #[error("{}: interrupted at t = {time:.4} s; outputs up to then are written", scene.display())]
     Interrupted { scene: PathBuf, time: f64 },
+    /// Ctrl-C stopped a command before it wrote anything (the analysis).
+    #[error("{}: interrupted before any output was written", scene.display())]
+    InterruptedEarly { scene: PathBuf },
+    /// Ctrl-C stopped a sweep; its summary holds the runs that finished.
+    #[error("{}: sweep interrupted; its summary holds the {finished} of {runs} runs that finished", scene.display())]
+    InterruptedSweep {
+        scene: PathBuf,
+        finished: usize,
+        runs: usize,
+    },
     /// A URDF could not be loaded; the message names the file and element.
     #[error(transparent)]
     Robot(#[from] tddob_sim::RobotError),
@@ -41,7 +51,9 @@ impl Error {
     pub fn exit_code(&self) -> u8 {
         match self {
             Error::Diverged { .. } => 3,
-            Error::Interrupted { .. } => 130,
+            Error::Interrupted { .. }
+            | Error::InterruptedEarly { .. }
+            | Error::InterruptedSweep { .. } => 130,
             _ => 2,
         }
     }

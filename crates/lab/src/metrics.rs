@@ -8,8 +8,9 @@ use crate::analysis::contraction::Contraction;
 use crate::analysis::{Forecast, Prediction};
 use crate::error::Error;
 use crate::experiment::{
-    Experiment, JointRow, Outcome, Row, RowSink, COLLISION_DETECTED, FIRST_CONTACT,
+    Experiment, JointRow, NoiseTwin, Outcome, Row, RowSink, COLLISION_DETECTED, FIRST_CONTACT,
 };
+use crate::scene::LoadedScene;
 
 /// Tracking error over one window.
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
@@ -24,6 +25,21 @@ pub struct WindowMetrics {
     pub rms_error: Option<f64>,
     /// max |e|, rad (m); `null` likewise.
     pub max_abs_error: Option<f64>,
+    /// What the sensor noise caused in the window, measured against the noise-free twin
+    /// (`metrics.sensor_noise`); absent without a twin, `null` where the twin does not cover
+    /// the window (it diverged).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sensor_noise: Option<Option<SensorNoiseMetrics>>,
+}
+
+/// The RMS differences between a run and its noise-free twin over a window: the measured
+/// counterpart of the analysis's `noise` (`tddob analyze`).
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq)]
+pub struct SensorNoiseMetrics {
+    /// RMS of τ − τ_twin, N·m (N).
+    pub torque_rms: f64,
+    /// RMS of e − e_twin, rad (m).
+    pub error_rms: f64,
 }
 
 /// The figures of one joint.
@@ -156,14 +172,57 @@ pub struct MetricsSink {
     peak_contact_force: f64,
     /// Per joint.
     rows: Vec<Vec<JointRow>>,
+    /// The run has a noise-free twin (`metrics.sensor_noise`).
+    measures_noise: bool,
+    /// The twin, stepped once per row recorded; `None` once it has finished or diverged.
+    twin: Option<NoiseTwin>,
+    /// Per joint, (τ − τ_twin, e − e_twin) of each row the twin matched, in row order.
+    noise: Vec<Vec<(f64, f64)>>,
+    /// When and why the twin diverged while the run went on.
+    twin_divergence: Option<(f64, String)>,
     /// Per row with a contact force estimate: (true, estimated) contact force, N.
     forces: Vec<([f64; 3], [f64; 3])>,
     events: Vec<EventRecord>,
 }
 
 impl MetricsSink {
+    /// A sink without a noise-free twin.
     pub fn new() -> Self {
         MetricsSink::default()
+    }
+
+    /// The sink of a run of `scene`: with its noise-free twin when `metrics.sensor_noise`
+    /// asks for one (built from the scene, so it needs the scene, not the experiment).
+    pub fn for_scene(scene: &LoadedScene) -> Result<Self, Error> {
+        let twin = NoiseTwin::of(scene)?;
+        Ok(MetricsSink {
+            measures_noise: twin.is_some(),
+            twin,
+            ..MetricsSink::default()
+        })
+    }
+
+    /// Steps the twin alongside `row` and keeps the differences.
+    fn record_twin(&mut self, row: &Row) {
+        let Some(twin_row) = self.twin.as_mut().and_then(NoiseTwin::step) else {
+            if let Some(twin) = self.twin.take() {
+                self.twin_divergence = twin.divergence().cloned();
+            }
+            return;
+        };
+        self.noise.resize_with(row.joints.len(), Vec::new);
+        for ((store, a), b) in self.noise.iter_mut().zip(&row.joints).zip(&twin_row.joints) {
+            store.push((a.tau - b.tau, a.e - b.e));
+        }
+    }
+
+    /// The sensor noise metrics of joint `i` over the rows `[first, first + count)`.
+    fn sensor_noise(&self, i: usize, first: usize, count: usize) -> Option<SensorNoiseMetrics> {
+        let d = self.noise.get(i)?.get(first..first + count)?;
+        Some(SensorNoiseMetrics {
+            torque_rms: rms(d.iter().map(|(t, _)| *t))?,
+            error_rms: rms(d.iter().map(|(_, e)| *e))?,
+        })
     }
 }
 
@@ -186,6 +245,9 @@ impl RowSink for MetricsSink {
         for (store, joint) in self.rows.iter_mut().zip(&row.joints) {
             store.push(*joint);
         }
+        if self.twin.is_some() {
+            self.record_twin(row);
+        }
         Ok(())
     }
 }
@@ -206,14 +268,17 @@ impl MetricsSink {
         outcome: &Outcome,
         extra_warnings: &[String],
     ) -> Metrics {
-        let run_end = self.times.last().map_or(0.0, |t| t + experiment.period);
+        // k·T, as the rows' t and `interrupted_at` are.
+        let run_end = self.times.len() as f64 * experiment.period;
         let tail_start = 0.9 * experiment.steps as f64 * experiment.period;
         let joints = experiment
             .joints
             .iter()
-            .zip(&self.rows)
             .zip(&experiment.velocity_limits)
-            .map(|((name, rows), velocity_limit)| {
+            .enumerate()
+            .map(|(i, (name, velocity_limit))| {
+                // Every joint, even of a run interrupted before its first row.
+                let rows: &[JointRow] = self.rows.get(i).map_or(&[], Vec::as_slice);
                 let error = |r: &JointRow| r.e;
                 let in_window = |start: f64, end: f64| {
                     self.times
@@ -227,12 +292,16 @@ impl MetricsSink {
                     .iter()
                     .map(|(w, start, end)| {
                         let e: Vec<f64> = in_window(*start, *end).map(error).collect();
+                        let first = self.times.partition_point(|t| *t < *start);
                         let m = WindowMetrics {
                             start: *start,
                             end: *end,
                             samples: e.len(),
                             rms_error: rms(e.iter().copied()),
                             max_abs_error: e.iter().map(|v| v.abs()).reduce(f64::max),
+                            sensor_noise: self
+                                .measures_noise
+                                .then(|| self.sensor_noise(i, first, e.len())),
                         };
                         (w.clone(), m)
                     })
@@ -258,11 +327,16 @@ impl MetricsSink {
                 (name.clone(), metrics)
             })
             .collect();
-        let warnings = [&experiment.warnings, &forecast.warnings, extra_warnings]
+        let mut warnings: Vec<String> = [&experiment.warnings, &forecast.warnings, extra_warnings]
             .into_iter()
             .flatten()
             .cloned()
             .collect();
+        if let Some((t, why)) = &self.twin_divergence {
+            warnings.push(format!(
+                "metrics.sensor_noise: the noise-free twin diverged at t = {t:.4} s ({why}) while the run went on: a window's sensor_noise is null from there"
+            ));
+        }
         Metrics {
             scene: experiment.name.clone(),
             scene_hash: experiment.scene_hash.clone(),

@@ -40,7 +40,7 @@ pub const SIGNALS: [Signal; 16] = [
     Signal {
         name: "qdd",
         unit: "rad/s²",
-        meaning: "true mean acceleration over [t, t+T], produced by tau",
+        meaning: "true mean acceleration over [t, t+T], produced by the torque applied then (tau, or tau of actuation_delay rows before)",
         group: None,
         csv: true,
         value: |r| r.qdd,
@@ -89,7 +89,7 @@ pub const SIGNALS: [Signal; 16] = [
     Signal {
         name: "tau",
         unit: "N·m",
-        meaning: "torque applied over [t, t+T], after the limit",
+        meaning: "torque the law commanded at t, after the limit (applied over [t, t+T], or actuation_delay samples later)",
         group: Some("torque"),
         csv: true,
         value: |r| r.tau,

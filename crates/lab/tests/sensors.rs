@@ -24,7 +24,7 @@ fn delayed_torque_arrives_the_given_number_of_samples_late() {
 fn noise_has_the_given_spread_and_repeats_with_the_seed() {
     let run = |seed| {
         let sensors = Sensors {
-            position_noise: 0.01,
+            position_noise: vec![0.01],
             seed,
             ..Sensors::default()
         };
@@ -90,7 +90,7 @@ fn the_difference_velocity_is_the_encoders_backward_difference_exactly() {
     let sensors = Sensors {
         period,
         quantum: vec![std::f64::consts::TAU / 4096.0],
-        velocity: Some(Differentiator::Difference),
+        velocity: vec![Some(Differentiator::Difference)],
         ..Sensors::default()
     };
     let mut state = sensors.initial_state(1);
@@ -115,7 +115,7 @@ fn the_filtered_differentiator_follows_its_transfer_function() {
     let sensors = Sensors {
         period,
         quantum: vec![0.0],
-        velocity: Some(d),
+        velocity: vec![Some(d)],
         ..Sensors::default()
     };
     let mut state = sensors.initial_state(1);

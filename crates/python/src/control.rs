@@ -1,29 +1,31 @@
-//! `tddob.Controller` and `tddob.Estimator`: the control law and the external-torque
-//! estimator of the Rust crates, one sample per call, for any plant driven from Python.
+//! `tddob.Controller`: the control law of the Rust crates, one sample per call, for any plant
+//! driven from Python.
 
 use std::path::PathBuf;
 
 use numpy::PyArray1;
-use pyo3::exceptions::PyValueError;
+use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyDict, PyInt};
 
-use tddob_control::{ControllerState, JointCommand, JointSample, PdGains, QFilter, Reference};
+use tddob_control::{
+    ControllerState, Discretisation, JointCommand, JointSample, PdGains, QFilter, Reference,
+};
 use tddob_lab::experiment::estimator::{Estimator as LabEstimator, EstimatorState};
 use tddob_lab::experiment::{model_feedforward, reference_at, ArmModel, NominalModel};
 use tddob_lab::scene::{self, QFilterSpec, ReferenceSpec, Variant};
 use tddob_lab::{Error, Measurement};
 
-use crate::convert::{array, limits, overrides, py_to_json, vector};
+use crate::convert::{array, count, limits, overrides, py_to_json, vector};
+use crate::{detached, error, guarded};
 
 /// Joints a controller may have (as a URDF may have links).
 const MAX_JOINTS: usize = tddob_sim::robot::MAX_LINKS;
-use crate::{detached, error, guarded};
 
 type Array<'py> = Bound<'py, PyArray1<f64>>;
 
 /// The scene's experiment, built on a worker thread with the GIL released.
-fn build_experiment(
+pub(crate) fn build_experiment(
     py: Python<'_>,
     scene: PathBuf,
     set: Option<&Bound<'_, PyAny>>,
@@ -62,6 +64,25 @@ fn q_filter_of(value: Option<&Bound<'_, PyAny>>) -> PyResult<QFilter> {
         }
     };
     Ok(tddob_lab::experiment::q_filter(&spec))
+}
+
+/// A Tustin Q's bandwidth ω within the Nyquist rate π/T of the period, as a scene's
+/// `controller.q_filter.bandwidth` must be: the lab's check, the field named by the keyword
+/// argument. An exact Q has no such bound.
+fn below_nyquist(q: QFilter, period: f64) -> PyResult<()> {
+    if let QFilter::LowPass {
+        bandwidth,
+        discretisation: Discretisation::Tustin,
+        ..
+    } = q
+    {
+        tddob_lab::scene::check::within_nyquist(bandwidth, period).map_err(|message| {
+            PyValueError::new_err(format!(
+                "q_filter: bandwidth {message}: a Tustin low-pass there is no low-pass (its estimate vanishes); lower it, or use \"discretisation\": \"exact\""
+            ))
+        })?;
+    }
+    Ok(())
 }
 
 /// What `from_scene` takes besides the law: the model terms and the scene's reference.
@@ -139,15 +160,19 @@ impl Controller {
     ) -> PyResult<Self> {
         let variant = variant_of(variant)?;
         let joints: Vec<String> = match joints.filter(|j| !j.is_none()) {
-            Some(j) => match j.extract::<usize>() {
-                Ok(n) if n <= MAX_JOINTS => (0..n).map(|i| format!("j{i}")).collect(),
-                Ok(n) => {
-                    return Err(PyValueError::new_err(format!(
-                        "joints: {n} joints, more than the {MAX_JOINTS} a URDF may have"
-                    )))
-                }
-                Err(_) => j.extract()?,
-            },
+            // A count (an int, a numpy int, a bool by mistake), 1 to as many as a URDF may have.
+            Some(j) if j.is_instance_of::<PyInt>() || j.hasattr("__index__")? => {
+                let n = count(j, "joints", (1, MAX_JOINTS), PyValueError::new_err)?;
+                (0..n).map(|i| format!("j{i}")).collect()
+            }
+            Some(j) => j.extract().map_err(|_| {
+                PyTypeError::new_err(format!(
+                    "joints: expected a count or a list of names, got {}",
+                    j.get_type()
+                        .name()
+                        .map_or_else(|_| "?".into(), |n| n.to_string())
+                ))
+            })?,
             None => {
                 let n = [kp, kd, nominal_inertia]
                     .iter()
@@ -195,6 +220,7 @@ impl Controller {
             )));
         }
         let q = q_filter_of(q_filter)?;
+        below_nyquist(q, period)?;
         if variant == Variant::TdHighGain && q != QFilter::Identity {
             return Err(PyValueError::new_err(
                 "q_filter: the high-gain form is the TD-DOB with Q = 1; use \"identity\"",
@@ -216,9 +242,14 @@ impl Controller {
                 period,
             );
             let model = law.discretise(period).map_err(|e| {
+                // The law names its parameters as a scene does; here `period` is the keyword.
+                let parameter = match e.parameter {
+                    "control_period" => "period",
+                    p => p,
+                };
                 PyValueError::new_err(format!(
-                    "{} (joint `{}`): {}",
-                    e.parameter, joints[i], e.message
+                    "{parameter} (joint `{}`): {}",
+                    joints[i], e.message
                 ))
             })?;
             models.push(model);
@@ -505,107 +536,6 @@ impl Controller {
             self.scene
                 .as_ref()
                 .map_or(String::new(), |s| format!(", scene={:?}", s.scene))
-        )
-    }
-}
-
-/// A scene's `[estimator]`: the external-torque observer (`momentum` or `td-dob`) with the
-/// nominal URDF model (or the linear plant's m, b, k), one sample per `update()`.
-#[pyclass(module = "tddob")]
-pub struct Estimator {
-    estimator: LabEstimator,
-    nominal: NominalModel,
-    state: EstimatorState,
-    joints: Vec<String>,
-    detected: bool,
-}
-
-#[pymethods]
-impl Estimator {
-    /// The estimator of a scene (with `set` overrides).
-    #[staticmethod]
-    #[pyo3(signature = (scene, set=None))]
-    fn from_scene(
-        py: Python<'_>,
-        scene: PathBuf,
-        set: Option<&Bound<'_, PyAny>>,
-    ) -> PyResult<Self> {
-        let e = build_experiment(py, scene, set)?;
-        Ok(Estimator {
-            state: e.estimator.initial_state(),
-            estimator: e.estimator,
-            nominal: e.nominal,
-            joints: e.joints,
-            detected: false,
-        })
-    }
-
-    /// Feeds the measurement at t (`q`, `qd`) with the torque `tau` held over the last period
-    /// (zeros at the first sample); returns τ̂_ext at t, one per joint.
-    fn update<'py>(
-        &mut self,
-        py: Python<'py>,
-        q: &Bound<'py, PyAny>,
-        qd: &Bound<'py, PyAny>,
-        tau: &Bound<'py, PyAny>,
-    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let n = self.joints.len();
-        let (q, qd, tau) = (
-            vector(q, n, "q")?,
-            vector(qd, n, "qd")?,
-            vector(tau, n, "tau")?,
-        );
-        let measurement = Measurement {
-            joints: (0..n)
-                .map(|i| JointSample {
-                    position: q[i],
-                    velocity: qd[i],
-                    ..JointSample::default()
-                })
-                .collect(),
-        };
-        let estimate = guarded(|| {
-            self.detected =
-                self.estimator
-                    .update(&mut self.state, &self.nominal, &measurement, &tau);
-            Ok(self.state.observer.estimate.clone())
-        })?;
-        Ok(array(py, estimate))
-    }
-
-    /// True when the last update started a collision detection (needs `threshold`).
-    #[getter]
-    fn detected(&self) -> bool {
-        self.detected
-    }
-
-    /// τ̂_ext after the last update.
-    #[getter]
-    fn estimate<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        array(py, self.state.observer.estimate.clone())
-    }
-
-    /// `momentum` or `td-dob`.
-    #[getter]
-    fn kind(&self) -> String {
-        self.estimator.kind_name()
-    }
-
-    #[getter]
-    fn joints(&self) -> Vec<String> {
-        self.joints.clone()
-    }
-
-    fn reset(&mut self) {
-        self.state = self.estimator.initial_state();
-        self.detected = false;
-    }
-
-    fn __repr__(&self) -> String {
-        format!(
-            "Estimator(kind={:?}, joints={})",
-            self.estimator.kind_name(),
-            self.joints.len()
         )
     }
 }

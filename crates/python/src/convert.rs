@@ -146,13 +146,38 @@ pub fn to_py<'py, T: serde::Serialize>(py: Python<'py>, value: &T) -> PyResult<B
     json_to_py(py, &v)
 }
 
+/// An int argument `name` that counts something, in `min..=max`: a Python int or anything
+/// with `__index__` (numpy's ints). Out of range (negative, say) it is `invalid("NAME: must be
+/// >= MIN, got -1")` — PyO3's own conversion raises an `OverflowError` that names nothing —,
+/// and anything else (a float, a bool, a string) is a `TypeError` naming the argument.
+pub fn count(
+    value: &Bound<'_, PyAny>,
+    name: &str,
+    (min, max): (usize, usize),
+    invalid: fn(String) -> PyErr,
+) -> PyResult<usize> {
+    if value.is_instance_of::<PyBool>() || !value.hasattr("__index__")? {
+        return Err(PyTypeError::new_err(format!(
+            "{name}: expected an int, got {}",
+            value.get_type().name()?
+        )));
+    }
+    let int = value.call_method0("__index__")?;
+    let text = int.str()?;
+    match int.extract::<usize>() {
+        Ok(n) if (min..=max).contains(&n) => Ok(n),
+        Ok(n) if n < min => Err(invalid(format!("{name}: must be >= {min}, got {text}"))),
+        Err(_) if int.lt(0)? => Err(invalid(format!("{name}: must be >= {min}, got {text}"))),
+        _ => Err(invalid(format!("{name}: must be <= {max}, got {text}"))),
+    }
+}
+
 pub fn array<'py>(py: Python<'py>, values: Vec<f64>) -> Bound<'py, PyArray1<f64>> {
     PyArray1::from_vec(py, values)
 }
 
-/// A vector of `n` numbers from a numpy array, a sequence or (for `n == 1`, or to fill every
-/// joint) a number. `n == 0`: any length.
-/// A vector of `n` finite numbers from an array, a list or one float (for every joint).
+/// A vector of `n` finite numbers from a numpy array, a sequence or one number (for every
+/// joint). `n == 0`: any length.
 pub fn vector(value: &Bound<'_, PyAny>, n: usize, name: &str) -> PyResult<Vec<f64>> {
     let values = numbers(value, n, name)?;
     if let Some((i, v)) = values.iter().enumerate().find(|(_, v)| !v.is_finite()) {

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use std::sync::{Mutex, MutexGuard, TryLockError};
 
 use numpy::PyArray1;
-use pyo3::exceptions::PyRuntimeError;
+use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
@@ -17,7 +17,7 @@ use tddob_lab::signals::csv_signals;
 use tddob_lab::{scene, Error, Row, RowSink, RunState};
 use tddob_sim::Plant;
 
-use crate::convert::{array, overrides, to_py, Trajectory};
+use crate::convert::{array, count, overrides, to_py, Trajectory};
 use crate::studies::diverged;
 use crate::{detached, error, guarded};
 
@@ -36,6 +36,7 @@ impl Inner {
         let loaded = scene::load(path, overrides)?;
         let (experiment, plant) = tddob_lab::build(&loaded)?;
         let forecast = analysis::forecast(&experiment);
+        let metrics = MetricsSink::for_scene(&loaded)?;
         let state = RunState::new(&experiment, plant.as_ref());
         let trajectory = Trajectory::new(tddob::trajectory::header(&experiment.joints));
         Ok(Inner {
@@ -44,7 +45,7 @@ impl Inner {
             state,
             forecast,
             trajectory,
-            metrics: MetricsSink::new(),
+            metrics,
         })
     }
 
@@ -122,7 +123,8 @@ impl Experiment {
     }
 
     /// One control period at t = k·T; returns its row (see the class doc). Raises
-    /// `RuntimeError` once the run is finished (every sample stepped, or diverged).
+    /// `RuntimeError` once the run is finished (every sample stepped, or diverged). Holds the
+    /// GIL for the period (with a `sensor_noise` twin, two); `run(n)` steps with it released.
     fn step<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let mut inner = self.lock()?;
         if inner.state.finished(&inner.experiment) {
@@ -137,7 +139,15 @@ impl Experiment {
     /// `DivergedError` with those rows attached; Ctrl-C stops at the next sample and raises
     /// `KeyboardInterrupt` (the state stays valid: stepping can go on).
     #[pyo3(signature = (n=None))]
-    fn run<'py>(&self, py: Python<'py>, n: Option<usize>) -> PyResult<Bound<'py, PyDict>> {
+    fn run<'py>(
+        &self,
+        py: Python<'py>,
+        n: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let n = n
+            .filter(|n| !n.is_none())
+            .map(|n| count(n, "n", (0, usize::MAX), PyValueError::new_err))
+            .transpose()?;
         let mut inner = self.lock()?;
         let (rows, divergence) = {
             let inner: &mut Inner = &mut inner;
@@ -172,7 +182,8 @@ impl Experiment {
         self.lock()?.trajectory.to_dict(py)
     }
 
-    /// The metrics (the `metrics.json` content) of the rows stepped so far.
+    /// The metrics (the `metrics.json` content) of the rows stepped so far; stepped to the end,
+    /// `tddob.run`'s, bit for bit (`sensor_noise` too: the twin steps with every row).
     fn metrics<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         let inner = self.lock()?;
         let outcome = Outcome {

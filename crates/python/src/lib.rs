@@ -2,8 +2,13 @@
 //!
 //! Everything long (a run, a study, an analysis, building an arm) runs on a worker thread with
 //! the GIL released; the calling thread polls Python's signal handlers every
-//! [`POLL`] so Ctrl-C stops the work at the next control sample and raises
+//! `POLL` so Ctrl-C stops the work at the next control sample and raises
 //! `KeyboardInterrupt`. No panic crosses into Python: it becomes `tddob.InternalError`.
+//!
+//! Known edges, documented rather than mended: the interrupt is the lab's one process-wide
+//! flag, so Ctrl-C during a call on the main thread also stops the `run`, `compare` and
+//! `sweep` calls other Python threads have in progress then (see `detached`); and
+//! `Experiment.step` holds the GIL for its one control period (short: `run(n)` releases it).
 
 use std::panic::AssertUnwindSafe;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -14,7 +19,9 @@ use pyo3::prelude::*;
 
 mod control;
 mod convert;
+mod estimator;
 mod experiment;
+mod keywords;
 mod studies;
 
 pub(crate) use tddob_lab::Error;
@@ -23,8 +30,10 @@ pyo3::create_exception!(
     tddob,
     SceneError,
     PyValueError,
-    "A scene (or an override, or a file it names) is malformed, out of range or unreadable. \
-     The message is the CLI's one line: `FILE: FIELD: what is wrong`."
+    "A scene (or an override, or a file it names) is malformed, out of range or unreadable, \
+     or an argument of run, compare, sweep, analyze or inspect is. The message is the CLI's \
+     one line, `FILE: FIELD: what is wrong`, its flags named as the keyword arguments \
+     (`set \"K=V\"` for `--set K=V`, `samples` for `--samples`)."
 );
 pyo3::create_exception!(
     tddob,
@@ -52,9 +61,10 @@ const POLL: Duration = Duration::from_millis(20);
 /// Stack of the worker thread (the CLI runs on the 8 MiB main thread).
 const WORKER_STACK: usize = 64 << 20;
 
-/// The Python exception for a lab or runner error, with its one-line message.
+/// The Python exception for a lab or runner error, with its one-line message (the CLI's, its
+/// flags named as the keyword arguments that stand for them: [`keywords::message`]).
 pub(crate) fn error(e: &Error) -> PyErr {
-    let message = e.to_string();
+    let message = keywords::message(e);
     match e {
         Error::Scene { .. } | Error::Usage(_) | Error::Robot(_) => SceneError::new_err(message),
         // Reading the scene is input; writing an output folder is output.
@@ -63,8 +73,16 @@ pub(crate) fn error(e: &Error) -> PyErr {
         }
         Error::Io { .. } | Error::Recording { .. } => OutputError::new_err(message),
         Error::Diverged { .. } => DivergedError::new_err(message),
-        Error::Interrupted { .. } => PyKeyboardInterrupt::new_err(message),
+        Error::Interrupted { .. }
+        | Error::InterruptedEarly { .. }
+        | Error::InterruptedSweep { .. } => PyKeyboardInterrupt::new_err(message),
     }
+}
+
+/// A bad argument of a study (`run`, `compare`, `sweep`, `analyze`, `inspect`): `SceneError`,
+/// as the CLI's usage errors are its input errors (exit status 2).
+pub(crate) fn usage(message: String) -> PyErr {
+    SceneError::new_err(message)
 }
 
 /// The text of a panic payload.
@@ -95,7 +113,8 @@ pub(crate) fn guarded<T>(f: impl FnOnce() -> PyResult<T>) -> PyResult<T> {
 /// together with the lab's global `INTERRUPT` (which the runner's loops read), when a Python
 /// signal handler raises (Ctrl-C: `KeyboardInterrupt`); `INTERRUPT` is cleared again once the
 /// work has returned. Then that exception is raised, whatever the work returned. A panic in
-/// the work is `InternalError`.
+/// the work is `InternalError`. `INTERRUPT` being global, every other thread's run, compare or
+/// sweep, which read it, stops meanwhile too and raises `KeyboardInterrupt` in its thread.
 pub(crate) fn detached<T, F>(py: Python<'_>, work: F) -> PyResult<T>
 where
     T: Send,
@@ -170,6 +189,6 @@ fn _tddob(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(studies::signals, m)?)?;
     m.add_class::<experiment::Experiment>()?;
     m.add_class::<control::Controller>()?;
-    m.add_class::<control::Estimator>()?;
+    m.add_class::<estimator::Estimator>()?;
     Ok(())
 }

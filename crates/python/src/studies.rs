@@ -14,8 +14,8 @@ use tddob_lab::experiment::Outcome;
 use tddob_lab::metrics::{Metrics, MetricsSink};
 use tddob_lab::{analysis, scene, Error};
 
-use crate::convert::{array, grid_values, overrides, to_py, Trajectory};
-use crate::{detached, error, DivergedError};
+use crate::convert::{array, count, grid_values, overrides, to_py, Trajectory};
+use crate::{detached, error, usage, DivergedError};
 
 /// A folder of our own under the system's temporary folder, removed on drop.
 pub(crate) struct TempDir(PathBuf);
@@ -67,7 +67,7 @@ fn run_in_memory(path: &Path, overrides: &[String]) -> Result<Finished, Error> {
     let (experiment, mut plant) = tddob_lab::build(&loaded)?;
     let forecast = analysis::forecast(&experiment);
     let mut trajectory = Trajectory::new(tddob::trajectory::header(&experiment.joints));
-    let mut metrics = MetricsSink::new();
+    let mut metrics = MetricsSink::for_scene(&loaded)?;
     let outcome = tddob_lab::run(
         &experiment,
         plant.as_mut(),
@@ -242,9 +242,9 @@ pub fn sweep<'py>(
     scene: PathBuf,
     grid: &Bound<'py, PyAny>,
     set: Option<&Bound<'py, PyAny>>,
-    jobs: Option<usize>,
+    jobs: Option<&Bound<'py, PyAny>>,
     out: Option<PathBuf>,
-    shard: Option<(usize, usize)>,
+    shard: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyList>> {
     let overrides = overrides(set)?;
     let mut axes = Vec::new();
@@ -257,27 +257,28 @@ pub fn sweep<'py>(
         let (key, values): (String, Bound<'py, PyAny>) = item.extract()?;
         let values = grid_values(&values)?;
         if key.trim().is_empty() || values.is_empty() {
-            return Err(error(&Error::Usage(format!(
-                "--grid {key}=: needs a key and at least one value"
-            ))));
+            return Err(usage(format!(
+                "grid {}: needs a key and at least one value",
+                serde_json::to_string(&key).expect("a string serialises")
+            )));
         }
         axes.push(tddob::sweep::Axis {
             key: key.trim().to_string(),
             values,
         });
     }
-    if let Some((i, n)) = shard {
-        if n == 0 || i >= n {
-            return Err(error(&Error::Usage(format!(
-                "--shard {i}/{n}: expected i/n with 0 <= i < n, e.g. 0/4"
-            ))));
-        }
+    if axes.is_empty() {
+        return Err(usage(
+            "grid: give at least one axis {key: [values]}, e.g. {\"controller.kp\": [50, 100]}"
+                .into(),
+        ));
     }
-    let jobs = match jobs {
-        Some(0) => return Err(error(&Error::Usage("-j: must be at least 1".into()))),
-        Some(n) => n,
-        None => std::thread::available_parallelism().map_or(1, |n| n.get()),
+    let shard = shard.filter(|s| !s.is_none()).map(shard_of).transpose()?;
+    let jobs = match jobs.filter(|j| !j.is_none()) {
+        Some(j) => count(j, "jobs", (1, usize::MAX), usage)?,
+        None => tddob::max_jobs(),
     };
+    let set_overrides = overrides.clone();
     let rows = detached(py, move |_| -> Result<_, Error> {
         let temp;
         let folder = match &out {
@@ -296,7 +297,7 @@ pub fn sweep<'py>(
             out: folder,
         })
     })?
-    .map_err(|e| error(&e))?;
+    .map_err(|e| error(&from_grid(e, &set_overrides)))?;
     let list = PyList::empty(py);
     for row in &rows {
         list.append(to_py(py, row)?)?;
@@ -304,25 +305,73 @@ pub fn sweep<'py>(
     Ok(list)
 }
 
+/// `shard=(i, n)`: this process runs the grid's runs `i, i + n, i + 2n, ...`.
+fn shard_of(value: &Bound<'_, PyAny>) -> PyResult<(usize, usize)> {
+    let bad = || {
+        usage(format!(
+            "shard={}: expected (i, n) with 0 <= i < n <= {}, e.g. (0, 4)",
+            value.repr().map_or_else(|_| "?".into(), |r| r.to_string()),
+            tddob::sweep::MAX_RUNS
+        ))
+    };
+    let (i, n): (Bound<'_, PyAny>, Bound<'_, PyAny>) = value.extract().map_err(|_| bad())?;
+    let whole = (0, tddob::sweep::MAX_RUNS);
+    let (i, n) = (
+        count(&i, "shard", whole, usage).map_err(|_| bad())?,
+        count(&n, "shard", whole, usage).map_err(|_| bad())?,
+    );
+    if n == 0 || i >= n {
+        return Err(bad());
+    }
+    Ok((i, n))
+}
+
+/// A grid point's override that the lab refuses as an override (`--set K=V` in its message)
+/// came from `grid=`, unless `set=` holds it too.
+fn from_grid(e: Error, set: &[String]) -> Error {
+    match e {
+        Error::Scene {
+            file,
+            field,
+            message,
+        } => {
+            let field = match field.strip_prefix("--set ") {
+                Some(a) if !set.iter().any(|s| s == a) => {
+                    crate::keywords::override_field("grid", a)
+                }
+                _ => field,
+            };
+            Error::Scene {
+                file,
+                field,
+                message,
+            }
+        }
+        e => e,
+    }
+}
+
 /// The analysis of a scene, as `tddob analyze --json` prints it.
+/// `samples`: the configurations analysed, at most 1000 (0 is taken as 1).
 #[pyfunction]
-#[pyo3(signature = (scene, set=None, samples=20))]
+#[pyo3(signature = (scene, set=None, samples=None), text_signature = "(scene, set=None, samples=20)")]
 pub fn analyze<'py>(
     py: Python<'py>,
     scene: PathBuf,
     set: Option<&Bound<'py, PyAny>>,
-    samples: usize,
+    samples: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyAny>> {
     let overrides = overrides(set)?;
-    if samples > 1000 {
-        return Err(error(&Error::Usage(format!(
-            "--samples {samples}: at most 1000 configurations"
-        ))));
-    }
+    let samples = match samples.filter(|s| !s.is_none()) {
+        Some(s) => count(s, "samples", (0, 1000), usage)?,
+        None => 20,
+    };
     let report = detached(py, move |_| -> Result<_, Error> {
         let loaded = scene::load(&scene, &overrides)?;
         let (experiment, _plant) = tddob_lab::build(&loaded)?;
-        Ok(analysis::analyze(&experiment, samples.max(1)))
+        // On a thread of its own, so that Ctrl-C raises at once, as it ends the CLI's.
+        tddob::analyze::interruptible(&experiment, samples.max(1))
+            .ok_or(Error::InterruptedEarly { scene })
     })?
     .map_err(|e| error(&e))?;
     to_py(py, &report)
@@ -369,17 +418,17 @@ pub fn inspect<'py>(
         .unwrap_or_default();
     let locked = locks(lock)?;
     if !(inertia_floor > 0.0 && inertia_floor < 1.0) {
-        return Err(error(&Error::Usage(format!(
-            "--inertia-floor {inertia_floor}: must be > 0 and < 1"
-        ))));
+        return Err(usage(format!(
+            "inertia_floor: must be > 0 and < 1, got {inertia_floor}"
+        )));
     }
     let repair: tddob_sim::robot::InertiaRepair = serde::Deserialize::deserialize(
         serde::de::value::StrDeserializer::<serde::de::value::Error>::new(inertia_repair),
     )
     .map_err(|_| {
-        error(&Error::Usage(format!(
-            "--inertia-repair `{inertia_repair}`: expected off, degenerate or all"
-        )))
+        usage(format!(
+            "inertia_repair: `{inertia_repair}`: expected off, degenerate or all"
+        ))
     })?;
     let policy = tddob_sim::robot::InertiaPolicy {
         repair,

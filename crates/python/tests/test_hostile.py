@@ -62,3 +62,58 @@ def test_numpy_values_are_scene_values():
         set={"duration": 0.5},
     )
     assert len(rows) == 3
+
+
+def experiment_run(n):
+    return tddob.Experiment(PAPER, set={"duration": 0.1}).run(n)
+
+
+def sweep_with(**kw):
+    return tddob.sweep(PAPER, grid={"controller.kp": [50]}, set={"duration": 0.1}, **kw)
+
+
+# Every int argument of the module: (its name, a call with it, its least value).
+INT_ARGUMENTS = [
+    ("samples", lambda v: tddob.analyze(PAPER, samples=v), 0),
+    ("jobs", lambda v: sweep_with(jobs=v), 1),
+    ("n", experiment_run, 0),
+    ("joints", lambda v: law(joints=v), 1),
+]
+
+
+@pytest.mark.parametrize("name,call,least", INT_ARGUMENTS, ids=[a[0] for a in INT_ARGUMENTS])
+@pytest.mark.parametrize("bad", [-1, np.int64(-1), -(2**70)], ids=["int", "numpy", "huge"])
+def test_a_negative_count_is_a_value_error_naming_its_argument(name, call, least, bad):
+    with pytest.raises(ValueError) as info:
+        call(bad)
+    assert not isinstance(info.value, OverflowError)
+    assert str(info.value) == f"{name}: must be >= {least}, got {int(bad)}"
+    if least > 0:
+        with pytest.raises(ValueError, match=rf"^{name}: must be >= {least}, got 0$"):
+            call(0)
+
+
+@pytest.mark.parametrize("name,call,least", INT_ARGUMENTS, ids=[a[0] for a in INT_ARGUMENTS])
+def test_a_huge_or_non_int_count_names_its_argument(name, call, least):
+    if name in ("samples", "joints"):
+        with pytest.raises(ValueError, match=rf"^{name}: must be <= \d+, got {2**70}$"):
+            call(2**70)
+    for bad in [2.0, "3", True]:
+        with pytest.raises(TypeError, match=rf"^{name}: expected (an int|a count or a list of names), got "):
+            call(bad)
+
+
+def test_numpy_ints_are_counts():
+    assert len(experiment_run(np.int32(4))["t"]) == 4
+    assert law(joints=np.int64(3)).joints == ["j0", "j1", "j2"]
+    assert len(sweep_with(jobs=np.int64(1))) == 1
+    assert tddob.analyze(PAPER, samples=np.int16(2)) == tddob.analyze(PAPER, samples=2)
+
+
+@pytest.mark.parametrize("shard", [(-1, 2), (0, -2), (2, 2), (0, 0), (0, 10**6), (0, 2**70), "0/2", (0,)])
+def test_a_bad_shard_is_a_value_error_naming_it(shard):
+    with pytest.raises(ValueError) as info:
+        sweep_with(shard=shard)
+    assert isinstance(info.value, tddob.SceneError)
+    assert str(info.value) == f"shard={shard!r}: expected (i, n) with 0 <= i < n <= 100000, e.g. (0, 4)"
+    assert len(sweep_with(shard=(0, 1))) == 1

@@ -123,3 +123,31 @@ def test_sigterm_ends_a_run_with_its_outputs_and_exit_143(tmp_path):
     assert child.returncode == 143, child.stderr.read().decode()
     assert (out / "trajectory.csv").is_file() and (out / "metrics.json").is_file()
     assert [p.name for p in tmp_path.iterdir()] == ["run"], list(tmp_path.iterdir())
+
+
+ANALYSIS = textwrap.dedent(
+    """
+    import os, signal, sys, threading, time
+    import tddob
+    panda = sys.argv[1]
+    threading.Timer(1.0, lambda: os.kill(os.getpid(), signal.SIGINT)).start()
+    t0 = time.perf_counter()
+    try:
+        # 1000 configurations of a Panda with a 50-sample actuation delay: many seconds.
+        tddob.analyze(panda, set={"sensors.actuation_delay": 50}, samples=1000)
+        print("analysis: finished")
+    except KeyboardInterrupt:
+        print(f"analysis: interrupted after {time.perf_counter() - t0:.2f} s")
+    """
+)
+
+
+def test_ctrl_c_ends_an_analysis_at_once(tmp_path):
+    script = tmp_path / "analysis.py"
+    script.write_text(ANALYSIS)
+    p = subprocess.run([sys.executable, str(script), str(PANDA)],
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    line = p.stdout.strip()
+    assert line.startswith("analysis: interrupted after"), p.stdout
+    assert float(line.split()[-2]) < 3.0, line

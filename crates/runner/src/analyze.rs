@@ -225,6 +225,7 @@ pub fn figures(
                 series,
                 legend: crate::figures::SeriesLabelPosition::UpperRight,
                 markers: Vec::new(),
+                notes: Vec::new(),
             },
             &stem,
         )?;
@@ -279,6 +280,7 @@ pub fn figures(
                 ],
                 legend: crate::figures::SeriesLabelPosition::LowerRight,
                 markers: Vec::new(),
+                notes: Vec::new(),
             },
             &stem,
         )?;
@@ -322,6 +324,20 @@ fn trade_off_figure(
         colour: 3,
         points: true,
     });
+    // Every other point's bandwidth: the low end of the log grid bunches up.
+    let notes = q
+        .iter()
+        .step_by(2)
+        .filter_map(|t| {
+            let w = t.q_bandwidth?;
+            let text = if w >= 10.0 {
+                format!("{w:.0} rad/s")
+            } else {
+                format!("{w:.2} rad/s")
+            };
+            Some((t.torque_rms, t.disturbance_to_error_1hz, text))
+        })
+        .collect();
     let stem = dir.join(crate::output::NOISE_TRADE_OFF);
     write(
         &Figure {
@@ -336,6 +352,7 @@ fn trade_off_figure(
             series,
             legend: crate::figures::SeriesLabelPosition::UpperRight,
             markers: Vec::new(),
+            notes,
         },
         &stem,
     )?;

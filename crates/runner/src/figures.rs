@@ -52,6 +52,8 @@ pub struct Figure {
     pub legend: SeriesLabelPosition,
     /// Vertical dashed lines at these x with their labels (events: DOB on, payload, contact).
     pub markers: Vec<(f64, String)>,
+    /// Text beside data points `(x, y, text)`: the parameter of each point of a trade-off curve.
+    pub notes: Vec<(f64, f64, String)>,
 }
 
 /// A map of a value over two grid axes (a two-axis sweep): one cell per grid point, coloured
@@ -99,18 +101,18 @@ fn figure_error(path: &Path, e: impl std::fmt::Display) -> Error {
     }
 }
 
-/// A tick label in at most four significant digits: `0.001`, `2.5`, `1.2e-5`.
-fn tick(v: f64) -> String {
+/// A tick label in four significant digits and `extra` more: `0.001`, `2.5`, `1.2e-5`.
+fn tick(v: f64, extra: usize) -> String {
     if v == 0.0 {
         return "0".into();
     }
     let magnitude = v.abs();
     if !(1e-3..1e5).contains(&magnitude) {
-        return format!("{v:.1e}");
+        return format!("{v:.*e}", 1 + extra);
     }
     let text = format!(
         "{:.*}",
-        (3 - magnitude.log10().floor() as i32).max(0) as usize,
+        (3 + extra as i32 - magnitude.log10().floor() as i32).max(0) as usize,
         v
     );
     if text.contains('.') {
@@ -120,10 +122,26 @@ fn tick(v: f64) -> String {
     }
 }
 
-/// The range of the finite (and, on a log axis, positive) values, padded a little.
+/// The digits a linear axis over `(lo, hi)` needs beyond four for its ticks to differ (a
+/// narrow range far from 0: [0.001478, 0.001482] needs two more).
+fn extra_digits((lo, hi): (f64, f64), log: bool) -> usize {
+    let ratio = lo.abs().max(hi.abs()) / (hi - lo);
+    if log || !(ratio.is_finite() && ratio > 1.0) {
+        return 0;
+    }
+    (ratio.log10().ceil() as usize).saturating_sub(1).min(10)
+}
+
+/// Largest magnitude an axis spans, and the widest ratio of a log axis: past them plotters'
+/// tick search does not end.
+const AXIS_LIMIT: f64 = 1e150;
+
+/// The range of the finite (and, on a log axis, positive) values, padded a little, within
+/// ±[`AXIS_LIMIT`] (a log axis over at most that ratio, down from its top).
 fn range(values: impl Iterator<Item = f64>, log: bool) -> (f64, f64) {
     let (lo, hi) = values
         .filter(|v| v.is_finite() && (!log || *v > 0.0))
+        .map(|v| v.clamp(-AXIS_LIMIT, AXIS_LIMIT))
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
             (a.min(v), b.max(v))
         });
@@ -131,6 +149,7 @@ fn range(values: impl Iterator<Item = f64>, log: bool) -> (f64, f64) {
         return if log { (1e-3, 1.0) } else { (0.0, 1.0) };
     }
     if log {
+        let lo = lo.max(hi / AXIS_LIMIT).max(1.0 / AXIS_LIMIT);
         (lo / 1.5, hi * 1.5)
     } else if hi - lo < 1e-300 {
         (lo - 1.0, hi + 1.0)
@@ -145,10 +164,18 @@ where
     DB::ErrorType: 'static,
 {
     root.fill(&WHITE).map_err(|e| e.to_string())?;
-    let x = range(
+    let mut x = range(
         figure.series.iter().flat_map(|s| s.x.iter().copied()),
         figure.log_x,
     );
+    // Room on the right for the notes' text.
+    if !figure.notes.is_empty() {
+        x.1 = if figure.log_x {
+            x.1 * 4.0
+        } else {
+            x.1 + 0.15 * (x.1 - x.0)
+        };
+    }
     let y = range(
         figure.series.iter().flat_map(|s| s.y.iter().copied()),
         figure.log_y,
@@ -168,8 +195,8 @@ where
                 .y_desc(&figure.y_label)
                 .x_labels(if figure.log_x { 6 } else { 10 })
                 .y_labels(8)
-                .x_label_formatter(&|v| tick(*v))
-                .y_label_formatter(&|v| tick(*v))
+                .x_label_formatter(&|v| tick(*v, extra_digits(x, figure.log_x)))
+                .y_label_formatter(&|v| tick(*v, extra_digits(y, figure.log_y)))
                 .label_style(("sans-serif", 14))
                 .axis_desc_style(("sans-serif", 16))
                 .draw()
@@ -246,14 +273,26 @@ where
                     });
                 }
             }
-            chart
-                .configure_series_labels()
-                .position(figure.legend.clone())
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK.mix(0.3))
-                .label_font(("sans-serif", 13))
-                .draw()
-                .map_err(|e| e.to_string())?;
+            for (at_x, at_y, text) in &figure.notes {
+                chart
+                    .draw_series(std::iter::once(Text::new(
+                        text.clone(),
+                        (*at_x, *at_y),
+                        ("sans-serif", 12).into_font().color(&BLACK.mix(0.7)),
+                    )))
+                    .map_err(|e| e.to_string())?;
+            }
+            // No legend box without an entry.
+            if figure.series.iter().any(|s| !s.label.is_empty()) || !figure.markers.is_empty() {
+                chart
+                    .configure_series_labels()
+                    .position(figure.legend.clone())
+                    .background_style(WHITE.mix(0.85))
+                    .border_style(BLACK.mix(0.3))
+                    .label_font(("sans-serif", 13))
+                    .draw()
+                    .map_err(|e| e.to_string())?;
+            }
         }};
     }
     match (figure.log_x, figure.log_y) {
@@ -426,6 +465,8 @@ where
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
             (a.min(*v), b.max(*v))
         });
+    // No positive value (every run diverged, or erred by exactly 0): a bar over [0, 1].
+    let lo = if lo.is_finite() { lo } else { 0.0 };
     let span = if hi > lo { hi - lo } else { 1.0 };
     let (plot, bar) = root.split_horizontally(SIZE.0 - 140);
     let mut chart = ChartBuilder::on(&plot)
@@ -504,5 +545,40 @@ fn label_at(values: &[String], v: f64) -> String {
         values.get(i.round() as usize).cloned().unwrap_or_default()
     } else {
         String::new()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{extra_digits, range, tick};
+
+    #[test]
+    fn ticks_of_a_narrow_axis_differ() {
+        let axis = range([0.001478, 0.001482].into_iter(), false);
+        let extra = extra_digits(axis, false);
+        let step = (axis.1 - axis.0) / 8.0;
+        let labels: Vec<String> = (0..=8)
+            .map(|k| tick(axis.0 + k as f64 * step, extra))
+            .collect();
+        let mut unique = labels.clone();
+        unique.dedup();
+        assert_eq!(unique, labels, "{labels:?}");
+        // A wide axis keeps four digits.
+        assert_eq!(
+            tick(0.0012345678, extra_digits((0.0, 1.0), false)),
+            "0.001235"
+        );
+    }
+
+    #[test]
+    fn an_axis_over_any_values_is_finite_and_bounded() {
+        for values in [
+            vec![1e-200, 1e200],
+            vec![f64::MAX, f64::MIN_POSITIVE],
+            vec![],
+        ] {
+            let (lo, hi) = range(values.into_iter(), true);
+            assert!(lo > 0.0 && hi.is_finite() && hi / lo <= 1e151, "{lo} {hi}");
+        }
     }
 }

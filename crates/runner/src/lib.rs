@@ -180,6 +180,7 @@ fn run_and_write(
 ) -> Result<(Metrics, experiment::Outcome), Error> {
     let scene = scene::load(path, &options.overrides)?;
     let (experiment, mut plant) = experiment::build(&scene)?;
+    let metrics = MetricsSink::for_scene(&scene)?;
     let mut warnings = Vec::new();
     let viewer = if options.recording {
         recording::reachable_viewer(&options.viewer, &mut warnings)?
@@ -193,6 +194,7 @@ fn run_and_write(
         &experiment,
         plant.as_mut(),
         &forecast,
+        metrics,
         &viewer,
         options.recording,
         shared,
@@ -212,6 +214,7 @@ fn write_staged(
     experiment: &experiment::Experiment,
     plant: &mut dyn tddob_sim::Plant,
     forecast: &analysis::Forecast,
+    mut metrics: MetricsSink,
     viewer: &Viewer,
     recording: bool,
     shared: Option<&SharedRecording>,
@@ -236,7 +239,6 @@ fn write_staged(
     let mut shared = shared
         .map(|s| RerunSink::attach(s.rec.clone(), s.path, &s.prefix, arm, &layout))
         .transpose()?;
-    let mut metrics = MetricsSink::new();
     let outcome = {
         let mut sinks: Vec<&mut dyn RowSink> = vec![&mut csv, &mut metrics];
         if let Some(r) = rerun.as_mut() {

@@ -168,6 +168,16 @@ enum Command {
         /// Time window START,END in s [default: the whole run].
         #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
         window: Vec<f64>,
+        /// A sweep: draw this metric (a key of summary.json's run metrics, or a unique dotted
+        /// suffix of one, e.g. settled.sensor_noise.torque_rms) or grid axis on x; with --y.
+        #[arg(long, requires = "y")]
+        x: Option<String>,
+        /// A sweep: the metric or axis on y; with --x.
+        #[arg(long, requires = "x")]
+        y: Option<String>,
+        /// A sweep with --x/--y: the grid axis each curve runs along [default: the last axis].
+        #[arg(long, requires = "x")]
+        along: Option<String>,
     },
     /// The paper's Section 3: every plant scene under every DOB variant, as a table, and the
     /// four-plant figure (OUT/figure.svg, OUT/figure.png).
@@ -436,9 +446,8 @@ fn run(cli: Cli) -> Result<Done, Error> {
             let scene = scene::load(&path, &overrides)?;
             let (experiment, _plant) = tddob::experiment::build(&scene)?;
             let report = tddob::analyze::interruptible(&experiment, samples.max(1)).ok_or(
-                Error::Interrupted {
+                Error::InterruptedEarly {
                     scene: path.clone(),
-                    time: 0.0,
                 },
             )?;
             let text = serde_json::to_string_pretty(&report).expect("report serialises");
@@ -463,8 +472,12 @@ fn run(cli: Cli) -> Result<Done, Error> {
             out,
             joints,
             window,
+            x,
+            y,
+            along,
         } => {
             let options = tddob::plot::PlotOptions {
+                relation: x.zip(y).map(|(x, y)| tddob::plot::Relation { x, y, along }),
                 joints,
                 window: match window.as_slice() {
                     [] => None,
@@ -521,12 +534,19 @@ fn main() -> ExitCode {
         Ok(Ok(Done::Ok)) => ExitCode::SUCCESS,
         Ok(Ok(Done::Regressions)) => ExitCode::from(1),
         Ok(Err(e)) => {
-            let code = match &e {
-                Error::Interrupted { .. } => tddob::signal::exit_code(),
-                e => e.exit_code(),
+            let interrupted = matches!(
+                e,
+                Error::Interrupted { .. }
+                    | Error::InterruptedEarly { .. }
+                    | Error::InterruptedSweep { .. }
+            );
+            let code = if interrupted {
+                tddob::signal::exit_code()
+            } else {
+                e.exit_code()
             };
-            let by = match (&e, tddob::signal::last()) {
-                (Error::Interrupted { .. }, Some(tddob::signal::SIGTERM)) => " (SIGTERM)",
+            let by = match tddob::signal::last() {
+                Some(tddob::signal::SIGTERM) if interrupted => " (SIGTERM)",
                 _ => "",
             };
             err_line(&format!("error: {}{by}", tddob::one_line(&e.to_string())));

@@ -33,7 +33,7 @@ pub const FINISH_TIMEOUT: Duration = Duration::from_secs(60);
 /// Streams rows to a CSV file. Numbers are written in their shortest round-trip form (ryu),
 /// so equal files mean bit-identical runs. The header goes through the csv crate (a joint name
 /// may need quoting); the rows are numbers only. Formatting and writing happen on a writer
-/// thread, in blocks of [`BLOCK`] rows, so they overlap the simulation on a second core.
+/// thread, in blocks of `BLOCK` rows, so they overlap the simulation on a second core.
 ///
 /// A disk that stops taking writes never holds the run for ever: a signal while the sink
 /// waits for the writer ends the wait after [`crate::signal::GRACE`], and the end of the run

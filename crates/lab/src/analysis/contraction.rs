@@ -8,7 +8,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::Configuration;
+use super::report::Configuration;
 
 /// The multi-joint TD-DOB's contraction at one moment of the run.
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
@@ -43,6 +43,12 @@ pub fn from_configurations(
             continue;
         };
         let omega = c.outer_loop_bandwidth;
+        // The modes' exact loops, the scene's Q filter and sensors included (NaN: no loop).
+        let loop_radius = c
+            .modes
+            .iter()
+            .map(|m| m.closed_loop_radius)
+            .fold(0.0, f64::max);
         let c = Contraction {
             at: c.at.clone(),
             time: c.time,
@@ -57,9 +63,14 @@ pub fn from_configurations(
                 f64::INFINITY
             },
         };
-        if c.spectral_radius >= 1.0 {
+        if c.spectral_radius >= 1.0 && loop_radius < 1.0 {
             warnings.push(format!(
-                "controller.nominal_inertia: the spectral radius of I − M⁻¹M̂ is {:.3} ≥ 1 at {} (t = {} s): the TD-DOB is unstable there (λ_max of M⁻¹M̂ = {:.3} ≥ 2)",
+                "controller.nominal_inertia: the spectral radius of I − M⁻¹M̂ is {:.3} ≥ 1 at {} (t = {} s): a TD-DOB that contracts by it (td-delayed or td-direct with Q = 1) would be unstable there; this scene's controller, with its Q filter and sensors, holds it (its modes' loops: spectral radius {loop_radius:.4} < 1)",
+                c.spectral_radius, c.at, c.time
+            ));
+        } else if c.spectral_radius >= 1.0 {
+            warnings.push(format!(
+                "controller.nominal_inertia: the spectral radius of I − M⁻¹M̂ is {:.3} ≥ 1 at {} (t = {} s): the TD-DOB is unstable there (λ_max of M⁻¹M̂ = {:.3} ≥ 2; its modes' loops: spectral radius {loop_radius:.4} ≥ 1)",
                 c.spectral_radius, c.at, c.time, c.lambda_max
             ));
         } else if c.slowest_time_constant > c.outer_loop_time_constant {

@@ -107,13 +107,6 @@ pub fn build(scene: &LoadedScene) -> Result<(Experiment, Box<dyn Plant>), Error>
     }
     events.sort_by(|a, b| a.0.total_cmp(&b.0));
     warnings.extend(empty_window_warnings(s));
-    if let (Variant::TdDirect, PlantSpec::Urdf(u)) = (s.controller.variant, &s.plant) {
-        if u.physics_dt == s.control_period {
-            warnings.push(
-                "controller.variant: `td-direct` with plant.physics_dt = control_period reads the Δv of the whole period, so it equals `td-delayed` bit for bit".to_string(),
-            );
-        }
-    }
     let velocity_limits = match plant.arm() {
         Some(arm) => arm.model.dofs().map(|j| j.velocity_limit).collect(),
         None => vec![None; joints.len()],
@@ -127,14 +120,34 @@ pub fn build(scene: &LoadedScene) -> Result<(Experiment, Box<dyn Plant>), Error>
         None => vec![true; joints.len()],
     };
     let sensors = Sensors::of(scene, &joints, &prismatic)?;
-    let accelerometer_set = sensors.acceleration.is_some()
-        || sensors.accelerometer_bias != 0.0
-        || sensors.acceleration_noise != 0.0;
+    let accelerometer_set = (0..joints.len()).any(|i| {
+        let joint = sensors.joint(i);
+        joint.acceleration.is_some()
+            || joint.accelerometer_bias != 0.0
+            || joint.acceleration_noise != 0.0
+    });
     if accelerometer_set && s.controller.variant != Variant::TdDirect {
         warnings.push(format!(
             "sensors.acceleration: only `td-direct` reads the measured q̈ (the CSV's qdd_meas); `{}` does not",
             s.controller.variant.name()
         ));
+    }
+    warnings.extend(unused_sensor_noise(&sensors, &joints));
+    if let (Variant::TdDirect, PlantSpec::Urdf(u)) = (s.controller.variant, &s.plant) {
+        // With exact q̇ and q̈ sensors the accelerometer reads the Δv/T td-delayed computes.
+        let exact = (0..joints.len()).all(|i| {
+            let j = sensors.joint(i);
+            j.velocity.is_none()
+                && j.velocity_noise == 0.0
+                && j.acceleration.is_none()
+                && j.acceleration_noise == 0.0
+                && j.accelerometer_bias == 0.0
+        });
+        if exact && u.physics_dt == s.control_period {
+            warnings.push(
+                "controller.variant: `td-direct` with plant.physics_dt = control_period and exact velocity and acceleration sensors reads the Δv of the whole period, so it equals `td-delayed` bit for bit".to_string(),
+            );
+        }
     }
     let disturbances = super::plant::disturbances(scene, &joints)?;
     let facts = match &s.plant {
@@ -231,6 +244,28 @@ fn windows_and_events(s: &Scene) -> (Vec<Window>, Vec<Event>) {
         windows.push((name.clone(), grid(*start), grid(*end)));
     }
     (windows, events)
+}
+
+/// A warning for each joint whose velocity (acceleration) sensor noise or bias is set while its
+/// q̇ (q̈) is differentiated: no sensor is there to have it.
+fn unused_sensor_noise(sensors: &Sensors, joints: &[String]) -> Vec<String> {
+    let mut warnings = Vec::new();
+    for (i, name) in joints.iter().enumerate() {
+        let joint = sensors.joint(i);
+        if joint.velocity.is_some() && joint.velocity_noise != 0.0 {
+            warnings.push(format!(
+                "sensors.velocity_noise: joint `{name}`'s q̇ is differentiated from its encoder (sensors.velocity), so its velocity noise is unused"
+            ));
+        }
+        if joint.acceleration.is_some()
+            && (joint.acceleration_noise != 0.0 || joint.accelerometer_bias != 0.0)
+        {
+            warnings.push(format!(
+                "sensors.acceleration_noise: joint `{name}`'s q̈ is differentiated from its q̇ (sensors.acceleration), so its accelerometer noise and bias are unused"
+            ));
+        }
+    }
+    warnings
 }
 
 /// A warning for each scene window that holds no sample of the run (e.g. after a shortened

@@ -22,6 +22,7 @@ mod plant;
 mod reference;
 pub mod sensors;
 mod step;
+mod twin;
 
 pub use build::build;
 pub use checks::input_files;
@@ -29,6 +30,7 @@ pub use controller::{compensation, joint_law, q_filter};
 pub use reference::reference_at;
 pub use sensors::{SensorState, Sensors};
 pub use step::{model_feedforward, run, step, RunState};
+pub use twin::NoiseTwin;
 
 /// The event when an external force first acts on the arm, a contact or a `[[wrench]]` (at
 /// the row after it).
@@ -197,7 +199,8 @@ pub struct JointRow {
     pub q: f64,
     /// The true q̇ at t.
     pub qd: f64,
-    /// The true mean acceleration over [t, t+T], produced by `tau`.
+    /// The true mean acceleration over [t, t+T], produced by the torque applied then: `tau`,
+    /// or with `sensors.actuation_delay = d` the `tau` of d rows before.
     pub qdd: f64,
     /// q, q̇ and q̈ at t as the controller saw them (encoder, differentiators, noise, latency).
     pub q_meas: f64,
@@ -206,7 +209,8 @@ pub struct JointRow {
     pub q_ref: f64,
     /// The true tracking error `q_ref − q`, wrapped to (−π, π] on a continuous joint.
     pub e: f64,
-    /// Torque applied over [t, t+T], N·m (N).
+    /// Torque the law commanded at t, within its limit, N·m (N): applied over [t, t+T], or
+    /// `sensors.actuation_delay` samples later.
     pub tau: f64,
     /// Torque the law asked for before the limit.
     pub tau_commanded: f64,

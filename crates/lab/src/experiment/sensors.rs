@@ -13,13 +13,19 @@ use tddob_sim::JointState;
 
 use super::Measurement;
 use crate::error::Error;
-use crate::scene::{DerivativeSource, DerivativeSpec, LoadedScene, PerJoint};
+use crate::scene::{DerivativeSource, DerivativeSpec, LoadedScene, PerJoint, PerJointDerivative};
 
 /// Latency bound, control samples: the analysis carries four states per sample of latency
 /// (at 10, a linear plant's pre-run analysis takes about 1 s).
 pub const MAX_MEASUREMENT_DELAY: usize = 10;
 
-/// The sensor model of a scene.
+/// Most encoder counts per revolution (per metre): a quantum of 6e-15 rad, far finer than any
+/// encoder, and q/Δ stays far from overflow.
+pub const MAX_ENCODER_COUNTS: f64 = 1e15;
+
+/// The sensor model of a scene: per joint (index i of each list; a joint past the end of a
+/// list has the default: no quantization, no noise, no bias, a velocity sensor and an
+/// accelerometer), and one bus and one noise generator for every joint.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Sensors {
     /// T, s: the sample period of every differentiator.
@@ -27,23 +33,40 @@ pub struct Sensors {
     /// Encoder quantum per joint, rad (m): 2π/N for N counts per revolution (1/N per metre on
     /// a prismatic joint); 0: q is not quantized.
     pub quantum: Vec<f64>,
-    /// Standard deviation of the noise on q, rad (m).
+    /// Standard deviation of the noise on q per joint, rad (m).
+    pub position_noise: Vec<f64>,
+    /// q̇ per joint: `None` from a velocity sensor (with `velocity_noise`, rad/s), else the
+    /// encoder differentiated.
+    pub velocity: Vec<Option<Differentiator>>,
+    pub velocity_noise: Vec<f64>,
+    /// q̈ per joint: `None` from an accelerometer (with `acceleration_noise` and
+    /// `accelerometer_bias`, rad/s²), else the measured q̇ differentiated.
+    pub acceleration: Vec<Option<Differentiator>>,
+    pub acceleration_noise: Vec<f64>,
+    pub accelerometer_bias: Vec<f64>,
+    /// Control samples between a sample and the controller seeing it (every joint).
+    pub measurement_delay: usize,
+    /// Control samples between a command and its application (every joint).
+    pub actuation_delay: usize,
+    /// Seed of the noise (one generator, drawn joint by joint).
+    pub seed: u64,
+}
+
+/// One joint's sensors, as [`Sensors::joint`] reads them.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct JointSensors {
+    /// Encoder quantum, rad (m); 0: not quantized.
+    pub quantum: f64,
+    /// σ of the noise on q, rad (m).
     pub position_noise: f64,
-    /// q̇: `None` from a velocity sensor (with `velocity_noise`, rad/s), else the encoder
-    /// differentiated.
+    /// `None`: a velocity sensor with noise σ `velocity_noise`, rad/s (m/s).
     pub velocity: Option<Differentiator>,
     pub velocity_noise: f64,
-    /// q̈: `None` from an accelerometer (with `acceleration_noise` and `accelerometer_bias`,
-    /// rad/s²), else the measured q̇ differentiated.
+    /// `None`: an accelerometer with noise σ `acceleration_noise` and a constant
+    /// `accelerometer_bias`, rad/s² (m/s²).
     pub acceleration: Option<Differentiator>,
     pub acceleration_noise: f64,
     pub accelerometer_bias: f64,
-    /// Control samples between a sample and the controller seeing it.
-    pub measurement_delay: usize,
-    /// Control samples between a command and its application.
-    pub actuation_delay: usize,
-    /// Seed of the noise.
-    pub seed: u64,
 }
 
 /// The sensors' changing part: the noise generator, the differentiators, the samples not yet
@@ -58,6 +81,34 @@ pub struct SensorState {
     differentiators: Option<Vec<[DifferentiatorState; 2]>>,
     /// Measurements taken but not yet seen, oldest first.
     latency: VecDeque<Measurement>,
+}
+
+impl JointSensors {
+    /// This joint's sample of its true state `s`, drawing from `rng` in this order: the noise
+    /// on q, then on q̇ from a velocity sensor, then on q̈ from an accelerometer (a σ of 0
+    /// draws nothing). q̇ and q̈ from differentiators are left for [`Sensors::measure`] (q̇
+    /// holds q meanwhile, q̈ 0).
+    fn read(&self, rng: &mut ChaCha8Rng, s: &JointState) -> JointSample {
+        let q = quantize(s.position, self.quantum) + draw(rng, self.position_noise);
+        let velocity = match self.velocity {
+            None => s.velocity + draw(rng, self.velocity_noise),
+            Some(_) => q,
+        };
+        let acceleration = match self.acceleration {
+            // Without a bias nothing is added: x + 0.0 would turn −0.0 into +0.0.
+            None if self.accelerometer_bias != 0.0 => {
+                s.acceleration + draw(rng, self.acceleration_noise) + self.accelerometer_bias
+            }
+            None => s.acceleration + draw(rng, self.acceleration_noise),
+            Some(_) => 0.0,
+        };
+        JointSample {
+            position: q,
+            velocity,
+            acceleration,
+            external_torque: s.external_torque,
+        }
+    }
 }
 
 fn draw(rng: &mut ChaCha8Rng, sigma: f64) -> f64 {
@@ -81,10 +132,10 @@ pub fn quantize(q: f64, quantum: f64) -> f64 {
 }
 
 /// A scene's derivative source as a differentiator (`None`: the named sensor), or an error
-/// about `field` for a source that field cannot have.
+/// about `field` (`base` or an entry of its table) for a source `base` cannot have.
 fn derivative(
     scene: &LoadedScene,
-    field: &str,
+    (base, field): (&str, &str),
     spec: DerivativeSpec,
     sensor: DerivativeSource,
 ) -> Result<Option<Differentiator>, Error> {
@@ -94,7 +145,13 @@ fn derivative(
         DerivativeSpec::Named(DerivativeSource::Difference) => Differentiator::Difference,
         DerivativeSpec::Named(other) => {
             let name = crate::scene::serde_name(&other);
-            return Err(scene.error(field, format!("`{name}` is not a source of {field}")));
+            let sensor = crate::scene::serde_name(&sensor);
+            return Err(scene.error(
+                field,
+                format!(
+                    "`{name}` is not a source of {base}: must be \"{sensor}\", \"difference\", or {{ type = \"filtered\", bandwidth = ω }}"
+                ),
+            ));
         }
         DerivativeSpec::Filtered(f) => Differentiator::Filtered {
             bandwidth: f.bandwidth,
@@ -105,48 +162,69 @@ fn derivative(
     Ok(Some(d))
 }
 
+/// Per joint, a derivative field's differentiator (`None`: the sensor, also for a joint its
+/// table leaves out).
+fn derivatives(
+    scene: &LoadedScene,
+    joints: &[String],
+    base: &str,
+    spec: &PerJointDerivative,
+    sensor: DerivativeSource,
+) -> Result<Vec<Option<Differentiator>>, Error> {
+    scene
+        .joint_values(joints, base, spec.values())?
+        .into_iter()
+        .map(|value| match value {
+            None => Ok(None),
+            Some((spec, field)) => derivative(scene, (base, &field), spec, sensor),
+        })
+        .collect()
+}
+
+/// Per joint, a numeric field's value (`default` for a joint its table leaves out); the
+/// values themselves are checked with the scene.
+fn numbers(
+    scene: &LoadedScene,
+    joints: &[String],
+    field: &str,
+    value: &PerJoint,
+    default: f64,
+) -> Result<Vec<f64>, Error> {
+    Ok(scene
+        .joint_values(joints, field, value.values())?
+        .into_iter()
+        .map(|v| v.map_or(default, |(v, _)| v))
+        .collect())
+}
+
+/// Per joint, the encoder quantum, rad (m) (`prismatic[i]`: counts per metre); 0 without an
+/// encoder. A table names the joints that have encoders; a joint left out reads its exact q.
+fn quanta(scene: &LoadedScene, joints: &[String], prismatic: &[bool]) -> Result<Vec<f64>, Error> {
+    let field = "sensors.encoder_resolution";
+    let counts = match &scene.scene.sensors.encoder_resolution {
+        None => vec![None; joints.len()],
+        Some(resolution) => scene.joint_values(joints, field, resolution.values())?,
+    };
+    counts
+        .iter()
+        .zip(prismatic)
+        .map(|(count, linear)| match count {
+            None => Ok(0.0),
+            Some((n, _)) if n.is_finite() && (1.0..=MAX_ENCODER_COUNTS).contains(n) => {
+                Ok(if *linear { 1.0 } else { std::f64::consts::TAU } / n)
+            }
+            Some((n, at)) => Err(scene.error(
+                at.clone(),
+                format!("counts must be from 1 to {MAX_ENCODER_COUNTS:e}, got {n}"),
+            )),
+        })
+        .collect()
+}
+
 impl Sensors {
     /// The sensors of a scene for `joints` (`prismatic[i]`: encoder counts are per metre).
     pub fn of(scene: &LoadedScene, joints: &[String], prismatic: &[bool]) -> Result<Self, Error> {
         let spec = &scene.scene.sensors;
-        // A table names the joints that have encoders; a joint left out reads its exact q.
-        let field = "sensors.encoder_resolution";
-        let counts: Vec<Option<(f64, String)>> = match &spec.encoder_resolution {
-            None => vec![None; joints.len()],
-            Some(PerJoint::All(n)) => joints
-                .iter()
-                .map(|_| Some((*n, field.to_string())))
-                .collect(),
-            Some(PerJoint::Each(table)) => {
-                for name in table.keys() {
-                    scene.known_joint(joints, &format!("{field}.{name}"), name)?;
-                }
-                joints
-                    .iter()
-                    .map(|j| table.get(j).map(|n| (*n, format!("{field}.{j}"))))
-                    .collect()
-            }
-        };
-        let quantum = counts
-            .iter()
-            .zip(prismatic)
-            .map(|(count, linear)| match count {
-                None => Ok(0.0),
-                Some((n, _)) if n.is_finite() && *n >= 1.0 => {
-                    Ok(if *linear { 1.0 } else { std::f64::consts::TAU } / n)
-                }
-                Some((n, at)) => Err(scene.error(
-                    at.clone(),
-                    format!("counts must be finite and >= 1, got {n}"),
-                )),
-            })
-            .collect::<Result<Vec<_>, _>>()?;
-        if !spec.accelerometer_bias.is_finite() {
-            return Err(scene.error(
-                "sensors.accelerometer_bias",
-                format!("must be finite, got {}", spec.accelerometer_bias),
-            ));
-        }
         if spec.measurement_delay > MAX_MEASUREMENT_DELAY {
             return Err(scene.error(
                 "sensors.measurement_delay",
@@ -156,29 +234,67 @@ impl Sensors {
                 ),
             ));
         }
+        let number = |field: &str, value: &PerJoint| numbers(scene, joints, field, value, 0.0);
         Ok(Sensors {
             period: scene.scene.control_period,
-            quantum,
-            position_noise: spec.position_noise,
-            velocity: derivative(
+            quantum: quanta(scene, joints, prismatic)?,
+            position_noise: number("sensors.position_noise", &spec.position_noise)?,
+            velocity: derivatives(
                 scene,
+                joints,
                 "sensors.velocity",
-                spec.velocity,
+                &spec.velocity,
                 DerivativeSource::Measured,
             )?,
-            velocity_noise: spec.velocity_noise,
-            acceleration: derivative(
+            velocity_noise: number("sensors.velocity_noise", &spec.velocity_noise)?,
+            acceleration: derivatives(
                 scene,
+                joints,
                 "sensors.acceleration",
-                spec.acceleration,
+                &spec.acceleration,
                 DerivativeSource::Accelerometer,
             )?,
-            acceleration_noise: spec.acceleration_noise,
-            accelerometer_bias: spec.accelerometer_bias,
+            acceleration_noise: number("sensors.acceleration_noise", &spec.acceleration_noise)?,
+            accelerometer_bias: number("sensors.accelerometer_bias", &spec.accelerometer_bias)?,
             measurement_delay: spec.measurement_delay,
             actuation_delay: spec.actuation_delay,
             seed: spec.seed,
         })
+    }
+
+    /// Joint `i`'s sensors (the defaults past the end of a list).
+    pub fn joint(&self, i: usize) -> JointSensors {
+        let number = |list: &[f64]| list.get(i).copied().unwrap_or(0.0);
+        JointSensors {
+            quantum: number(&self.quantum),
+            position_noise: number(&self.position_noise),
+            velocity: self.velocity.get(i).copied().flatten(),
+            velocity_noise: number(&self.velocity_noise),
+            acceleration: self.acceleration.get(i).copied().flatten(),
+            acceleration_noise: number(&self.acceleration_noise),
+            accelerometer_bias: number(&self.accelerometer_bias),
+        }
+    }
+
+    /// True when some joint differentiates q or q̇.
+    fn differentiates(&self) -> bool {
+        self.velocity
+            .iter()
+            .chain(&self.acceleration)
+            .any(Option::is_some)
+    }
+
+    /// These sensors without their white noise and quantization (differentiators, bias,
+    /// latency and actuation delay kept).
+    pub fn noise_free(&self) -> Sensors {
+        let zeros = |list: &[f64]| vec![0.0; list.len()];
+        Sensors {
+            quantum: zeros(&self.quantum),
+            position_noise: zeros(&self.position_noise),
+            velocity_noise: zeros(&self.velocity_noise),
+            acceleration_noise: zeros(&self.acceleration_noise),
+            ..self.clone()
+        }
     }
 
     /// The state before the first sample of a plant with `joints` joints: no torque in flight.
@@ -192,35 +308,15 @@ impl Sensors {
     }
 
     /// This sample's readings of the true state `truth`, as the controller sees them
-    /// (`measurement_delay` samples late; before that many samples, the first reading). Per
-    /// joint, in this order: q through the encoder plus its noise; q̇ from the velocity sensor
-    /// plus its noise, or differentiated; q̈ from the accelerometer plus its noise and bias, or
-    /// differentiated. The external torque is passed as it is, for the ideal TD-DOB only (a
-    /// sensor no real joint has).
+    /// (`measurement_delay` samples late; before that many samples, the first reading). Joint
+    /// by joint, each with its own settings, in this order: q through the encoder plus its
+    /// noise; q̇ from the velocity sensor plus its noise, or differentiated; q̈ from the
+    /// accelerometer plus its noise and bias, or differentiated. The external torque is passed
+    /// as it is, for the ideal TD-DOB only (a sensor no real joint has).
     pub fn measure(&self, state: &mut SensorState, truth: &[JointState]) -> Measurement {
         let mut joints = Vec::with_capacity(truth.len());
         for (i, s) in truth.iter().enumerate() {
-            let q = quantize(s.position, self.quantum.get(i).copied().unwrap_or(0.0))
-                + draw(&mut state.rng, self.position_noise);
-            let velocity = match self.velocity {
-                None => s.velocity + draw(&mut state.rng, self.velocity_noise),
-                Some(_) => q, // differentiated below, once every joint's q is drawn in order
-            };
-            let acceleration = match self.acceleration {
-                None if self.accelerometer_bias != 0.0 => {
-                    s.acceleration
-                        + draw(&mut state.rng, self.acceleration_noise)
-                        + self.accelerometer_bias
-                }
-                None => s.acceleration + draw(&mut state.rng, self.acceleration_noise),
-                Some(_) => 0.0,
-            };
-            joints.push(JointSample {
-                position: q,
-                velocity,
-                acceleration,
-                external_torque: s.external_torque,
-            });
+            joints.push(self.joint(i).read(&mut state.rng, s));
         }
         self.differentiate(state, &mut joints);
         let now = Measurement { joints };
@@ -235,15 +331,16 @@ impl Sensors {
 
     /// Replaces the differentiated channels of `joints` (q̇ from q, q̈ from q̇).
     fn differentiate(&self, state: &mut SensorState, joints: &mut [JointSample]) {
-        if self.velocity.is_none() && self.acceleration.is_none() {
+        if !self.differentiates() {
             return;
         }
         let states = state.differentiators.get_or_insert_with(|| {
             joints
                 .iter()
-                .map(|s| {
+                .enumerate()
+                .map(|(i, s)| {
                     // At rest at the first sample: both derivatives start at 0.
-                    let v = if self.velocity.is_some() {
+                    let v = if self.joint(i).velocity.is_some() {
                         0.0
                     } else {
                         s.velocity
@@ -255,11 +352,12 @@ impl Sensors {
                 })
                 .collect()
         });
-        for (s, [position, velocity]) in joints.iter_mut().zip(states.iter_mut()) {
-            if let Some(d) = self.velocity {
+        for (i, (s, [position, velocity])) in joints.iter_mut().zip(states.iter_mut()).enumerate() {
+            let sensors = self.joint(i);
+            if let Some(d) = sensors.velocity {
                 s.velocity = d.step(position, s.position, self.period);
             }
-            if let Some(d) = self.acceleration {
+            if let Some(d) = sensors.acceleration {
                 s.acceleration = d.step(velocity, s.velocity, self.period);
             }
         }

@@ -41,7 +41,7 @@ pub const MAX_ENTRIES: usize = 1_000;
 /// Keys whose value may be infinite: the end of something that never ends, or no limit.
 const INFINITE_OK: [&str; 3] = ["detach", "end", "torque_limit"];
 
-/// Every float in the TOML tree is finite, except `+inf` under [`INFINITE_OK`] keys; the error
+/// Every float in the TOML tree is finite, except `+inf` under the `INFINITE_OK` keys (`detach`, `end`, `torque_limit`); the error
 /// is the dotted path of the field and what is wrong.
 pub fn finite_numbers(table: &toml::Table) -> Result<(), (String, String)> {
     fn walk(value: &toml::Value, path: &str, infinite_ok: bool) -> Result<(), (String, String)> {
@@ -343,14 +343,36 @@ fn urdf(scene: &LoadedScene, spec: &UrdfSpec, samples: f64) -> Result<(), Error>
     Ok(())
 }
 
+/// Largest sensor noise σ and accelerometer bias magnitude (rad, rad/s, rad/s²; m, m/s, m/s²):
+/// past it a reading overflows the arithmetic long before it means anything.
+pub const MAX_SENSOR_NOISE: f64 = 1e6;
+
 fn sensors(scene: &LoadedScene) -> Result<(), Error> {
     let sensors = &scene.scene.sensors;
+    let bounded = |field: &str, v: f64| {
+        if v.abs() > MAX_SENSOR_NOISE {
+            return Err(scene.error(
+                field,
+                format!("{v:e} is past the bound of {MAX_SENSOR_NOISE:e} this tool holds"),
+            ));
+        }
+        Ok(())
+    };
     for (key, value) in [
-        ("position_noise", sensors.position_noise),
-        ("velocity_noise", sensors.velocity_noise),
-        ("acceleration_noise", sensors.acceleration_noise),
+        ("position_noise", &sensors.position_noise),
+        ("velocity_noise", &sensors.velocity_noise),
+        ("acceleration_noise", &sensors.acceleration_noise),
     ] {
-        non_negative(scene, &format!("sensors.{key}"), value)?;
+        for (field, sigma) in entries(&format!("sensors.{key}"), value) {
+            non_negative(scene, &field, sigma)?;
+            bounded(&field, sigma)?;
+        }
+    }
+    for (field, bias) in entries("sensors.accelerometer_bias", &sensors.accelerometer_bias) {
+        if !bias.is_finite() {
+            return Err(scene.error(field, format!("must be finite, got {bias}")));
+        }
+        bounded(&field, bias)?;
     }
     if sensors.actuation_delay > MAX_ACTUATION_DELAY {
         return Err(scene.error(
@@ -405,19 +427,22 @@ fn each(field: &str, value: &PerJoint) -> Vec<(String, f64)> {
     }
 }
 
-/// A bandwidth (rad/s) that the control period can represent: `ω·T` at most π.
-fn below_nyquist(scene: &LoadedScene, field: &str, omega: f64, what: &str) -> Result<(), Error> {
-    let t = scene.scene.control_period;
-    if omega * t > MAX_BANDWIDTH_PERIOD {
-        return Err(scene.error(
-            field,
-            format!(
-                "{omega:e} rad/s is past the Nyquist frequency π/T = {:.4e} rad/s of the control period ({t} s): {what}",
-                MAX_BANDWIDTH_PERIOD / t
-            ),
+/// A bandwidth `omega` (rad/s) that the control period `period` (s) can represent: `ω·T` at
+/// most π; else what is wrong, for the caller to name the field.
+pub fn within_nyquist(omega: f64, period: f64) -> Result<(), String> {
+    if omega * period > MAX_BANDWIDTH_PERIOD {
+        return Err(format!(
+            "{omega:e} rad/s is past the Nyquist frequency π/T = {:.4e} rad/s of the control period ({period} s)",
+            MAX_BANDWIDTH_PERIOD / period
         ));
     }
     Ok(())
+}
+
+/// [`within_nyquist`] for the scene's `field`, with `what` the consequence.
+fn below_nyquist(scene: &LoadedScene, field: &str, omega: f64, what: &str) -> Result<(), Error> {
+    within_nyquist(omega, scene.scene.control_period)
+        .map_err(|message| scene.error(field, format!("{message}: {what}")))
 }
 
 fn controller(scene: &LoadedScene) -> Result<(), Error> {

@@ -197,6 +197,15 @@ fn apply_override(table: &mut toml::Table, assignment: &str) -> Result<(), Strin
         .ok()
         .and_then(|mut t| t.remove("v"))
         .unwrap_or_else(|| toml::Value::String(raw.to_string()));
+    let digits = raw.trim().trim_start_matches(['+', '-']);
+    let overflows = digits.len() >= 19 && !digits.starts_with('0');
+    if value.is_str() && overflows && digits.bytes().all(|b| b.is_ascii_digit()) {
+        // An integer TOML cannot hold would otherwise reach the field as a string.
+        return Err(format!(
+            "{} is out of the range of a TOML integer (64-bit signed)",
+            raw.trim()
+        ));
+    }
     let parts: Vec<&str> = key.trim().split('.').collect();
     if parts.iter().any(|p| p.is_empty()) {
         return Err(format!("`{key}` is not a dotted key"));

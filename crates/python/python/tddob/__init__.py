@@ -10,8 +10,13 @@ The Rust lab and runner of the ``tddob`` CLI, with numpy in and out:
   sample per call, for a plant simulated elsewhere (MuJoCo, hardware, ...).
 
 Long calls release the GIL and stop at the next sample on Ctrl-C (``KeyboardInterrupt``).
-Errors carry the CLI's one-line messages: ``SceneError`` (a ``ValueError``) for bad input,
-``DivergedError`` (with the partial trajectory attached) when the simulation leaves its bounds.
+The interrupt is process-wide: Ctrl-C during a call on the main thread also stops the
+``run``, ``compare`` and ``sweep`` calls other threads have in progress then (each raises
+``KeyboardInterrupt``). ``Experiment.step()`` holds the GIL for its one period.
+Errors carry the CLI's one-line messages, its flags named as the keyword arguments:
+``SceneError`` (a ``ValueError``) for bad input, ``DivergedError`` (with the partial
+trajectory attached) when the simulation leaves its bounds. A bad argument (``samples=-1``,
+``joints=0``) is a ``ValueError`` naming it (``samples: must be >= 0, got -1``).
 """
 
 from __future__ import annotations
@@ -105,7 +110,12 @@ class Run:
     Attributes:
         trajectory: ``{column: numpy float64 array}``, the columns of ``trajectory.csv`` in
             its order (``t``, ``q.<joint>``, ``qd.<joint>``, ...), one value per control sample.
-        metrics: the content of ``metrics.json`` as plain Python objects.
+        metrics: the content of ``metrics.json`` as plain Python objects. With
+            ``[metrics] sensor_noise = true`` in the scene every window
+            (``metrics["joints"][joint]["windows"][window]``) holds ``sensor_noise``:
+            ``{"torque_rms", "error_rms"}``, what the sensor noise caused, measured against a
+            noise-free twin of the run; ``metrics["prediction"]["noise"][joint]`` is what the
+            analysis predicts for them.
         warnings: what the build, the analysis and the outputs warned about.
         out: the output folder written, or None.
     """
@@ -164,7 +174,8 @@ def run(
         recording: also write the Rerun recording (needs ``out``).
 
     Raises:
-        SceneError: the scene, an override or a file it names is wrong (the CLI's message).
+        SceneError: the scene, an override or a file it names is wrong (the CLI's message;
+            an override is named ``set "K=V"``).
         DivergedError: the simulation left its bounds; ``e.trajectory`` and ``e.metrics`` hold
             the run up to then (and with ``out`` the folder is written as by the CLI).
         KeyboardInterrupt: Ctrl-C, at the next control sample.

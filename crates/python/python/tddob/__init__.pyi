@@ -17,7 +17,9 @@ FloatArray = npt.NDArray[np.float64]
 Trajectory = Dict[str, FloatArray]
 
 class SceneError(ValueError):
-    """A scene, an override or a file it names is wrong; the CLI's one-line message."""
+    """A scene, an override or a file it names is wrong, or an argument of ``run``,
+    ``compare``, ``sweep``, ``analyze`` or ``inspect`` (``samples=-1``); the CLI's one-line
+    message, its flags named as the keyword arguments (``set "K=V"``, not ``--set K=V``)."""
 
 class DivergedError(RuntimeError):
     """The simulation left its bounds."""
@@ -41,7 +43,12 @@ class Run:
 
     #: ``t``, ``q.<joint>``, ``qd.<joint>``, ... in the CSV's column order, float64.
     trajectory: Trajectory
-    #: The content of ``metrics.json``.
+    #: The content of ``metrics.json``: ``metrics["joints"][joint]["windows"][window]`` holds
+    #: ``start``, ``end``, ``samples``, ``rms_error``, ``max_abs_error`` and, when the scene
+    #: sets ``[metrics] sensor_noise = true`` (a noise-free twin stepped beside the run),
+    #: ``sensor_noise``: ``{"torque_rms", "error_rms"}`` (None where the twin does not cover
+    #: the window); ``metrics["prediction"]["noise"][joint]`` the same two as the analysis
+    #: predicts them (noisy sensors only).
     metrics: Dict[str, Any]
     warnings: List[str]
     #: The output folder written, or None.
@@ -88,10 +95,15 @@ def sweep(
     out: Optional[PathLike] = None,
     shard: Optional[Tuple[int, int]] = None,
 ) -> List[Dict[str, Any]]:
-    """The scene over a grid of overrides on ``jobs`` threads; ``summary.json``'s runs."""
+    """The scene over a grid of overrides on ``jobs`` (>= 1, default: the cores) threads;
+    ``summary.json``'s runs, their ``metrics`` flattened (with the twin, e.g.
+    ``joints.y.windows.settled.sensor_noise.torque_rms`` and ``prediction.noise.y.torque_rms``).
+    ``shard=(i, n)``, ``0 <= i < n``: only the runs ``i, i + n, ...``. A bad ``jobs`` or
+    ``shard`` is ``SceneError`` naming it."""
 
 def analyze(scene: PathLike, set: Overrides = None, samples: int = 20) -> Dict[str, Any]:
-    """The analysis of a scene as ``tddob analyze --json`` prints it."""
+    """The analysis of a scene as ``tddob analyze --json`` prints it; ``samples``: 0 to 1000
+    configurations (``SceneError`` naming it otherwise)."""
 
 def inspect(
     urdf: PathLike,
@@ -117,11 +129,13 @@ class Experiment:
     def step(self) -> Dict[str, Any]:
         """One period; the row: ``t``, per-signal arrays over the joints (``q``, ``qd``,
         ``qdd``, ``q_ref``, ``e``, ``tau``, ``d_hat``, ``d_lumped``, ``tau_ext``,
-        ``tau_ext_hat``, ``tau_commanded``, ``saturated``), ``events``, ``divergence``."""
+        ``tau_ext_hat``, ``tau_commanded``, ``saturated``), ``events``, ``divergence``.
+        Holds the GIL for that one period (use ``run(n)`` to step long with it released)."""
     def run(self, n: Optional[int] = None) -> Trajectory:
-        """``n`` periods (or all that are left) with the GIL released; their rows."""
+        """``n`` (>= 0) periods, or all that are left, with the GIL released; their rows."""
     def metrics(self) -> Dict[str, Any]:
-        """The metrics of the rows stepped so far."""
+        """The metrics of the rows stepped so far (as ``Run.metrics``; stepped to the end,
+        ``tddob.run``'s, bit for bit, ``sensor_noise`` included)."""
     @property
     def trajectory(self) -> Trajectory: ...
     @property
@@ -166,7 +180,10 @@ class Controller:
         switch_on_ramp: float = 0.0,
         joints: Optional[Union[int, Sequence[str]]] = None,
         wraps_position: Optional[Union[bool, Sequence[bool]]] = None,
-    ) -> None: ...
+    ) -> None:
+        """``joints``: 1 to 256, or their names. A Tustin ``q_filter`` must keep its
+        ``bandwidth`` within the Nyquist rate π/``period``, as a scene's must. Bad values are
+        ``ValueError`` naming the keyword."""
     @staticmethod
     def from_scene(scene: PathLike, set: Overrides = None) -> "Controller":
         """The scene's controller, its model torque (pd-gravity, computed-torque), estimator

@@ -5,9 +5,13 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use crate::error::Error;
-use crate::figures::{self, Figure, Map, Series, SeriesLabelPosition};
+use crate::figures::{self, Figure, Series, SeriesLabelPosition};
 use crate::metrics::Metrics;
-use crate::sweep::Summary;
+
+mod sweep;
+
+pub use sweep::Relation;
+use sweep::{sweep_figure, SweepFigure};
 
 /// What to draw.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -18,6 +22,8 @@ pub struct PlotOptions {
     pub window: Option<(f64, f64)>,
     /// Output file (`.svg` or `.png`); `None`: `DIR/plot.svg` and `DIR/plot.png`.
     pub out: Option<PathBuf>,
+    /// A sweep's metric against another instead of its default figure.
+    pub relation: Option<Relation>,
 }
 
 /// A `trajectory.csv` in memory: column name → values.
@@ -164,19 +170,22 @@ fn panel(title: String, y_label: &str, series: Vec<Series>, markers: &[(f64, Str
         y_label: y_label.into(),
         log_x: false,
         log_y: false,
-        legend: freest_corner(&series),
+        legend: freest_corner(&series, false, false),
         series,
         markers: markers.to_vec(),
+        notes: Vec::new(),
     }
 }
 
-/// The corner whose box (the outer 40 % × 40 % of the plot) holds the fewest curve points: the
-/// legend goes there, so it hides as little as it can.
-fn freest_corner(series: &[Series]) -> SeriesLabelPosition {
+/// The corner whose box (the outer 40 % × 40 % of the plot, in log10 on a log axis) holds the
+/// fewest curve points: the legend goes there, so it hides as little as it can.
+fn freest_corner(series: &[Series], log_x: bool, log_y: bool) -> SeriesLabelPosition {
+    let axis = |v: f64, log: bool| if log { v.log10() } else { v };
     let points = || {
         series
             .iter()
             .flat_map(|s| s.x.iter().zip(&s.y))
+            .map(|(x, y)| (axis(*x, log_x), axis(*y, log_y)))
             .filter(|(x, y)| x.is_finite() && y.is_finite())
     };
     let (x0, x1, y0, y1) = points().fold(
@@ -186,7 +195,7 @@ fn freest_corner(series: &[Series]) -> SeriesLabelPosition {
             f64::INFINITY,
             f64::NEG_INFINITY,
         ),
-        |(a, b, c, d), (x, y)| (a.min(*x), b.max(*x), c.min(*y), d.max(*y)),
+        |(a, b, c, d), (x, y)| (a.min(x), b.max(x), c.min(y), d.max(y)),
     );
     if !(x1 > x0 && y1 > y0) {
         return SeriesLabelPosition::UpperRight;
@@ -194,8 +203,8 @@ fn freest_corner(series: &[Series]) -> SeriesLabelPosition {
     let count = |right: bool, upper: bool| {
         points()
             .filter(|(x, y)| {
-                let fx = (*x - x0) / (x1 - x0);
-                let fy = (*y - y0) / (y1 - y0);
+                let fx = (x - x0) / (x1 - x0);
+                let fy = (y - y0) / (y1 - y0);
                 (if right { fx > 0.6 } else { fx < 0.4 })
                     && (if upper { fy > 0.6 } else { fy < 0.4 })
             })
@@ -347,126 +356,6 @@ fn compare_panels(dir: &Path, options: &PlotOptions) -> Result<Vec<Figure>, Erro
     Ok(panels)
 }
 
-/// True when the positive values of an axis grow geometrically (a log axis suits them).
-fn geometric(values: &[f64]) -> bool {
-    values.len() >= 3
-        && values.iter().all(|v| *v > 0.0)
-        && values.iter().copied().fold(f64::NEG_INFINITY, f64::max)
-            / values.iter().copied().fold(f64::INFINITY, f64::min)
-            >= 20.0
-}
-
-enum SweepFigure {
-    Line(Figure),
-    Map(Map),
-}
-
-/// A sweep: one axis → the worst joint's max|e| and RMS e against the parameter, diverged runs
-/// marked; two axes → a map of RMS e with the diverged cells crossed.
-fn sweep_figure(dir: &Path) -> Result<SweepFigure, Error> {
-    let path = dir.join(crate::output::SUMMARY_JSON);
-    let summary: Summary = crate::sweep::read_summary(&path)?;
-    if summary.runs.is_empty() {
-        return Err(Error::io(&path, "holds no runs: there is nothing to draw"));
-    }
-    let grid = &summary.sweep.grid;
-    let scene = summary
-        .sweep
-        .scene
-        .file_stem()
-        .map_or_else(String::new, |s| s.to_string_lossy().into_owned());
-    let number = |s: &str| s.parse::<f64>().ok();
-    match grid.as_slice() {
-        [(key, values)] => {
-            let xs: Vec<f64> = values.iter().filter_map(|v| number(v)).collect();
-            if xs.len() != values.len() {
-                return Err(Error::Usage(format!(
-                    "{}: the axis {key} is not numeric; plot draws numeric axes",
-                    path.display()
-                )));
-            }
-            let mut runs: Vec<_> = summary.runs.iter().collect();
-            runs.sort_by(|a, b| {
-                let x = |r: &&crate::sweep::SweepRow| {
-                    r.values.get(key).and_then(|v| number(v)).unwrap_or(0.0)
-                };
-                x(a).total_cmp(&x(b))
-            });
-            let x_of = |r: &crate::sweep::SweepRow| r.values.get(key).and_then(|v| number(v));
-            let stable: Vec<_> = runs.iter().filter(|r| !r.diverged).collect();
-            let line = |label: &str, f: fn(&crate::sweep::SweepRow) -> Option<f64>, colour| {
-                let (x, y): (Vec<f64>, Vec<f64>) = stable
-                    .iter()
-                    .filter_map(|r| Some((x_of(r)?, f(r)?)))
-                    .unzip();
-                Series::line(label, x, y, colour)
-            };
-            let top = stable
-                .iter()
-                .filter_map(|r| r.max_abs_error)
-                .fold(f64::MIN_POSITIVE, f64::max);
-            let diverged: Vec<f64> = runs
-                .iter()
-                .filter(|r| r.diverged)
-                .filter_map(|r| x_of(r))
-                .collect();
-            let mut series = vec![
-                line("max |e| (worst joint)", |r| r.max_abs_error, 3),
-                line("RMS e (worst joint)", |r| r.rms_error, 0),
-            ];
-            if !diverged.is_empty() {
-                series.push(Series {
-                    label: "diverged".into(),
-                    y: vec![top; diverged.len()],
-                    x: diverged,
-                    dashed: false,
-                    colour: 7,
-                    points: true,
-                });
-            }
-            Ok(SweepFigure::Line(Figure {
-                title: format!("{scene}: tracking error against {key}"),
-                x_label: key.clone(),
-                y_label: format!("error, {POSITION}"),
-                log_x: geometric(&xs),
-                log_y: true,
-                series,
-                legend: SeriesLabelPosition::UpperLeft,
-                markers: Vec::new(),
-            }))
-        }
-        [(kx, vx), (ky, vy)] => {
-            let cell = |x: &str, y: &str| {
-                summary
-                    .runs
-                    .iter()
-                    .find(|r| {
-                        r.values.get(kx).map(String::as_str) == Some(x)
-                            && r.values.get(ky).map(String::as_str) == Some(y)
-                    })
-                    .and_then(|r| (!r.diverged).then_some(r.rms_error).flatten())
-            };
-            Ok(SweepFigure::Map(Map {
-                title: format!("{scene}: RMS e (× diverged)"),
-                x_label: kx.clone(),
-                y_label: ky.clone(),
-                x: vx.clone(),
-                y: vy.clone(),
-                values: vx
-                    .iter()
-                    .map(|x| vy.iter().map(|y| cell(x, y)).collect())
-                    .collect(),
-                value_label: "RMS e (worst joint)".into(),
-            }))
-        }
-        _ => Err(Error::Usage(format!(
-            "{}: plot draws sweeps over one or two axes, this one has {}",
-            path.display(),
-            grid.len()
-        ))),
-    }
-}
-
 /// Draws the figure of `dir` (a run, comparison or sweep folder); returns the files written.
 pub fn plot(dir: &Path, options: &PlotOptions) -> Result<Vec<PathBuf>, Error> {
     if let Some((a, b)) = options.window {
@@ -491,8 +380,15 @@ pub fn plot(dir: &Path, options: &PlotOptions) -> Result<Vec<PathBuf>, Error> {
         }
         Ok(())
     };
-    if dir.join(crate::output::SUMMARY_JSON).is_file() {
-        match sweep_figure(dir)? {
+    let sweep = dir.join(crate::output::SUMMARY_JSON).exists();
+    if sweep && (!options.joints.is_empty() || options.window.is_some()) {
+        return Err(Error::Usage(format!(
+            "--joints/--window: {} is a sweep folder; they choose what to draw of a run or a comparison",
+            dir.display()
+        )));
+    }
+    if sweep {
+        match sweep_figure(dir, options.relation.as_ref())? {
             SweepFigure::Line(f) => draw(std::slice::from_ref(&f))?,
             SweepFigure::Map(m) => {
                 for t in &targets {
@@ -500,6 +396,11 @@ pub fn plot(dir: &Path, options: &PlotOptions) -> Result<Vec<PathBuf>, Error> {
                 }
             }
         }
+    } else if options.relation.is_some() {
+        return Err(Error::Usage(format!(
+            "--x/--y: {} is not a sweep folder (no summary.json); they plot a sweep's metrics",
+            dir.display()
+        )));
     } else if dir.join(crate::output::TRAJECTORY).is_file() {
         draw(&run_panels(dir, options)?)?;
     } else if !controllers(dir).is_empty() {

@@ -1,0 +1,256 @@
+//! The grid of a sweep: its axes as `--grid key=v1,v2,...` gives them, the checks made
+//! before anything runs, `--shard i/n`, and the decoding of a run index into its grid values.
+
+use crate::error::Error;
+
+/// Most runs in one sweep grid (the product of its axes' lengths), checked before anything
+/// is allocated or run: every run writes a folder.
+pub const MAX_RUNS: usize = 100_000;
+
+/// One axis of the grid: a dotted key and its values (as `--set` reads them).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Axis {
+    pub key: String,
+    pub values: Vec<String>,
+}
+
+/// Splits `v1,v2,...` at the commas outside brackets, braces and quotes, so that a value may
+/// be an array or an inline table: `{type="low-pass", order=1, bandwidth=10},{type="identity"}`.
+fn split_values(text: &str) -> Result<Vec<String>, String> {
+    let mut values = Vec::new();
+    let mut current = String::new();
+    let mut depth: Vec<char> = Vec::new();
+    let mut quote: Option<char> = None;
+    let mut escaped = false;
+    for c in text.chars() {
+        if let Some(q) = quote {
+            if escaped {
+                escaped = false;
+            } else if c == '\\' && q == '"' {
+                escaped = true;
+            } else if c == q {
+                quote = None;
+            }
+            current.push(c);
+            continue;
+        }
+        match c {
+            '"' | '\'' => quote = Some(c),
+            '[' => depth.push(']'),
+            '{' => depth.push('}'),
+            ']' | '}' => {
+                let open = depth.pop();
+                if open != Some(c) {
+                    return Err(format!("an unmatched `{c}`"));
+                }
+            }
+            ',' if depth.is_empty() => {
+                values.push(std::mem::take(&mut current));
+                continue;
+            }
+            _ => {}
+        }
+        current.push(c);
+    }
+    if quote.is_some() {
+        return Err("an unclosed quote".into());
+    }
+    if let Some(c) = depth.last() {
+        return Err(format!("a `{c}` is missing"));
+    }
+    values.push(current);
+    Ok(values
+        .into_iter()
+        .map(|v| v.trim().to_string())
+        .filter(|v| !v.is_empty())
+        .collect())
+}
+
+/// Parses `key=v1,v2,...`; a value may be an inline table or array (its commas do not split).
+pub fn parse_axis(text: &str) -> Result<Axis, Error> {
+    let (key, values) = text
+        .split_once('=')
+        .ok_or_else(|| Error::Usage(format!("--grid {text}: expected key=v1,v2,...")))?;
+    let values = split_values(values)
+        .map_err(|why| Error::Usage(format!("--grid {text}: the values have {why}")))?;
+    if key.trim().is_empty() || values.is_empty() {
+        return Err(Error::Usage(format!(
+            "--grid {text}: needs a key and at least one value"
+        )));
+    }
+    Ok(Axis {
+        key: key.trim().to_string(),
+        values,
+    })
+}
+
+/// The number of runs of `grid`, when it is at most [`MAX_RUNS`].
+pub(super) fn runs_of(grid: &[(String, Vec<String>)]) -> Result<usize, String> {
+    let mut product: usize = 1;
+    for (_, values) in grid {
+        product = product
+            .checked_mul(values.len())
+            .filter(|p| *p <= MAX_RUNS)
+            .ok_or_else(|| {
+                let sizes: Vec<String> = grid.iter().map(|(_, v)| v.len().to_string()).collect();
+                format!(
+                    "the grid has {} runs, more than the limit of {MAX_RUNS}",
+                    sizes.join(" × ")
+                )
+            })?;
+    }
+    Ok(product)
+}
+
+/// Checks a grid before anything runs: at least one axis, each key once, and at most
+/// [`MAX_RUNS`] runs. Returns the number of runs.
+pub fn check_grid(grid: &[Axis]) -> Result<usize, Error> {
+    if grid.is_empty() {
+        return Err(Error::Usage(
+            "--grid: give at least one key=v1,v2,... axis".into(),
+        ));
+    }
+    for (i, axis) in grid.iter().enumerate() {
+        if grid[..i].iter().any(|a| a.key == axis.key) {
+            return Err(Error::Usage(format!(
+                "--grid {}: the key is given twice; put every value in one --grid",
+                axis.key
+            )));
+        }
+    }
+    let pairs: Vec<(String, Vec<String>)> = grid
+        .iter()
+        .map(|a| (a.key.clone(), a.values.clone()))
+        .collect();
+    runs_of(&pairs).map_err(|m| Error::Usage(format!("--grid: {m}")))
+}
+
+/// Parses `i/n` with `0 <= i < n <= MAX_RUNS`.
+pub fn parse_shard(text: &str) -> Result<(usize, usize), Error> {
+    let bad = || {
+        Error::Usage(format!(
+            "--shard {text}: expected i/n with 0 <= i < n <= {MAX_RUNS}, e.g. 0/4"
+        ))
+    };
+    let (i, n) = text.split_once('/').ok_or_else(bad)?;
+    let (i, n): (usize, usize) = (
+        i.trim().parse().map_err(|_| bad())?,
+        n.trim().parse().map_err(|_| bad())?,
+    );
+    if n == 0 || i >= n || n > MAX_RUNS {
+        return Err(bad());
+    }
+    Ok((i, n))
+}
+
+/// The grid values of run `index` (first axis slowest), `None` past the grid.
+pub fn point(grid: &[(String, Vec<String>)], index: usize) -> Option<Vec<(String, String)>> {
+    let mut rest = index;
+    let mut out = Vec::with_capacity(grid.len());
+    for (key, values) in grid.iter().rev() {
+        if values.is_empty() {
+            return None;
+        }
+        out.push((key.clone(), values[rest % values.len()].clone()));
+        rest /= values.len();
+    }
+    out.reverse();
+    (rest == 0).then_some(out)
+}
+
+/// Every combination of the axes, first axis slowest: `(run index, [(key, value)])`. The
+/// grid must have been checked ([`check_grid`]).
+pub fn combinations(grid: &[Axis]) -> Vec<(usize, Vec<(String, String)>)> {
+    let pairs: Vec<(String, Vec<String>)> = grid
+        .iter()
+        .map(|a| (a.key.clone(), a.values.clone()))
+        .collect();
+    let runs = runs_of(&pairs).unwrap_or(0);
+    (0..runs)
+        .filter_map(|i| point(&pairs, i).map(|p| (i, p)))
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn grid_is_the_cartesian_product_first_axis_slowest() {
+        let grid = [parse_axis("a=1,2").unwrap(), parse_axis("b=x,y,z").unwrap()];
+        let runs = combinations(&grid);
+        assert_eq!(runs.len(), 6);
+        assert_eq!(
+            runs[4].1,
+            vec![
+                ("a".to_string(), "2".to_string()),
+                ("b".to_string(), "y".to_string())
+            ]
+        );
+    }
+
+    #[test]
+    fn shards_are_checked() {
+        assert_eq!(parse_shard("1/4").unwrap(), (1, 4));
+        assert!(parse_shard("3/2").is_err());
+        assert!(parse_shard("0/0").is_err());
+        assert!(parse_shard("0/18446744073709551615").is_err());
+        assert!(parse_shard("x").is_err());
+        assert!(parse_axis("a=").is_err());
+    }
+
+    #[test]
+    fn grid_values_split_only_at_top_level_commas() {
+        let axis = parse_axis(
+            "controller.q_filter={type=\"low-pass\", order=1, bandwidth=10},{type=\"identity\"}",
+        )
+        .unwrap();
+        assert_eq!(
+            axis.values,
+            [
+                "{type=\"low-pass\", order=1, bandwidth=10}",
+                "{type=\"identity\"}"
+            ]
+        );
+        assert_eq!(
+            parse_axis("plant.gravity=[0,0,-9.81],[0,0,-1.62]")
+                .unwrap()
+                .values,
+            ["[0,0,-9.81]", "[0,0,-1.62]"]
+        );
+        assert_eq!(
+            parse_axis("name=\"a,b\",c").unwrap().values,
+            ["\"a,b\"", "c"]
+        );
+        assert!(parse_axis("a={x=1").is_err());
+        assert!(parse_axis("a=\"open").is_err());
+    }
+
+    #[test]
+    fn a_huge_grid_is_refused_before_it_is_allocated() {
+        let axis = |k: &str| Axis {
+            key: k.into(),
+            values: (0..1000).map(|v| v.to_string()).collect(),
+        };
+        let e = check_grid(&[axis("a"), axis("b"), axis("c")]).unwrap_err();
+        assert!(e.to_string().contains("limit of 100000"), "{e}");
+        assert_eq!(check_grid(&[axis("a"), axis("b")]).ok(), None);
+        assert_eq!(check_grid(&[axis("a")]).ok(), Some(1000));
+    }
+
+    #[test]
+    fn a_point_is_decoded_first_axis_slowest() {
+        let grid = vec![
+            ("a".to_string(), vec!["1".to_string(), "2".to_string()]),
+            ("b".to_string(), vec!["x".into(), "y".into(), "z".into()]),
+        ];
+        assert_eq!(
+            point(&grid, 4).unwrap(),
+            [
+                ("a".to_string(), "2".to_string()),
+                ("b".to_string(), "y".to_string())
+            ]
+        );
+        assert!(point(&grid, 6).is_none());
+    }
+}

@@ -1,0 +1,270 @@
+//! `tddob sweep` and `tddob merge`: a scene over a grid of overrides, in parallel, one summary
+//! row per run; `--shard i/n` runs a deterministic slice so a job array can split a sweep.
+//!
+//! The grid and `--shard` are in `grid.rs`, `summary.json` and `summary.csv` in `summary.rs`,
+//! the joining of shards in `merge.rs`; running the runs and reporting on them are here.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use indicatif::ProgressBar;
+use rayon::prelude::*;
+
+use crate::check::flatten;
+use crate::error::Error;
+use crate::recording::Viewer;
+use crate::{run_scene_metrics, RunOptions};
+
+mod grid;
+mod merge;
+mod summary;
+
+pub use grid::{check_grid, combinations, parse_axis, parse_shard, point, Axis, MAX_RUNS};
+pub use merge::merge;
+use summary::publish;
+pub use summary::{read_summary, write_summary, Summary, SweepHeader, SweepRow, MAX_SUMMARY_BYTES};
+
+/// Options of a sweep.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SweepOptions {
+    pub scene: PathBuf,
+    pub grid: Vec<Axis>,
+    /// Fixed overrides applied to every run.
+    pub overrides: Vec<String>,
+    pub jobs: usize,
+    pub shard: Option<(usize, usize)>,
+    pub out: PathBuf,
+}
+
+fn run_one(
+    options: &SweepOptions,
+    dir: &Path,
+    run: usize,
+    values: &[(String, String)],
+) -> Result<SweepRow, Error> {
+    let mut overrides = options.overrides.clone();
+    overrides.extend(values.iter().map(|(k, v)| format!("{k}={v}")));
+    let run_options = RunOptions {
+        overrides,
+        out: dir.join(format!("run{run:05}")),
+        recording: false,
+        viewer: Viewer::None,
+    };
+    let metrics = run_scene_metrics(&options.scene, &run_options)?;
+    Ok(SweepRow {
+        run,
+        values: values.iter().cloned().collect(),
+        diverged: metrics.diverged,
+        max_abs_error: (!metrics.diverged)
+            .then(|| metrics.worst_joint("all", |w| w.max_abs_error))
+            .flatten(),
+        rms_error: (!metrics.diverged)
+            .then(|| metrics.worst_joint("all", |w| w.rms_error))
+            .flatten(),
+        metrics: flatten(&metrics),
+    })
+}
+
+/// Every input file of the sweep with its SHA-256, and every grid point checked before the
+/// first run: each combination's scene is read and checked, and the plant is built for the
+/// fixed overrides and for each value of each axis (the input files are those builds').
+fn check_points(
+    options: &SweepOptions,
+    text: &str,
+    runs: &[(usize, Vec<(String, String)>)],
+) -> Result<BTreeMap<String, String>, Error> {
+    let with = |values: &[(String, String)]| {
+        let mut overrides = options.overrides.clone();
+        overrides.extend(values.iter().map(|(k, v)| format!("{k}={v}")));
+        overrides
+    };
+    let first: Vec<(String, String)> = options
+        .grid
+        .iter()
+        .map(|a| (a.key.clone(), a.values[0].clone()))
+        .collect();
+    // A bad value names the grid point it is in.
+    let at = |values: &[(String, String)], e: Error| match e {
+        Error::Scene {
+            file,
+            field,
+            message,
+        } => {
+            let point: Vec<String> = values.iter().map(|(k, v)| format!("{k}={v}")).collect();
+            Error::Scene {
+                file,
+                field,
+                message: format!("{message} (in the grid point {})", point.join(", ")),
+            }
+        }
+        e => e,
+    };
+    let mut files = std::collections::BTreeSet::new();
+    let mut build = |values: &[(String, String)]| -> Result<(), Error> {
+        let loaded =
+            crate::scene::parse(&options.scene, text, &with(values)).map_err(|e| at(values, e))?;
+        let (_, plant) = crate::experiment::build(&loaded).map_err(|e| at(values, e))?;
+        files.extend(tddob_lab::experiment::input_files(&loaded, plant.as_ref()));
+        Ok(())
+    };
+    build(&first)?;
+    for (k, axis) in options.grid.iter().enumerate() {
+        for value in axis.values.iter().skip(1) {
+            let mut values = first.clone();
+            values[k].1 = value.clone();
+            build(&values)?;
+        }
+    }
+    for (_, values) in runs {
+        if crate::experiment::INTERRUPT.load(std::sync::atomic::Ordering::Relaxed) {
+            return Err(Error::InterruptedEarly {
+                scene: options.scene.clone(),
+            });
+        }
+        crate::scene::parse(&options.scene, text, &with(values)).map_err(|e| at(values, e))?;
+    }
+    let mut inputs = BTreeMap::new();
+    for file in files {
+        let bytes = read_input(&file)?;
+        inputs.insert(file.display().to_string(), crate::scene::hash_bytes(&bytes));
+    }
+    Ok(inputs)
+}
+
+/// The bytes of an input file (bounded as the loaders bound it).
+fn read_input(file: &Path) -> Result<Vec<u8>, Error> {
+    use std::io::Read;
+    if let Some(why) = crate::scene::not_a_file(file) {
+        return Err(Error::io(file, why));
+    }
+    let limit: u64 = 1 << 30;
+    let mut bytes = Vec::new();
+    std::fs::File::open(file)
+        .and_then(|f| f.take(limit + 1).read_to_end(&mut bytes))
+        .map_err(|e| Error::io(file, format!("cannot read input: {e}")))?;
+    if bytes.len() as u64 > limit {
+        return Err(Error::io(file, "larger than the limit of 1 GiB"));
+    }
+    Ok(bytes)
+}
+
+/// The hash of a sweep: the scene text and overrides, and the contents of its input files
+/// (sorted by digest, so paths do not count).
+fn sweep_hash(text: &str, overrides: &[String], inputs: &BTreeMap<String, String>) -> String {
+    let mut digests: Vec<&str> = inputs.values().map(String::as_str).collect();
+    digests.sort_unstable();
+    let mut all = crate::scene::hash(text, overrides);
+    for d in digests {
+        all.push('\n');
+        all.push_str(d);
+    }
+    crate::scene::hash_bytes(all.as_bytes())
+}
+
+/// Runs the sweep (or its shard) and writes `summary.json` and `summary.csv` into `out` (a
+/// staged folder: an older sweep there is replaced whole, never mixed with this one). Every
+/// grid point is checked before the first run. Ctrl-C stops starting runs; the summary of
+/// those that finished is written, marked interrupted.
+pub fn run(options: &SweepOptions) -> Result<Vec<SweepRow>, Error> {
+    check_grid(&options.grid)?;
+    if let Some((i, n)) = options.shard {
+        if n == 0 || i >= n || n > MAX_RUNS {
+            return Err(Error::Usage(format!(
+                "--shard {i}/{n}: expected i/n with 0 <= i < n <= {MAX_RUNS}"
+            )));
+        }
+    }
+    let text = crate::scene::read_file(&options.scene, crate::scene::MAX_SCENE_BYTES)
+        .map_err(|e| Error::io(&options.scene, format!("cannot read scene: {e}")))?;
+    let mut runs = combinations(&options.grid);
+    if let Some((i, n)) = options.shard {
+        runs.retain(|(index, _)| index % n == i);
+    }
+    let inputs = check_points(options, &text, &runs)?;
+    let mut header = SweepHeader {
+        scene: options.scene.clone(),
+        scene_hash: sweep_hash(&text, &options.overrides, &inputs),
+        inputs,
+        tool_version: env!("CARGO_PKG_VERSION").to_string(),
+        overrides: options.overrides.clone(),
+        grid: options
+            .grid
+            .iter()
+            .map(|a| (a.key.clone(), a.values.clone()))
+            .collect(),
+        shard: options.shard,
+        interrupted: false,
+    };
+    let staged = crate::output::Staged::new(&options.out)?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(options.jobs.clamp(1, crate::max_jobs()))
+        .build()
+        .map_err(|e| Error::Usage(format!("-j: {e}")))?;
+    // indicatif draws to stderr only when it is a terminal.
+    let progress = ProgressBar::new(runs.len() as u64);
+    let results: Vec<Result<SweepRow, Error>> = pool.install(|| {
+        runs.par_iter()
+            .map(|(run, values)| {
+                if crate::experiment::INTERRUPT.load(std::sync::atomic::Ordering::Relaxed) {
+                    return Err(Error::Interrupted {
+                        scene: options.scene.clone(),
+                        time: 0.0,
+                    });
+                }
+                let row = run_one(options, staged.path(), *run, values);
+                progress.inc(1);
+                row
+            })
+            .collect()
+    });
+    progress.finish_and_clear();
+    let mut rows = Vec::new();
+    let mut interrupt = None;
+    for result in results {
+        match result {
+            Ok(row) => rows.push(row),
+            Err(e @ Error::Interrupted { .. }) => interrupt = Some(e),
+            Err(e) => return Err(staged.unstage(e)),
+        }
+    }
+    header.interrupted = interrupt.is_some();
+    let total = runs.len();
+    publish(staged, header, &rows)?;
+    match interrupt {
+        Some(Error::Interrupted { scene, .. }) => Err(Error::InterruptedSweep {
+            scene,
+            finished: rows.len(),
+            runs: total,
+        }),
+        Some(e) => Err(e),
+        None => Ok(rows),
+    }
+}
+
+/// The best and worst runs by the worst joint's max|e| (diverged runs are worst).
+pub fn report(rows: &[SweepRow]) -> String {
+    let describe = |r: &SweepRow| {
+        let values: Vec<String> = r.values.iter().map(|(k, v)| format!("{k}={v}")).collect();
+        match (r.max_abs_error, r.rms_error) {
+            (Some(max), Some(rms)) => format!(
+                "run {} ({}): max|e| {max:.3e}, RMS e {rms:.3e}",
+                r.run,
+                values.join(", ")
+            ),
+            _ => format!("run {} ({}): diverged", r.run, values.join(", ")),
+        }
+    };
+    let key = |r: &SweepRow| r.max_abs_error.unwrap_or(f64::INFINITY);
+    let best = rows.iter().min_by(|a, b| key(a).total_cmp(&key(b)));
+    let worst = rows.iter().max_by(|a, b| key(a).total_cmp(&key(b)));
+    let diverged = rows.iter().filter(|r| r.diverged).count();
+    match (best, worst) {
+        (Some(b), Some(w)) => format!(
+            "{} runs, {diverged} diverged\nbest:  {}\nworst: {}\n",
+            rows.len(),
+            describe(b),
+            describe(w)
+        ),
+        _ => "no runs\n".into(),
+    }
+}
