@@ -27,8 +27,8 @@ use nalgebra::{Complex, DMatrix};
 use tddob_control::{JointLaw, ParamError};
 
 use crate::single::{
-    live_states, stationary_covariance, Integrator, Probed, SensorChain, SensorNoise,
-    ACCELERATION_NOISE, HELD, NOISE, POSITION, VELOCITY, VELOCITY_NOISE,
+    live_states, poles, radius, stationary_covariance, Integrator, Probed, SensorChain,
+    SensorNoise, ACCELERATION_NOISE, HELD, NOISE, POSITION, VELOCITY, VELOCITY_NOISE,
 };
 use crate::LinearPlant;
 
@@ -178,24 +178,12 @@ impl CoupledLoop {
     /// Eigenvalues of Φ (the loop's poles in z); NaN when the Schur iteration does not
     /// converge, which the radius then reports as unstable.
     pub fn eigenvalues(&self) -> Vec<Complex<f64>> {
-        match nalgebra::linalg::Schur::try_new(self.phi.clone(), 1e-15, 10_000) {
-            Some(schur) => schur.complex_eigenvalues().iter().copied().collect(),
-            None => vec![Complex::new(f64::NAN, 0.0)],
-        }
+        poles(&self.phi)
     }
 
     /// The largest |z| of the poles: < 1 for a stable loop.
     pub fn spectral_radius(&self) -> f64 {
-        self.eigenvalues()
-            .iter()
-            .map(|z| z.norm())
-            .fold(0.0, |a: f64, b| {
-                if b.is_nan() || a.is_nan() {
-                    f64::NAN
-                } else {
-                    a.max(b)
-                }
-            })
+        radius(&self.eigenvalues())
     }
 
     /// Per joint, the stationary RMS of the commanded torque (N·m or N) and of the tracking

@@ -187,24 +187,14 @@ impl ClosedLoop {
         })
     }
 
-    /// Eigenvalues of Φ (the loop's poles in z); NaN when the Schur iteration does not
-    /// converge, which the radius then reports as unstable.
+    /// Eigenvalues of Φ (the loop's poles in z); see [`poles`].
     pub fn eigenvalues(&self) -> Vec<Complex<f64>> {
-        match nalgebra::linalg::Schur::try_new(self.phi.clone(), 1e-15, 10_000) {
-            Some(schur) => schur.complex_eigenvalues().iter().copied().collect(),
-            None => vec![Complex::new(f64::NAN, 0.0)],
-        }
+        poles(&self.phi)
     }
 
     /// The largest |z| of the poles: < 1 for a stable loop.
     pub fn spectral_radius(&self) -> f64 {
-        self.eigenvalues()
-            .iter()
-            .map(|z| z.norm())
-            .fold(
-                0.0,
-                |a: f64, b| if b.is_nan() { f64::NAN } else { a.max(b) },
-            )
+        radius(&self.eigenvalues())
     }
 
     /// The pole of largest modulus (the slowest or the most unstable mode).
@@ -282,6 +272,26 @@ pub(crate) struct Probed {
     /// One period of the plant, `x ↦ a_d x + b_d τ`.
     pub a_d: Matrix2<f64>,
     pub b_d: Vector2<f64>,
+}
+
+/// Eigenvalues of a loop's Φ (its poles in z); NaN when the Schur iteration does not
+/// converge, which [`radius`] then reports as unstable.
+pub(crate) fn poles(phi: &DMatrix<f64>) -> Vec<Complex<f64>> {
+    match nalgebra::linalg::Schur::try_new(phi.clone(), 1e-15, 10_000) {
+        Some(schur) => schur.complex_eigenvalues().iter().copied().collect(),
+        None => vec![Complex::new(f64::NAN, 0.0)],
+    }
+}
+
+/// The largest |z| of `poles`; NaN when any is NaN.
+pub(crate) fn radius(poles: &[Complex<f64>]) -> f64 {
+    poles.iter().map(|z| z.norm()).fold(0.0, |a: f64, b| {
+        if a.is_nan() || b.is_nan() {
+            f64::NAN
+        } else {
+            a.max(b)
+        }
+    })
 }
 
 impl Probed {
