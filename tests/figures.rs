@@ -460,3 +460,43 @@ fn a_map_of_a_sweep_whose_every_run_diverged_is_drawn_all_crossed() {
     .to_string();
     assert!(e.starts_with("--joints/--window:"), "{e}");
 }
+
+#[test]
+fn a_run_of_huge_values_plots_on_bounded_axes() {
+    // A 1e300 N disturbance: every column spans hundreds of decades; the pixel arithmetic once
+    // overflowed (a panic).
+    let dir = scratch("huge-values");
+    run(
+        "scenes/paper/plant2-damped.toml",
+        &[
+            "disturbance.0.value=-1e300",
+            "controller.switch_on_time=0",
+            "duration=1",
+            "metrics.windows={}",
+        ],
+        &dir,
+    );
+    plot(&dir, &PlotOptions::default()).expect("plot");
+    check_pair(&dir.join("plot"), (960, 900));
+}
+
+#[test]
+fn a_figure_written_into_a_run_folder_leaves_it_tddobs() {
+    // It is listed in the folder's marker: a later run there replaces the folder as before
+    // (it once refused, naming the figure as a file tddob did not write).
+    let dir = scratch("figure-in-run");
+    let overrides = ["duration=0.5", "metrics.windows={}"];
+    run("scenes/paper/plant2-damped.toml", &overrides, &dir);
+    let figure = dir.join("errors.svg");
+    plot(
+        &dir,
+        &PlotOptions {
+            out: Some(figure.clone()),
+            ..PlotOptions::default()
+        },
+    )
+    .expect("plot");
+    assert!(figure.is_file());
+    run("scenes/paper/plant2-damped.toml", &overrides, &dir);
+    assert!(dir.join("trajectory.csv").is_file());
+}

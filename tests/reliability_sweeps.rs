@@ -183,6 +183,16 @@ fn merge_out_onto_a_shard_is_refused_and_the_shard_is_kept() {
     refused(&merge(&s0, &[&s0, &s1]), &["merge --out", "shard"]);
     // A folder that holds a shard is refused too.
     refused(&merge(&dir, &[&s0, &s1]), &["merge --out", "shard"]);
+    // ... and a folder inside a shard (its run folder was once replaced).
+    let run0 = std::fs::read(s0.join("run00000/trajectory.csv")).unwrap();
+    refused(
+        &merge(&s0.join("run00000"), &[&s0, &s1]),
+        &["merge --out", "inside the shard"],
+    );
+    assert_eq!(
+        std::fs::read(s0.join("run00000/trajectory.csv")).unwrap(),
+        run0
+    );
     assert_eq!(std::fs::read(s0.join("summary.json")).unwrap(), before);
     assert!(s0.join("run00000").is_dir() && s0.join("run00002").is_dir());
 }

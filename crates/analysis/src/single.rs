@@ -187,7 +187,8 @@ impl ClosedLoop {
         })
     }
 
-    /// Eigenvalues of Φ (the loop's poles in z); see [`poles`].
+    /// Eigenvalues of Φ (the loop's poles in z); NaN when the Schur iteration does not
+    /// converge, which the radius then reports as unstable.
     pub fn eigenvalues(&self) -> Vec<Complex<f64>> {
         poles(&self.phi)
     }

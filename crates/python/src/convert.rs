@@ -9,8 +9,26 @@ use pyo3::IntoPyObjectExt;
 use tddob_lab::signals::csv_signals;
 use tddob_lab::{Error, Row, RowSink};
 
+/// Deepest nesting of lists and tables a value given to tddob may have: far past any scene
+/// value, and far short of what would overflow the stack converting it.
+pub const MAX_NESTING: usize = 64;
+
+fn too_deep() -> PyErr {
+    PyValueError::new_err(format!(
+        "a value nested deeper than {MAX_NESTING} lists or tables is no scene value"
+    ))
+}
+
 /// A Python value as the TOML text of a `--set key=value` right-hand side.
 fn toml_text(value: &Bound<'_, PyAny>, nested: bool) -> PyResult<String> {
+    toml_at(value, nested, 0)
+}
+
+/// [`toml_text`] at nesting `depth`.
+fn toml_at(value: &Bound<'_, PyAny>, nested: bool, depth: usize) -> PyResult<String> {
+    if depth > MAX_NESTING {
+        return Err(too_deep());
+    }
     if let Ok(s) = value.cast::<PyString>() {
         let s = s.to_cow()?.into_owned();
         // A bare string at the top is what the CLI gets (`controller.variant=pd`); inside an
@@ -39,7 +57,7 @@ fn toml_text(value: &Bound<'_, PyAny>, nested: bool) -> PyResult<String> {
     }
     // numpy arrays and scalars as the Python values they hold.
     if value.hasattr("tolist")? && !value.is_instance_of::<PyList>() {
-        return toml_text(&value.call_method0("tolist")?, nested);
+        return toml_at(&value.call_method0("tolist")?, nested, depth);
     }
     if let Ok(m) = value.cast::<PyMapping>() {
         let mut parts = Vec::new();
@@ -48,14 +66,16 @@ fn toml_text(value: &Bound<'_, PyAny>, nested: bool) -> PyResult<String> {
             parts.push(format!(
                 "{} = {}",
                 serde_json::to_string(&k).expect("a string serialises"),
-                toml_text(&v, true)?
+                toml_at(&v, true, depth + 1)?
             ));
         }
         return Ok(format!("{{ {} }}", parts.join(", ")));
     }
     if value.is_instance_of::<PyList>() || value.is_instance_of::<PyTuple>() {
-        let parts: PyResult<Vec<String>> =
-            value.try_iter()?.map(|v| toml_text(&v?, true)).collect();
+        let parts: PyResult<Vec<String>> = value
+            .try_iter()?
+            .map(|v| toml_at(&v?, true, depth + 1))
+            .collect();
         return Ok(format!("[{}]", parts?.join(", ")));
     }
     // numpy scalars and anything else with a float value.
@@ -219,6 +239,15 @@ fn numbers(value: &Bound<'_, PyAny>, n: usize, name: &str) -> PyResult<Vec<f64>>
                 a.ndim()
             )));
         }
+        // Real numbers only: a complex array would lose its imaginary part, an object array
+        // of None would turn into NaN.
+        let kind: String = value.getattr("dtype")?.getattr("kind")?.extract()?;
+        if !matches!(kind.as_str(), "f" | "i" | "u" | "b") {
+            return Err(PyTypeError::new_err(format!(
+                "{name}: expected an array of real numbers, got dtype {}",
+                value.getattr("dtype")?.str()?
+            )));
+        }
         value
             .call_method1("astype", ("float64",))?
             .extract::<Vec<f64>>()?
@@ -282,9 +311,18 @@ impl RowSink for Trajectory {
     }
 }
 
-/// Plain Python objects (dict, list, str, bool, int, float, None) as a JSON value.
+/// Plain Python objects (dict, list, str, bool, int, float, None) as a JSON value, nested at
+/// most [`MAX_NESTING`] deep.
 pub fn py_to_json(value: &Bound<'_, PyAny>) -> PyResult<serde_json::Value> {
+    json_at(value, 0)
+}
+
+/// [`py_to_json`] at nesting `depth`.
+fn json_at(value: &Bound<'_, PyAny>, depth: usize) -> PyResult<serde_json::Value> {
     use serde_json::Value;
+    if depth > MAX_NESTING {
+        return Err(too_deep());
+    }
     if value.is_none() {
         return Ok(Value::Null);
     }
@@ -303,12 +341,13 @@ pub fn py_to_json(value: &Bound<'_, PyAny>) -> PyResult<serde_json::Value> {
         let mut map = serde_json::Map::new();
         for item in m.items()?.iter() {
             let (k, v): (String, Bound<'_, PyAny>) = item.extract()?;
-            map.insert(k, py_to_json(&v)?);
+            map.insert(k, json_at(&v, depth + 1)?);
         }
         return Ok(Value::Object(map));
     }
     if value.is_instance_of::<PyList>() || value.is_instance_of::<PyTuple>() {
-        let items: PyResult<Vec<Value>> = value.try_iter()?.map(|v| py_to_json(&v?)).collect();
+        let items: PyResult<Vec<Value>> =
+            value.try_iter()?.map(|v| json_at(&v?, depth + 1)).collect();
         return Ok(Value::Array(items?));
     }
     let v: f64 = value.extract().map_err(|_| {

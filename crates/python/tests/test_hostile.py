@@ -117,3 +117,37 @@ def test_a_bad_shard_is_a_value_error_naming_it(shard):
     assert isinstance(info.value, tddob.SceneError)
     assert str(info.value) == f"shard={shard!r}: expected (i, n) with 0 <= i < n <= 100000, e.g. (0, 4)"
     assert len(sweep_with(shard=(0, 1))) == 1
+
+
+def _nested(depth):
+    x = []
+    for _ in range(depth):
+        x = [x]
+    return x
+
+
+@pytest.mark.parametrize("depth", [65, 20000])
+def test_a_deeply_nested_value_is_an_error_not_a_crash(depth):
+    # 20000 nested lists once overflowed the stack converting them (the interpreter died).
+    deep = _nested(depth)
+    calls = [
+        lambda: tddob.run(PAPER, set={"description": deep}),
+        lambda: tddob.analyze(PAPER, set={"description": deep}),
+        lambda: tddob.Experiment(PAPER, set={"description": deep}),
+        lambda: tddob.sweep(PAPER, grid={"controller.kp": [deep]}),
+        lambda: tddob.Controller("td-delayed", kp=1.0, kd=1.0, nominal_inertia=1.0,
+                                 period=0.001, q_filter={"type": deep}),
+    ]
+    for call in calls:
+        with pytest.raises(ValueError, match="nested deeper than 64"):
+            call()
+    # 64 deep is a value (here a wrong one for `description`, refused as such).
+    with pytest.raises(tddob.SceneError, match="description"):
+        tddob.run(PAPER, set={"description": _nested(60)})
+
+
+def test_an_array_of_complex_or_objects_is_refused_by_name():
+    c = tddob.Controller("td-delayed", kp=100.0, kd=20.0, nominal_inertia=1.0, period=0.001)
+    for bad, dtype in [(np.array([0.1 + 1j]), "complex"), (np.array([None], dtype=object), "object")]:
+        with pytest.raises(TypeError, match=f"^q: expected an array of real numbers, got dtype {dtype}"):
+            c.step(q=bad, qd=[0.0], qdd=[0.0], q_ref=[0.0])

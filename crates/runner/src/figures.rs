@@ -209,6 +209,9 @@ where
                         .zip(s.y.iter().copied())
                         .filter(|(a, b)| a.is_finite() && b.is_finite())
                         .filter(|(a, b)| (!figure.log_x || *a > 0.0) && (!figure.log_y || *b > 0.0))
+                        // Past the axis (it is bounded, see `range`) a point sits on its edge:
+                        // plotters' pixel arithmetic overflows far out.
+                        .map(|(a, b)| (a.clamp(x.0, x.1), b.clamp(y.0, y.1)))
                         .collect();
                 let style = colour.stroke_width(2);
                 // A series without a label stays out of the legend.
@@ -251,7 +254,11 @@ where
                     }
                 }
             }
+            let shown = |v: f64, (lo, hi): (f64, f64)| (lo..=hi).contains(&v);
             for (k, (at, label)) in figure.markers.iter().enumerate() {
+                if !shown(*at, x) {
+                    continue;
+                }
                 let colour = RGBColor(90, 90, 90);
                 let drawn = chart
                     .draw_series(DashedLineSeries::new(
@@ -274,6 +281,9 @@ where
                 }
             }
             for (at_x, at_y, text) in &figure.notes {
+                if !(shown(*at_x, x) && shown(*at_y, y)) {
+                    continue;
+                }
                 chart
                     .draw_series(std::iter::once(Text::new(
                         text.clone(),

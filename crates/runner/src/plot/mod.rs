@@ -1,7 +1,6 @@
 //! `tddob plot DIR`: static figures of a run, a comparison or a sweep folder, drawn from the
 //! files the runs wrote (`trajectory.csv`, `metrics.json`, `summary.json`).
 
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use crate::error::Error;
@@ -9,9 +8,11 @@ use crate::figures::{self, Figure, Series, SeriesLabelPosition};
 use crate::metrics::Metrics;
 
 mod sweep;
+mod trajectory;
 
 pub use sweep::Relation;
 use sweep::{sweep_figure, SweepFigure};
+use trajectory::{read_trajectory, Trajectory};
 
 /// What to draw.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -26,110 +27,9 @@ pub struct PlotOptions {
     pub relation: Option<Relation>,
 }
 
-/// A `trajectory.csv` in memory: column name → values.
-struct Trajectory {
-    t: Vec<f64>,
-    columns: BTreeMap<String, Vec<f64>>,
-    joints: Vec<String>,
-}
-
-fn read_trajectory(path: &Path) -> Result<Trajectory, Error> {
-    if let Some(why) = crate::scene::not_a_file(path) {
-        return Err(Error::io(path, why));
-    }
-    let mut reader = csv::Reader::from_path(path).map_err(|e| Error::io(path, e))?;
-    let header: Vec<String> = reader
-        .headers()
-        .map_err(|e| Error::io(path, e))?
-        .iter()
-        .map(str::to_string)
-        .collect();
-    let mut values: Vec<Vec<f64>> = vec![Vec::new(); header.len()];
-    for (line, record) in reader.records().enumerate() {
-        let record = record.map_err(|e| Error::io(path, e))?;
-        for (k, field) in record.iter().enumerate().take(header.len()) {
-            let v: f64 = field.parse().map_err(|_| {
-                Error::io(
-                    path,
-                    format!(
-                        "row {}: `{field}` in column {} is not a number",
-                        line + 2,
-                        header[k]
-                    ),
-                )
-            })?;
-            values[k].push(v);
-        }
-    }
-    if header.first().map(String::as_str) != Some("t") {
-        return Err(Error::io(
-            path,
-            "not a tddob trajectory (first column is not t)",
-        ));
-    }
-    let joints = header
-        .iter()
-        .filter_map(|h| h.strip_prefix("q.").map(str::to_string))
-        .collect();
-    let mut columns: BTreeMap<String, Vec<f64>> = header.into_iter().zip(values).collect();
-    let t = columns.remove("t").unwrap_or_default();
-    if t.is_empty() {
-        return Err(Error::io(
-            path,
-            "holds no rows (a header only): there is nothing to draw",
-        ));
-    }
-    Ok(Trajectory { t, columns, joints })
-}
-
 fn read_metrics(dir: &Path) -> Option<Metrics> {
     let text = crate::scene::read_file(&dir.join(crate::output::METRICS), 64 << 20).ok()?;
     serde_json::from_str(&text).ok()
-}
-
-/// An error unless some sample of `trajectory` lies in `window`.
-fn window_has_samples(
-    trajectory: &Trajectory,
-    window: Option<(f64, f64)>,
-    file: &Path,
-) -> Result<(), Error> {
-    let Some((a, b)) = window else {
-        return Ok(());
-    };
-    if trajectory.t.iter().any(|t| *t >= a && *t <= b) {
-        return Ok(());
-    }
-    let (first, last) = (trajectory.t[0], trajectory.t[trajectory.t.len() - 1]);
-    Err(Error::Usage(format!(
-        "--window {a},{b}: holds no sample of {} (t = {first} … {last} s): the figure would be empty",
-        file.display()
-    )))
-}
-
-impl Trajectory {
-    /// (t, column) inside the window.
-    fn series(&self, column: &str, window: Option<(f64, f64)>) -> (Vec<f64>, Vec<f64>) {
-        let Some(values) = self.columns.get(column) else {
-            return (Vec::new(), Vec::new());
-        };
-        self.t
-            .iter()
-            .zip(values)
-            .filter(|(t, _)| window.is_none_or(|(a, b)| **t >= a && **t <= b))
-            .map(|(t, v)| (*t, *v))
-            .unzip()
-    }
-
-    /// The tracking error column `e.<joint>` (wrapped on a continuous joint, as the metrics
-    /// and the recording have it).
-    fn error(&self, joint: &str, window: Option<(f64, f64)>) -> (Vec<f64>, Vec<f64>) {
-        self.series(&format!("e.{joint}"), window)
-    }
-
-    fn rms_error(&self, joint: &str) -> f64 {
-        let (_, e) = self.error(joint, None);
-        (e.iter().map(|v| v * v).sum::<f64>() / e.len().max(1) as f64).sqrt()
-    }
 }
 
 /// The joints asked for (each must exist), or the default choice.
@@ -221,13 +121,18 @@ fn freest_corner(series: &[Series], log_x: bool, log_y: bool) -> SeriesLabelPosi
     .map_or(SeriesLabelPosition::UpperRight, |(corner, _)| corner)
 }
 
+/// Most event lines a panel draws (a run's first ones): past a few hundred they are a grey
+/// band, and each costs the figure memory.
+const MAX_MARKERS: usize = 200;
+
 fn markers(metrics: Option<&Metrics>, window: Option<(f64, f64)>) -> Vec<(f64, String)> {
     metrics
         .map(|m| {
             m.events
                 .iter()
                 .filter(|e| window.is_none_or(|(a, b)| e.time >= a && e.time <= b))
-                .map(|e| (e.time, e.text.clone()))
+                .take(MAX_MARKERS)
+                .map(|e| (e.time, e.text.chars().take(80).collect()))
                 .collect()
         })
         .unwrap_or_default()
@@ -236,8 +141,7 @@ fn markers(metrics: Option<&Metrics>, window: Option<(f64, f64)>) -> Vec<(f64, S
 /// A run: per joint, r and y, the error e, and d̂ against d and τ_ext (the paper's figures).
 fn run_panels(dir: &Path, options: &PlotOptions) -> Result<Vec<Figure>, Error> {
     let file = dir.join(crate::output::TRAJECTORY);
-    let trajectory = read_trajectory(&file)?;
-    window_has_samples(&trajectory, options.window, &file)?;
+    let trajectory = read_trajectory(&file, options.window)?;
     let metrics = read_metrics(dir);
     let name = metrics
         .as_ref()
@@ -299,8 +203,7 @@ fn compare_panels(dir: &Path, options: &PlotOptions) -> Result<Vec<Figure>, Erro
     let mut trajectories = Vec::new();
     for (name, path) in &runs {
         let file = path.join(crate::output::TRAJECTORY);
-        let trajectory = read_trajectory(&file)?;
-        window_has_samples(&trajectory, w, &file)?;
+        let trajectory = read_trajectory(&file, w)?;
         trajectories.push((name.clone(), trajectory));
     }
     let Some((_, first)) = trajectories.first() else {
@@ -411,8 +314,20 @@ pub fn plot(dir: &Path, options: &PlotOptions) -> Result<Vec<PathBuf>, Error> {
             dir.display()
         )));
     }
-    if options.out.is_none() {
-        crate::output::register(dir, &defaults)?;
+    // A figure written into a tddob output folder is listed in its marker, so that a later
+    // run there may replace it (`register` leaves any other folder alone).
+    match &options.out {
+        None => crate::output::register(dir, &defaults)?,
+        Some(path) => {
+            if let (Some(parent), Some(name)) = (path.parent(), path.file_name()) {
+                let parent = if parent.as_os_str().is_empty() {
+                    Path::new(".")
+                } else {
+                    parent
+                };
+                crate::output::register(parent, &[&name.to_string_lossy()])?;
+            }
+        }
     }
     Ok(targets)
 }
@@ -438,7 +353,10 @@ pub fn paper_figure(out: &Path, rows: &[crate::paper::PaperRow]) -> Result<Vec<P
                 diverged.push(row.variant.label);
                 continue;
             }
-            let trajectory = read_trajectory(&dir.join(crate::output::TRAJECTORY))?;
+            let trajectory = read_trajectory(
+                &dir.join(crate::output::TRAJECTORY),
+                Some((PAPER_FROM, f64::INFINITY)),
+            )?;
             let joint = trajectory.joints.first().cloned().unwrap_or_default();
             let (t, e) = trajectory.error(&joint, Some((PAPER_FROM, f64::INFINITY)));
             series.push(Series::line(

@@ -311,14 +311,16 @@ fn default_figure(summary: &Summary, scene: &str, path: &Path) -> Result<SweepFi
             }))
         }
         [(kx, vx), (ky, vy)] => {
+            // Each run by its cell, the first of a cell kept: one lookup per cell.
+            let mut cells: std::collections::HashMap<(&str, &str), &SweepRow> = Default::default();
+            for r in &summary.runs {
+                if let (Some(x), Some(y)) = (r.values.get(kx), r.values.get(ky)) {
+                    cells.entry((x.as_str(), y.as_str())).or_insert(r);
+                }
+            }
             let cell = |x: &str, y: &str| {
-                summary
-                    .runs
-                    .iter()
-                    .find(|r| {
-                        r.values.get(kx).map(String::as_str) == Some(x)
-                            && r.values.get(ky).map(String::as_str) == Some(y)
-                    })
+                cells
+                    .get(&(x, y))
                     .and_then(|r| (!r.diverged).then_some(r.rms_error).flatten())
             };
             Ok(SweepFigure::Map(Map {

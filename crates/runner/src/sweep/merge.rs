@@ -74,9 +74,9 @@ pub fn merge(shards: &[PathBuf], out: &Path) -> Result<Vec<SweepRow>, Error> {
     let target = real(out);
     for dir in shards {
         let shard = real(dir);
-        if shard == target || shard.starts_with(&target) {
+        if shard.starts_with(&target) || target.starts_with(&shard) {
             return Err(Error::Usage(format!(
-                "merge --out {}: is (or holds) the shard {}; merging would replace it: choose another --out",
+                "merge --out {}: is, holds or lies inside the shard {}; merging would replace (part of) it: choose another --out",
                 out.display(),
                 dir.display()
             )));

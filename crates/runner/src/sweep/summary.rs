@@ -114,7 +114,17 @@ pub fn read_summary(path: &Path) -> Result<Summary, Error> {
             ));
         }
     }
-    super::grid::runs_of(grid).map_err(|m| Error::io(path, format!("not a sweep summary: {m}")))?;
+    let runs = super::grid::runs_of(grid)
+        .map_err(|m| Error::io(path, format!("not a sweep summary: {m}")))?;
+    if summary.runs.len() > runs {
+        return Err(Error::io(
+            path,
+            format!(
+                "not a sweep summary: it holds {} runs, more than its grid's {runs}",
+                summary.runs.len()
+            ),
+        ));
+    }
     Ok(summary)
 }
 

@@ -1,0 +1,259 @@
+//! A run's `trajectory.csv` as `tddob plot` draws it: the rows inside the window, at most
+//! [`MAX_POINTS`] per column. A longer run is read in buckets of consecutive rows, each kept as
+//! its column's smallest and largest value (in the order they came), so a figure keeps every
+//! extreme and its memory stays bounded whatever the length of the run.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use crate::error::Error;
+
+/// Most points per column: four per pixel column of a figure.
+pub const MAX_POINTS: usize = 4000;
+
+/// A `trajectory.csv` in memory: column name → values (decimated as the module says).
+pub(super) struct Trajectory {
+    pub t: Vec<f64>,
+    pub columns: BTreeMap<String, Vec<f64>>,
+    pub joints: Vec<String>,
+}
+
+/// The header, after checking the file is a tddob trajectory.
+fn header(path: &Path) -> Result<(csv::Reader<std::fs::File>, Vec<String>), Error> {
+    if let Some(why) = crate::scene::not_a_file(path) {
+        return Err(Error::io(path, why));
+    }
+    let mut reader = csv::Reader::from_path(path).map_err(|e| Error::io(path, e))?;
+    let header: Vec<String> = reader
+        .headers()
+        .map_err(|e| Error::io(path, e))?
+        .iter()
+        .map(str::to_string)
+        .collect();
+    if header.first().map(String::as_str) != Some("t") {
+        return Err(Error::io(
+            path,
+            "not a tddob trajectory (first column is not t)",
+        ));
+    }
+    Ok((reader, header))
+}
+
+/// Every row's values, in order, each row checked to be numbers.
+fn rows<'a>(
+    reader: &'a mut csv::Reader<std::fs::File>,
+    header: &'a [String],
+    path: &'a Path,
+) -> impl Iterator<Item = Result<Vec<f64>, Error>> + 'a {
+    reader.records().enumerate().map(move |(line, record)| {
+        let record = record.map_err(|e| Error::io(path, e))?;
+        record
+            .iter()
+            .enumerate()
+            .take(header.len())
+            .map(|(k, field)| {
+                field.parse().map_err(|_| {
+                    Error::io(
+                        path,
+                        format!(
+                            "row {}: `{field}` in column {} is not a number",
+                            line + 2,
+                            header[k]
+                        ),
+                    )
+                })
+            })
+            .collect()
+    })
+}
+
+fn inside(t: f64, window: Option<(f64, f64)>) -> bool {
+    window.is_none_or(|(a, b)| t >= a && t <= b)
+}
+
+/// One bucket of rows being read: per column the first and last row's t, and the smallest and
+/// largest value with which came first.
+struct Bucket {
+    t: [f64; 2],
+    /// Per column (after t): (min, max, min came first).
+    values: Vec<(f64, f64, bool)>,
+}
+
+impl Bucket {
+    fn new(row: &[f64]) -> Self {
+        Bucket {
+            t: [row[0], row[0]],
+            values: row[1..].iter().map(|v| (*v, *v, true)).collect(),
+        }
+    }
+
+    fn add(&mut self, row: &[f64]) {
+        self.t[1] = row[0];
+        for ((lo, hi, min_first), v) in self.values.iter_mut().zip(&row[1..]) {
+            if *v < *lo {
+                *lo = *v;
+                *min_first = false;
+            }
+            if *v > *hi {
+                *hi = *v;
+                *min_first = true;
+            }
+        }
+    }
+
+    /// The bucket as two points per column.
+    fn flush(&self, t: &mut Vec<f64>, columns: &mut [Vec<f64>]) {
+        t.extend(self.t);
+        for (column, (lo, hi, min_first)) in columns.iter_mut().zip(&self.values) {
+            column.extend(if *min_first { [*lo, *hi] } else { [*hi, *lo] });
+        }
+    }
+}
+
+/// The rows of `path` inside `window` (all rows without one), at most [`MAX_POINTS`] per
+/// column: read twice, once to count them and once to keep them.
+pub(super) fn read_trajectory(
+    path: &Path,
+    window: Option<(f64, f64)>,
+) -> Result<Trajectory, Error> {
+    let (mut reader, names) = header(path)?;
+    let (mut count, mut first, mut last) = (0usize, None, f64::NAN);
+    for row in rows(&mut reader, &names, path) {
+        let row = row?;
+        let t = row.first().copied().unwrap_or(f64::NAN);
+        first = first.or(Some(t));
+        last = t;
+        count += usize::from(inside(t, window));
+    }
+    let Some(first) = first else {
+        return Err(Error::io(
+            path,
+            "holds no rows (a header only): there is nothing to draw",
+        ));
+    };
+    if count == 0 {
+        let (a, b) = window.unwrap_or_default();
+        return Err(Error::Usage(format!(
+            "--window {a},{b}: holds no sample of {} (t = {first} … {last} s): the figure would be empty",
+            path.display()
+        )));
+    }
+    let per_bucket = count.div_ceil(MAX_POINTS / 2).max(1);
+    let (mut reader, names) = header(path)?;
+    let mut t = Vec::new();
+    let mut columns = vec![Vec::new(); names.len().saturating_sub(1)];
+    let mut bucket: Option<(Bucket, usize)> = None;
+    for row in rows(&mut reader, &names, path) {
+        let row = row?;
+        if row.len() != names.len() || !inside(row[0], window) {
+            continue;
+        }
+        if per_bucket == 1 {
+            t.push(row[0]);
+            for (column, v) in columns.iter_mut().zip(&row[1..]) {
+                column.push(*v);
+            }
+            continue;
+        }
+        match &mut bucket {
+            Some((b, n)) if *n < per_bucket => {
+                b.add(&row);
+                *n += 1;
+            }
+            _ => {
+                if let Some((b, _)) = &bucket {
+                    b.flush(&mut t, &mut columns);
+                }
+                bucket = Some((Bucket::new(&row), 1));
+            }
+        }
+    }
+    if let Some((b, _)) = &bucket {
+        b.flush(&mut t, &mut columns);
+    }
+    let joints = names
+        .iter()
+        .filter_map(|h| h.strip_prefix("q.").map(str::to_string))
+        .collect();
+    let columns = names.into_iter().skip(1).zip(columns).collect();
+    Ok(Trajectory { t, columns, joints })
+}
+
+impl Trajectory {
+    /// (t, column) inside the window.
+    pub(super) fn series(&self, column: &str, window: Option<(f64, f64)>) -> (Vec<f64>, Vec<f64>) {
+        let Some(values) = self.columns.get(column) else {
+            return (Vec::new(), Vec::new());
+        };
+        self.t
+            .iter()
+            .zip(values)
+            .filter(|(t, _)| window.is_none_or(|(a, b)| **t >= a && **t <= b))
+            .map(|(t, v)| (*t, *v))
+            .unzip()
+    }
+
+    /// The tracking error column `e.<joint>` (wrapped on a continuous joint, as the metrics
+    /// and the recording have it).
+    pub(super) fn error(&self, joint: &str, window: Option<(f64, f64)>) -> (Vec<f64>, Vec<f64>) {
+        self.series(&format!("e.{joint}"), window)
+    }
+
+    /// RMS e of the points kept (every row of a run within [`MAX_POINTS`] / 2 rows; a longer
+    /// run's extremes weigh more): what picks the joints to draw.
+    pub(super) fn rms_error(&self, joint: &str) -> f64 {
+        let (_, e) = self.error(joint, None);
+        (e.iter().map(|v| v * v).sum::<f64>() / e.len().max(1) as f64).sqrt()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{read_trajectory, MAX_POINTS};
+
+    /// A trajectory of `rows` rows at 1 ms: `e.j` is a slow sine with one spike of +5 at row
+    /// 77 777 and one of −3 at row 12 345.
+    fn file(rows: usize) -> std::path::PathBuf {
+        let path =
+            std::env::temp_dir().join(format!("tddob-plot-{rows}-{}.csv", std::process::id()));
+        let mut text = String::from("t,q.j,e.j\n");
+        for k in 0..rows {
+            let e = match k {
+                77_777 => 5.0,
+                12_345 => -3.0,
+                _ => (k as f64 * 1e-3).sin(),
+            };
+            text.push_str(&format!("{},{},{e}\n", k as f64 * 1e-3, k));
+        }
+        std::fs::write(&path, text).unwrap();
+        path
+    }
+
+    #[test]
+    fn a_long_run_is_read_in_buckets_that_keep_every_extreme() {
+        let path = file(100_000);
+        let whole = read_trajectory(&path, None).unwrap();
+        let e = &whole.columns["e.j"];
+        assert!(
+            e.len() <= MAX_POINTS && e.len() >= MAX_POINTS - 2,
+            "{}",
+            e.len()
+        );
+        assert_eq!(e.len(), whole.t.len());
+        assert_eq!(e.iter().copied().fold(f64::MIN, f64::max), 5.0);
+        assert_eq!(e.iter().copied().fold(f64::MAX, f64::min), -3.0);
+        assert!(whole.t.windows(2).all(|w| w[0] <= w[1]), "t in order");
+        // A window is read at full resolution when it holds few rows.
+        let part = read_trajectory(&path, Some((77.0, 78.0))).unwrap();
+        assert_eq!(part.t.len(), 1001);
+        assert_eq!(part.columns["q.j"][0], 77_000.0);
+        // A short run is every row, as it is.
+        let short = file(1000);
+        let all = read_trajectory(&short, None).unwrap();
+        assert_eq!(all.t.len(), 1000);
+        assert_eq!(all.columns["q.j"][999], 999.0);
+        for p in [path, short] {
+            let _ = std::fs::remove_file(p);
+        }
+    }
+}
