@@ -108,6 +108,8 @@ fn every_bad_input_gets_one_clear_message_and_exit_code_2() {
             "untagged",
             "NominalInertia",
             "expected struct",
+            "expected usize",
+            "expected u64",
             "\\\"",
         ] {
             assert!(

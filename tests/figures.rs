@@ -499,4 +499,35 @@ fn a_figure_written_into_a_run_folder_leaves_it_tddobs() {
     assert!(figure.is_file());
     run("scenes/paper/plant2-damped.toml", &overrides, &dir);
     assert!(dir.join("trajectory.csv").is_file());
+    // A user's file put in the listed figure's place is the user's: plot does not overwrite
+    // it, and a run does not replace the folder that holds it.
+    plot(
+        &dir,
+        &PlotOptions {
+            out: Some(figure.clone()),
+            ..PlotOptions::default()
+        },
+    )
+    .expect("plot");
+    std::fs::write(&figure, "my own notes\n").unwrap();
+    let again = PlotOptions {
+        out: Some(figure.clone()),
+        ..PlotOptions::default()
+    };
+    let e = plot(&dir, &again).unwrap_err().to_string();
+    assert!(e.contains("not a figure tddob wrote"), "{e}");
+    let options = tddob::RunOptions {
+        overrides: overrides.iter().map(|s| s.to_string()).collect(),
+        out: dir.clone(),
+        recording: false,
+        viewer: tddob::recording::Viewer::None,
+    };
+    let e = tddob::run_scene(
+        &tddob_tests::scene_path("scenes/paper/plant2-damped.toml"),
+        &options,
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("errors.svg"), "{e}");
+    assert_eq!(std::fs::read_to_string(&figure).unwrap(), "my own notes\n");
 }

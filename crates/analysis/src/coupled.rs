@@ -32,6 +32,11 @@ use crate::single::{
 };
 use crate::LinearPlant;
 
+/// Most states of a coupled loop: its covariance costs the cube of them (1000: seconds and
+/// 8 MB a matrix; the 7-joint Panda at both delay bounds has about 700). A larger arm's caller
+/// falls back on per-joint loops.
+pub const MAX_STATES: usize = 1000;
+
 /// Noise inputs per joint: position, velocity, acceleration.
 const NOISES: [usize; 3] = [NOISE, VELOCITY_NOISE, ACCELERATION_NOISE];
 
@@ -102,6 +107,12 @@ impl CoupledLoop {
         for l in &loops {
             offset.push(size);
             size += l.phi.nrows();
+        }
+        if size > MAX_STATES {
+            return Err(ParamError::new(
+                "joints",
+                format!("the coupled loop would have {size} states, more than the {MAX_STATES} it holds"),
+            ));
         }
         let inputs = NOISES.len() * n;
         let mut phi = DMatrix::zeros(size, size);

@@ -416,3 +416,22 @@ fn with_one_law_on_every_joint_the_poles_are_those_of_the_modes_of_m_inverse_m_h
         assert!((a - b).abs() < 1e-6, "|z| {a} vs {b}");
     }
 }
+
+#[test]
+fn a_loop_past_its_state_bound_is_refused_before_it_is_built() {
+    // 64 joints with 50 samples of actuation delay: some 3500 states, whose covariance would
+    // take gigabytes and minutes; the caller falls back on per-joint loops.
+    let n = 64;
+    let mass = DMatrix::identity(n, n);
+    let laws = vec![td_delayed(1.0); n];
+    let chains = vec![encoder(); n];
+    let integrator = Integrator::SemiImplicitEuler { substeps: 1 };
+    let refused = CoupledLoop::new(&mass, &laws, PERIOD, 50, integrator, &chains);
+    let Err(e) = refused else {
+        panic!("a loop of some 3500 states was built");
+    };
+    assert!(e.message.contains("more than the 1000"), "{}", e.message);
+    // Within the bound it is built (7 joints, as the Panda, at the same delay).
+    let seven = DMatrix::identity(7, 7);
+    assert!(CoupledLoop::new(&seven, &laws[..7], PERIOD, 50, integrator, &chains[..7]).is_ok());
+}

@@ -361,31 +361,12 @@ pub fn render_map(map: &Map, path: &Path) -> Result<(), Error> {
     )
 }
 
-/// What every figure tddob writes carries (an SVG comment, a PNG text chunk), so that it may
-/// overwrite its own figures and never a user's file of the same name.
-const SIGNATURE: &str = "written by tddob";
-
-/// True when the file at `path` is a figure tddob wrote (its signature is in its first
-/// 64 KiB), or is listed in its folder's marker.
-fn own_figure(path: &Path) -> bool {
-    use std::io::Read;
-    let mut head = Vec::new();
-    let read = std::fs::File::open(path).and_then(|f| f.take(64 << 10).read_to_end(&mut head));
-    let signed = read.is_ok()
-        && head
-            .windows(SIGNATURE.len())
-            .any(|w| w == SIGNATURE.as_bytes());
-    let listed = match (path.parent(), path.file_name().and_then(|n| n.to_str())) {
-        (Some(dir), Some(name)) => crate::output::may_write(dir, name).is_ok(),
-        _ => false,
-    };
-    signed || listed
-}
+use crate::output::FIGURE_SIGNATURE as SIGNATURE;
 
 /// Checks that a figure may be written at `path`: nothing is there, or a figure tddob wrote.
 pub fn may_overwrite(path: &Path) -> Result<(), Error> {
     match std::fs::symlink_metadata(path) {
-        Ok(meta) if !meta.is_file() || !own_figure(path) => Err(Error::io(
+        Ok(meta) if !meta.is_file() || !crate::output::signed_figure(path) => Err(Error::io(
             path,
             "exists and is not a figure tddob wrote; tddob never overwrites it: choose another --out",
         )),

@@ -130,8 +130,30 @@ fn manifest(dir: &Path) -> Result<Option<Option<Manifest>>, String> {
     Ok(Some(serde_json::from_str(&text).ok()))
 }
 
+/// What every figure tddob writes carries (an SVG comment, a PNG text chunk), so that it may
+/// overwrite its own figures and never a user's file of the same name.
+pub const FIGURE_SIGNATURE: &str = "written by tddob";
+
+/// True when the file at `path` carries [`FIGURE_SIGNATURE`] in its first 64 KiB: a figure
+/// tddob wrote, whatever the marker says of its name.
+pub fn signed_figure(path: &Path) -> bool {
+    use std::io::Read;
+    let mut head = Vec::new();
+    let read = std::fs::File::open(path).and_then(|f| f.take(64 << 10).read_to_end(&mut head));
+    read.is_ok()
+        && head
+            .windows(FIGURE_SIGNATURE.len())
+            .any(|w| w == FIGURE_SIGNATURE.as_bytes())
+}
+
+/// A figure's name (`.svg`, `.png`): such a listed file is tddob's only when signed.
+fn is_figure_name(name: &str) -> bool {
+    name.ends_with(".svg") || name.ends_with(".png")
+}
+
 /// The entries of `dir` that tddob did not write: empty when `dir` may be replaced. A folder
-/// without a marker is tddob's only when it is empty.
+/// without a marker is tddob's only when it is empty; a listed figure only when it is signed
+/// (a user's file put in its place is not tddob's).
 fn foreign(dir: &Path) -> Result<Vec<String>, String> {
     let top = || -> Result<Vec<String>, String> {
         let mut names: Vec<String> = std::fs::read_dir(dir)
@@ -147,7 +169,10 @@ fn foreign(dir: &Path) -> Result<Vec<String>, String> {
         Some(Some(m)) => Ok(listing(dir)
             .map_err(|e| e.to_string())?
             .into_iter()
-            .filter(|f| !m.files.contains(f))
+            .filter(|f| {
+                !m.files.contains(f)
+                    || (is_figure_name(f) && dir.join(f).is_file() && !signed_figure(&dir.join(f)))
+            })
             .collect()),
         Some(None) => {
             // An earlier version's marker: its known outputs, and marked folders of its own.

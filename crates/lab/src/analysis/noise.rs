@@ -119,7 +119,8 @@ pub(super) fn trade_off(experiment: &Experiment, plant: &LinearPlant) -> Vec<Tra
 /// loop at q0: an arm that moves far from it with a mode near the stability edge makes more
 /// (the Panda with Q = 1, mode radius 0.984 at q0, every joint sweeping ±0.2 rad: 1.4–12×, and
 /// the torque limits reached). Where the coupled loop cannot be built (a law that does not
-/// discretise) each joint is that single-joint loop on `1/(M(q0)⁻¹)ᵢᵢ`, the joints whose law
+/// discretise, or more states than [`tddob_analysis::coupled::MAX_STATES`]: a long chain with
+/// long delays) each joint is that single-joint loop on `1/(M(q0)⁻¹)ᵢᵢ`, the joints whose law
 /// does not discretise left out; a singular `M` gives no prediction.
 pub(super) fn arm_noise(experiment: &Experiment) -> BTreeMap<String, NoisePrediction> {
     let Some(arm) = &experiment.nominal.arm else {

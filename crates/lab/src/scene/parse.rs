@@ -93,7 +93,7 @@ pub fn parse(path: &Path, text: &str, overrides: &[String]) -> Result<LoadedScen
                 }
                 (path, _) => (path.to_string(), e.inner().to_string()),
             };
-            scene_error(field, with_suggestion(first_line(&message)))
+            scene_error(field, plain_types(&with_suggestion(first_line(&message))))
         })?;
     let loaded = LoadedScene {
         path: path.to_path_buf(),
@@ -102,6 +102,21 @@ pub fn parse(path: &Path, text: &str, overrides: &[String]) -> Result<LoadedScen
     };
     check::ranges(&loaded)?;
     Ok(loaded)
+}
+
+/// serde's Rust integer types in a message, in a scene author's words.
+fn plain_types(message: &str) -> String {
+    [
+        ("expected usize", "expected a whole number >= 0"),
+        ("expected u64", "expected a whole number >= 0"),
+        ("expected u32", "expected a whole number >= 0"),
+        ("expected i64", "expected a whole number"),
+        ("expected f64", "expected a number"),
+    ]
+    .iter()
+    .fold(message.to_string(), |m, (rust, plain)| {
+        m.replace(rust, plain)
+    })
 }
 
 /// SHA-256 (hex) of some bytes.

@@ -117,9 +117,10 @@ pub(super) fn read_trajectory(
     window: Option<(f64, f64)>,
 ) -> Result<Trajectory, Error> {
     let (mut reader, names) = header(path)?;
-    let (mut count, mut first, mut last) = (0usize, None, f64::NAN);
+    let (mut total, mut count, mut first, mut last) = (0usize, 0usize, None, f64::NAN);
     for row in rows(&mut reader, &names, path) {
         let row = row?;
+        total += 1;
         let t = row.first().copied().unwrap_or(f64::NAN);
         first = first.or(Some(t));
         last = t;
@@ -143,7 +144,8 @@ pub(super) fn read_trajectory(
     let mut t = Vec::new();
     let mut columns = vec![Vec::new(); names.len().saturating_sub(1)];
     let mut bucket: Option<(Bucket, usize)> = None;
-    for row in rows(&mut reader, &names, path) {
+    // The rows counted, no more: a file that grows meanwhile keeps its bound.
+    for row in rows(&mut reader, &names, path).take(total) {
         let row = row?;
         if row.len() != names.len() || !inside(row[0], window) {
             continue;
