@@ -531,3 +531,49 @@ fn a_figure_written_into_a_run_folder_leaves_it_tddobs() {
     assert!(e.contains("errors.svg"), "{e}");
     assert_eq!(std::fs::read_to_string(&figure).unwrap(), "my own notes\n");
 }
+
+#[test]
+fn a_comparison_draws_the_controllers_with_samples_in_the_window_and_names_the_others() {
+    // m̂ = 2.5 m: both TD-DOBs diverge soon after switch-on at 2 s; PD runs to the end.
+    let dir = scratch("compare-diverged");
+    let controllers = ["pd".to_string(), "td-delayed".to_string()];
+    let _ = tddob::compare::run(
+        &tddob_tests::scene_path("scenes/paper/plant2-damped.toml"),
+        &controllers,
+        &[
+            "controller.nominal_scale=2.5".into(),
+            "controller.switch_on_time=2".into(),
+            "duration=8".into(),
+            "metrics.windows={}".into(),
+        ],
+        &dir,
+        false,
+    );
+    let file = dir.join("late.svg");
+    plot(
+        &dir,
+        &PlotOptions {
+            out: Some(file.clone()),
+            window: Some((5.0, 8.0)),
+            ..PlotOptions::default()
+        },
+    )
+    .expect("plot");
+    let svg = std::fs::read_to_string(&file).unwrap();
+    assert!(
+        svg.contains("(no sample in the window: td-delayed)"),
+        "the title names it"
+    );
+    // A window no controller reached is still an error.
+    let e = plot(
+        &dir,
+        &PlotOptions {
+            out: Some(dir.join("never.svg")),
+            window: Some((100.0, 200.0)),
+            ..PlotOptions::default()
+        },
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.starts_with("--window 100,200: holds no sample"), "{e}");
+}

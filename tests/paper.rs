@@ -388,3 +388,38 @@ fn dob_switch_on_is_bumpless() {
         );
     }
 }
+
+#[test]
+fn a_paper_scene_ending_before_the_figure_starts_is_refused_before_anything_is_written() {
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("paper-short");
+    let _ = std::fs::remove_dir_all(&dir);
+    let scenes = dir.join("scenes");
+    std::fs::create_dir_all(&scenes).unwrap();
+    let text = std::fs::read_to_string(tddob_tests::scene_path(
+        "scenes/paper/plant1-double-integrator.toml",
+    ))
+    .unwrap();
+    let short: String = text
+        .lines()
+        .map(|l| {
+            if l.starts_with("duration") {
+                "duration = 1.5"
+            } else {
+                l
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("\n");
+    std::fs::write(scenes.join("plant1-double-integrator.toml"), short).unwrap();
+    let out = dir.join("out");
+    let e = tddob::paper::run(&tddob::paper::PaperOptions {
+        scenes,
+        out: out.clone(),
+        q_bandwidth: 40.0,
+        recording: false,
+    })
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("duration: 1.5 s ends before 2 s"), "{e}");
+    assert!(!out.exists(), "nothing written");
+}

@@ -129,9 +129,20 @@ pub fn run(options: &PaperOptions) -> Result<Vec<PaperRow>, Error> {
         )));
     }
     let files = scene_files(&options.scenes)?;
-    // Every scene is checked before anything is written.
+    // Every scene is checked before anything is written, and must reach past the start of
+    // the figure's window.
     for file in &files {
-        crate::scene::load(file, &[])?;
+        let loaded = crate::scene::load(file, &[])?;
+        if loaded.scene.duration <= crate::plot::PAPER_FROM {
+            return Err(loaded.error(
+                "duration",
+                format!(
+                    "{} s ends before {} s, where the paper figure starts (after the initial step has settled)",
+                    loaded.scene.duration,
+                    crate::plot::PAPER_FROM
+                ),
+            ));
+        }
     }
     let staged = crate::output::Staged::new(&options.out)?;
     match run_staged(options, &files, staged.path()) {

@@ -198,27 +198,41 @@ fn controllers(dir: &Path) -> Vec<(String, PathBuf)> {
 
 /// A comparison: per joint, every controller's e, τ and d̂ overlaid.
 fn compare_panels(dir: &Path, options: &PlotOptions) -> Result<Vec<Figure>, Error> {
-    let runs = controllers(dir);
+    let all = controllers(dir);
     let w = options.window;
-    let mut trajectories = Vec::new();
-    for (name, path) in &runs {
+    let (mut trajectories, mut runs, mut empty) = (Vec::new(), Vec::new(), Vec::new());
+    for (name, path) in &all {
         let file = path.join(crate::output::TRAJECTORY);
-        let trajectory = read_trajectory(&file, w)?;
-        trajectories.push((name.clone(), trajectory));
+        match read_trajectory(&file, w) {
+            Ok(trajectory) => {
+                trajectories.push((name.clone(), trajectory));
+                runs.push(path.clone());
+            }
+            // A controller whose run ended before the window (it diverged) is left out,
+            // named in the titles; the window must hold some controller's samples.
+            Err(e @ Error::Usage(_)) if w.is_some() => empty.push((name.clone(), e)),
+            Err(e) => return Err(e),
+        }
     }
     let Some((_, first)) = trajectories.first() else {
-        return Err(Error::Usage(format!(
-            "{}: no controller folders",
-            dir.display()
-        )));
+        return Err(match empty.into_iter().next() {
+            Some((_, e)) => e,
+            None => Error::Usage(format!("{}: no controller folders", dir.display())),
+        });
     };
     let joints = chosen_joints(
         first,
         &options.joints,
-        &runs[0].1.join(crate::output::TRAJECTORY),
+        &runs[0].join(crate::output::TRAJECTORY),
     )?;
+    let absent = if empty.is_empty() {
+        String::new()
+    } else {
+        let names: Vec<&str> = empty.iter().map(|(n, _)| n.as_str()).collect();
+        format!(" (no sample in the window: {})", names.join(", "))
+    };
     // Events of the scene (payloads), not of one controller (DOB on, detections).
-    let marks: Vec<(f64, String)> = markers(read_metrics(&runs[0].1).as_ref(), w)
+    let marks: Vec<(f64, String)> = markers(read_metrics(&runs[0]).as_ref(), w)
         .into_iter()
         .filter(|(_, text)| text.starts_with("payload"))
         .collect();
@@ -238,19 +252,19 @@ fn compare_panels(dir: &Path, options: &PlotOptions) -> Result<Vec<Figure>, Erro
                 .collect()
         };
         panels.push(panel(
-            format!("{joint}: tracking error e, per controller"),
+            format!("{joint}: tracking error e, per controller{absent}"),
             POSITION,
             overlay(None),
             &marks,
         ));
         panels.push(panel(
-            format!("{joint}: torque τ, per controller"),
+            format!("{joint}: torque τ, per controller{absent}"),
             TORQUE,
             overlay(Some("tau")),
             &marks,
         ));
         panels.push(panel(
-            format!("{joint}: disturbance estimate d_hat, per controller"),
+            format!("{joint}: disturbance estimate d_hat, per controller{absent}"),
             TORQUE,
             overlay(Some("d_hat")),
             &marks,
