@@ -164,6 +164,21 @@ fn sweep(dir: &Path, grid: &[&str]) {
     .expect("sweep");
 }
 
+/// A two-axis sweep's map (`DIR/map.svg`), its SVG text.
+fn map_svg(dir: &Path, grid: &[&str]) -> String {
+    sweep(dir, grid);
+    let file = dir.join("map.svg");
+    plot(
+        dir,
+        &PlotOptions {
+            out: Some(file.clone()),
+            ..PlotOptions::default()
+        },
+    )
+    .expect("map");
+    std::fs::read_to_string(&file).unwrap()
+}
+
 #[test]
 fn sweep_figures_mark_the_diverged_runs() {
     // One axis: error against m̂/m; 2.3 is past the paper's 0 < m̂ < 2m and diverges.
@@ -181,24 +196,13 @@ fn sweep_figures_mark_the_diverged_runs() {
     );
 
     // Two axes: a map, one cell per run; each diverged cell crossed (two strokes).
-    let dir = scratch("sweep2");
-    sweep(
-        &dir,
+    let svg = map_svg(
+        &scratch("sweep2"),
         &[
             "controller.nominal_scale=0.5,1.0,2.3",
             "control_period=0.005,0.01",
         ],
     );
-    let file = dir.join("map.svg");
-    plot(
-        &dir,
-        &PlotOptions {
-            out: Some(file.clone()),
-            ..PlotOptions::default()
-        },
-    )
-    .expect("map");
-    let svg = std::fs::read_to_string(&file).unwrap();
     assert_eq!(svg_size(&svg), (960, 600));
     let crosses = svg.matches("stroke=\"#AA0000\"").count();
     assert_eq!(
@@ -426,23 +430,13 @@ fn a_trade_off_figure_refuses_keys_it_cannot_resolve() {
 fn a_map_of_a_sweep_whose_every_run_diverged_is_drawn_all_crossed() {
     // No cell with a positive RMS e: the colour bar has no range (this once never ended).
     let dir = scratch("map-all-diverged");
-    sweep(
+    let svg = map_svg(
         &dir,
         &[
             "controller.nominal_scale=2.3,2.5",
             "control_period=0.005,0.01",
         ],
     );
-    let file = dir.join("map.svg");
-    plot(
-        &dir,
-        &PlotOptions {
-            out: Some(file.clone()),
-            ..PlotOptions::default()
-        },
-    )
-    .expect("map");
-    let svg = std::fs::read_to_string(&file).unwrap();
     assert_eq!(
         svg.matches("stroke=\"#AA0000\"").count(),
         2 * 4,

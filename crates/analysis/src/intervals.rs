@@ -95,23 +95,9 @@ pub fn interval_of(stable: impl Fn(f64) -> bool, around: f64) -> Option<[f64; 2]
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::single::tests::law;
     use crate::LinearPlant;
-    use tddob_control::{AccelerationSource, Compensation, JointLaw, PdGains, QFilter};
-
-    fn law(compensation: Compensation, m_hat: f64) -> JointLaw {
-        JointLaw {
-            gains: PdGains {
-                kp: 100.0,
-                kd: 20.0,
-            },
-            nominal_inertia: m_hat,
-            torque_limit: f64::INFINITY,
-            compensation,
-            switch_on_time: 0.0,
-            switch_on_ramp: 0.0,
-            wraps_position: false,
-        }
-    }
+    use tddob_control::{AccelerationSource, Compensation, QFilter};
 
     fn delayed() -> Compensation {
         Compensation::Observer {

@@ -544,11 +544,12 @@ impl Probe<'_> {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use tddob_control::{Compensation, PdGains};
 
-    fn law(compensation: Compensation, m_hat: f64) -> JointLaw {
+    /// A PD (kp 100, kd 20) law with `compensation` and m̂, for the crate's unit tests.
+    pub(crate) fn law(compensation: Compensation, m_hat: f64) -> JointLaw {
         JointLaw {
             gains: PdGains {
                 kp: 100.0,
