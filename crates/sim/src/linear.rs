@@ -1,7 +1,7 @@
 //! The paper's plants: `G(s) = 1/(m s² + b s + k)` driven by a torque held over each control
 //! period plus an external disturbance torque.
 
-use crate::profile::{total_torque, TorqueProfile};
+use crate::profile::{total_torque, total_torque_before, TorqueProfile};
 use crate::{JointState, SimError};
 
 /// The physical parameters of `m q̈ + b q̇ + k q = τ + τ_ext`.
@@ -58,10 +58,9 @@ impl LinearPlantModel {
         Ok(())
     }
 
-    /// q̈ at time `t`, state (q, q̇) under held torque `torque`.
-    fn acceleration(&self, t: f64, q: f64, v: f64, torque: f64) -> f64 {
-        (torque + total_torque(&self.disturbance, t) - self.damping * v - self.stiffness * q)
-            / self.mass
+    /// q̈ under held torque `torque` and external torque `external`, state (q, q̇).
+    fn acceleration(&self, external: f64, q: f64, v: f64, torque: f64) -> f64 {
+        (torque + external - self.damping * v - self.stiffness * q) / self.mass
     }
 
     /// Advances the plant by `duration` (s) with `torque` held (zero-order hold).
@@ -72,11 +71,16 @@ impl LinearPlantModel {
         let (mut q, mut v) = (state.position, state.velocity);
         for i in 0..n {
             let t = t0 + i as f64 * h;
-            let f = |t: f64, q: f64, v: f64| (v, self.acceleration(t, q, v, torque));
-            let k1 = f(t, q, v);
-            let k2 = f(t + h / 2.0, q + h / 2.0 * k1.0, v + h / 2.0 * k1.1);
-            let k3 = f(t + h / 2.0, q + h / 2.0 * k2.0, v + h / 2.0 * k2.1);
-            let k4 = f(t + h, q + h * k3.0, v + h * k3.1);
+            // The stages inside [t, t+h] read τ_ext from t on, the last one just before t+h:
+            // a switch at a step's ends acts from that instant, not in the step before it.
+            let from = |t: f64| total_torque(&self.disturbance, t);
+            let before = total_torque_before(&self.disturbance, t + h);
+            let f = |external: f64, q: f64, v: f64| (v, self.acceleration(external, q, v, torque));
+            let k1 = f(from(t), q, v);
+            let middle = from(t + h / 2.0);
+            let k2 = f(middle, q + h / 2.0 * k1.0, v + h / 2.0 * k1.1);
+            let k3 = f(middle, q + h / 2.0 * k2.0, v + h / 2.0 * k2.1);
+            let k4 = f(before, q + h * k3.0, v + h * k3.1);
             q += h / 6.0 * (k1.0 + 2.0 * k2.0 + 2.0 * k3.0 + k4.0);
             v += h / 6.0 * (k1.1 + 2.0 * k2.1 + 2.0 * k3.1 + k4.1);
         }
@@ -95,7 +99,7 @@ impl LinearPlantModel {
             position: state.position,
             velocity: state.velocity,
             acceleration: self.acceleration(
-                state.time,
+                total_torque(&self.disturbance, state.time),
                 state.position,
                 state.velocity,
                 state.torque,
@@ -108,6 +112,49 @@ impl LinearPlantModel {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_step_force_acts_from_its_start_and_to_its_end_and_not_a_moment_before() {
+        // 7 N on a free 1 kg mass over [1, 2) s, periods of 10 ms: at rest until 1 s exactly,
+        // then v = 7(t − 1) and q = 3.5(t − 1)² (RK4 is exact on a constant force), and after
+        // 2 s v = 7, q = 3.5 + 7(t − 2). The truth the sensors read switches at the same sample.
+        let for_step = |start: f64, end: f64| TorqueProfile::Step {
+            start,
+            end,
+            value: 7.0,
+        };
+        for period in [0.01, 0.001] {
+            let plant = LinearPlantModel {
+                joint: "x".into(),
+                mass: 1.0,
+                damping: 0.0,
+                stiffness: 0.0,
+                disturbance: vec![for_step(1.0, 2.0)],
+            };
+            let mut s = LinearPlantState::default();
+            let steps = (3.0 / period) as usize;
+            for k in 0..steps {
+                let t = k as f64 * period;
+                let read = plant.read(&s);
+                let expected_force = if (1.0..2.0).contains(&t) { 7.0 } else { 0.0 };
+                assert_eq!(read.external_torque, expected_force, "t = {t}");
+                let (q, v) = if t <= 1.0 {
+                    (0.0, 0.0)
+                } else if t <= 2.0 {
+                    (3.5 * (t - 1.0).powi(2), 7.0 * (t - 1.0))
+                } else {
+                    (3.5 + 7.0 * (t - 2.0), 7.0)
+                };
+                assert!(
+                    (s.position - q).abs() < 1e-9 && (s.velocity - v).abs() < 1e-9,
+                    "T = {period}, t = {t}: q {} v {} against {q} {v}",
+                    s.position,
+                    s.velocity
+                );
+                plant.step(&mut s, 0.0, period);
+            }
+        }
+    }
 
     #[test]
     fn free_oscillation_matches_the_analytic_solution() {

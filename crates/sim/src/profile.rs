@@ -39,6 +39,27 @@ impl TorqueProfile {
         }
     }
 
+    /// The limit of this term from the left at `t` (s): as [`TorqueProfile::at`], with every
+    /// switch at t not yet made.
+    pub fn before(&self, t: f64) -> f64 {
+        match *self {
+            TorqueProfile::Step { start, end, value } => {
+                if t > start && t <= end {
+                    value
+                } else {
+                    0.0
+                }
+            }
+            TorqueProfile::Sine { start, .. } => {
+                if t > start {
+                    self.at(t)
+                } else {
+                    0.0
+                }
+            }
+        }
+    }
+
     /// τ_ext of this term at time `t` (s).
     pub fn at(&self, t: f64) -> f64 {
         match *self {
@@ -68,4 +89,11 @@ impl TorqueProfile {
 /// τ_ext(t) as the sum of all terms.
 pub fn total_torque(profile: &[TorqueProfile], t: f64) -> f64 {
     profile.iter().map(|p| p.at(t)).sum()
+}
+
+/// The limit of τ_ext from the left at `t` (s): what acts just before t, where [`total_torque`]
+/// is what acts from t on. They differ only where a term switches at t; an integration step
+/// ending at t reads this one, so a step starting at t does not act in the period before it.
+pub fn total_torque_before(profile: &[TorqueProfile], t: f64) -> f64 {
+    profile.iter().map(|p| p.before(t)).sum()
 }
