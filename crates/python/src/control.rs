@@ -16,7 +16,7 @@ use tddob_lab::experiment::{model_feedforward, reference_at, ArmModel, NominalMo
 use tddob_lab::scene::{self, QFilterSpec, ReferenceSpec, Variant};
 use tddob_lab::{Error, Measurement};
 
-use crate::convert::{array, count, limits, overrides, py_to_json, vector};
+use crate::convert::{array, count, limits, named, overrides, py_to_json, vector};
 use crate::{detached, error, guarded};
 
 /// Joints a controller may have (as a URDF may have links).
@@ -55,7 +55,7 @@ fn q_filter_of(value: Option<&Bound<'_, PyAny>>) -> PyResult<QFilter> {
     let spec: QFilterSpec = match value.filter(|v| !v.is_none()) {
         None => QFilterSpec::Identity,
         Some(v) => {
-            let mut json = py_to_json(v)?;
+            let mut json = py_to_json(v).map_err(|e| named(v.py(), e, "q_filter"))?;
             if let serde_json::Value::String(s) = &json {
                 json = serde_json::json!({ "type": s });
             }

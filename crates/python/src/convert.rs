@@ -88,6 +88,18 @@ fn toml_at(value: &Bound<'_, PyAny>, nested: bool, depth: usize) -> PyResult<Str
     )))
 }
 
+/// `e`, a `ValueError` or `TypeError` about a value, as one about the argument `name`.
+pub fn named(py: Python<'_>, e: PyErr, name: &str) -> PyErr {
+    let message = format!("{name}: {}", e.value(py));
+    if e.is_instance_of::<PyTypeError>(py) {
+        PyTypeError::new_err(message)
+    } else if e.is_instance_of::<PyValueError>(py) {
+        PyValueError::new_err(message)
+    } else {
+        e
+    }
+}
+
 /// `set=`: a mapping `{"controller.kp": 50}` or a sequence of `"key=value"` strings, as the
 /// CLI's `--set` overrides.
 pub fn overrides(set: Option<&Bound<'_, PyAny>>) -> PyResult<Vec<String>> {
@@ -101,7 +113,9 @@ pub fn overrides(set: Option<&Bound<'_, PyAny>>) -> PyResult<Vec<String>> {
         let mut out = Vec::new();
         for item in m.items()?.iter() {
             let (k, v): (String, Bound<'_, PyAny>) = item.extract()?;
-            out.push(format!("{k}={}", toml_text(&v, false)?));
+            let text =
+                toml_text(&v, false).map_err(|e| named(set.py(), e, &format!("set {k:?}")))?;
+            out.push(format!("{k}={text}"));
         }
         return Ok(out);
     }
@@ -123,7 +137,10 @@ pub fn grid_values(values: &Bound<'_, PyAny>) -> PyResult<Vec<String>> {
             .filter(|v| !v.is_empty())
             .collect());
     }
-    values.try_iter()?.map(|v| toml_text(&v?, false)).collect()
+    values
+        .try_iter()?
+        .map(|v| toml_text(&v?, false).map_err(|e| named(values.py(), e, "grid")))
+        .collect()
 }
 
 /// A JSON value as plain Python objects (None, bool, int, float, str, list, dict).

@@ -138,8 +138,8 @@ def test_a_deeply_nested_value_is_an_error_not_a_crash(depth):
         lambda: tddob.Controller("td-delayed", kp=1.0, kd=1.0, nominal_inertia=1.0,
                                  period=0.001, q_filter={"type": deep}),
     ]
-    for call in calls:
-        with pytest.raises(ValueError, match="nested deeper than 64"):
+    for call, name in zip(calls, ['set "description"'] * 3 + ["grid", "q_filter"]):
+        with pytest.raises(ValueError, match=f"^{name}: a value nested deeper than 64"):
             call()
     # 64 deep is a value (here a wrong one for `description`, refused as such).
     with pytest.raises(tddob.SceneError, match="description"):
