@@ -571,3 +571,25 @@ fn a_comparison_draws_the_controllers_with_samples_in_the_window_and_names_the_o
     .to_string();
     assert!(e.starts_with("--window 100,200: holds no sample"), "{e}");
 }
+
+#[test]
+fn a_summary_tddob_sweep_would_not_have_written_is_refused() {
+    // A grid naming one axis twice (the map's cell lookup once never ended on it), or more runs
+    // than the grid holds.
+    let dir = scratch("summary-refused");
+    let good = encoder_sweep(&dir);
+    let mut twice = good.clone();
+    twice.sweep.grid.push(twice.sweep.grid[0].clone());
+    tddob::sweep::write_summary(&dir, &twice).unwrap();
+    let e = plot(&dir, &PlotOptions::default()).unwrap_err().to_string();
+    assert!(
+        e.contains("names the axis sensors.encoder_resolution twice"),
+        "{e}"
+    );
+    let mut more = good;
+    let run = more.runs[0].clone();
+    more.runs.extend(std::iter::repeat_n(run, 6));
+    tddob::sweep::write_summary(&dir, &more).unwrap();
+    let e = plot(&dir, &PlotOptions::default()).unwrap_err().to_string();
+    assert!(e.contains("holds 12 runs, more than its grid's 6"), "{e}");
+}

@@ -102,6 +102,12 @@ pub(super) fn runs_of(grid: &[(String, Vec<String>)]) -> Result<usize, String> {
     Ok(product)
 }
 
+/// The first axis key that comes again in `keys`, if one does.
+pub(super) fn repeated_key<'a>(keys: impl Iterator<Item = &'a str>) -> Option<&'a str> {
+    let mut seen = std::collections::BTreeSet::new();
+    keys.into_iter().find(|k| !seen.insert(*k))
+}
+
 /// Checks a grid before anything runs: at least one axis, each key once, and at most
 /// [`MAX_RUNS`] runs. Returns the number of runs.
 pub fn check_grid(grid: &[Axis]) -> Result<usize, Error> {
@@ -110,13 +116,10 @@ pub fn check_grid(grid: &[Axis]) -> Result<usize, Error> {
             "--grid: give at least one key=v1,v2,... axis".into(),
         ));
     }
-    for (i, axis) in grid.iter().enumerate() {
-        if grid[..i].iter().any(|a| a.key == axis.key) {
-            return Err(Error::Usage(format!(
-                "--grid {}: the key is given twice; put every value in one --grid",
-                axis.key
-            )));
-        }
+    if let Some(key) = repeated_key(grid.iter().map(|a| a.key.as_str())) {
+        return Err(Error::Usage(format!(
+            "--grid {key}: the key is given twice; put every value in one --grid"
+        )));
     }
     let pairs: Vec<(String, Vec<String>)> = grid
         .iter()

@@ -106,13 +106,11 @@ pub fn read_summary(path: &Path) -> Result<Summary, Error> {
         .map_err(|e| Error::io(path, format!("not a sweep summary: {e}")))?;
     // What `tddob sweep` would have refused to run, it does not read either.
     let grid = &summary.sweep.grid;
-    for (i, (key, _)) in grid.iter().enumerate() {
-        if grid[..i].iter().any(|(k, _)| k == key) {
-            return Err(Error::io(
-                path,
-                format!("not a sweep summary: the grid names the axis {key} twice"),
-            ));
-        }
+    if let Some(key) = super::grid::repeated_key(grid.iter().map(|(k, _)| k.as_str())) {
+        return Err(Error::io(
+            path,
+            format!("not a sweep summary: the grid names the axis {key} twice"),
+        ));
     }
     let runs = super::grid::runs_of(grid)
         .map_err(|m| Error::io(path, format!("not a sweep summary: {m}")))?;
