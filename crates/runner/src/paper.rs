@@ -71,6 +71,9 @@ pub const VARIANTS: [PaperVariant; 8] = [
 ];
 
 /// Metric windows the paper scenes must declare: DOB off (3–5 s) and DOB on (7–10 s).
+/// Where the paper figure starts, s: after the initial step has settled, before the DOB is on.
+pub const PAPER_FROM: f64 = 2.0;
+
 pub const WINDOW_OFF: &str = "dob_off";
 pub const WINDOW_ON: &str = "dob_on";
 
@@ -133,13 +136,13 @@ pub fn run(options: &PaperOptions) -> Result<Vec<PaperRow>, Error> {
     // the figure's window.
     for file in &files {
         let loaded = crate::scene::load(file, &[])?;
-        if loaded.scene.duration <= crate::plot::PAPER_FROM {
+        if loaded.scene.duration <= PAPER_FROM {
             return Err(loaded.error(
                 "duration",
                 format!(
                     "{} s ends before {} s, where the paper figure starts (after the initial step has settled)",
                     loaded.scene.duration,
-                    crate::plot::PAPER_FROM
+                    PAPER_FROM
                 ),
             ));
         }

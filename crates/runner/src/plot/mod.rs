@@ -346,11 +346,8 @@ pub fn plot(dir: &Path, options: &PlotOptions) -> Result<Vec<PathBuf>, Error> {
     Ok(targets)
 }
 
-/// Where the paper figure starts, s: after the initial step has settled, before the DOB is on.
-pub const PAPER_FROM: f64 = 2.0;
-
 /// The paper's four-plant figure from a `tddob paper` folder: per plant, the tracking error of
-/// every variant from [`PAPER_FROM`] on (the step response has settled; DOB off, then on at the
+/// every variant from [`crate::paper::PAPER_FROM`] on (the step response has settled; DOB off, then on at the
 /// switch-on), one panel each; diverged runs left out and named in the title. Writes
 /// `out/figure.svg` and `out/figure.png`.
 pub fn paper_figure(out: &Path, rows: &[crate::paper::PaperRow]) -> Result<Vec<PathBuf>, Error> {
@@ -369,10 +366,10 @@ pub fn paper_figure(out: &Path, rows: &[crate::paper::PaperRow]) -> Result<Vec<P
             }
             let trajectory = read_trajectory(
                 &dir.join(crate::output::TRAJECTORY),
-                Some((PAPER_FROM, f64::INFINITY)),
+                Some((crate::paper::PAPER_FROM, f64::INFINITY)),
             )?;
             let joint = trajectory.joints.first().cloned().unwrap_or_default();
-            let (t, e) = trajectory.error(&joint, Some((PAPER_FROM, f64::INFINITY)));
+            let (t, e) = trajectory.error(&joint, Some((crate::paper::PAPER_FROM, f64::INFINITY)));
             series.push(Series::line(
                 format!("{} ({})", row.variant.label, row.variant.figure),
                 t,
