@@ -5,7 +5,7 @@
 use std::path::{Path, PathBuf};
 
 use nalgebra::DMatrix;
-use tddob_sim::robot::{self, InertiaPolicy, InertiaRepair, LoadOptions, RobotModel};
+use tddob_model::{self as robot, InertiaPolicy, InertiaRepair, LoadOptions, RobotModel};
 use tddob_sim::{Arm, ArmOptions};
 use tddob_tests::{run_text, scene_path};
 

@@ -40,7 +40,7 @@ pub enum Error {
     },
     /// A URDF could not be loaded; the message names the file and element.
     #[error(transparent)]
-    Robot(#[from] tddob_sim::RobotError),
+    Robot(#[from] tddob_model::RobotError),
     /// The Rerun recording could not be created or flushed.
     #[error("recording {}: {message}", path.display())]
     Recording { path: PathBuf, message: String },

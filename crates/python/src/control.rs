@@ -20,7 +20,7 @@ use crate::convert::{array, count, limits, named, overrides, py_to_json, vector}
 use crate::{detached, error, guarded};
 
 /// Joints a controller may have (as a URDF may have links).
-const MAX_JOINTS: usize = tddob_sim::robot::MAX_LINKS;
+const MAX_JOINTS: usize = tddob_model::MAX_LINKS;
 
 type Array<'py> = Bound<'py, PyArray1<f64>>;
 

@@ -396,7 +396,7 @@ fn locks(lock: Option<&Bound<'_, PyAny>>) -> PyResult<Vec<String>> {
 /// The URDF model as the simulator sees it (`tddob inspect --json`), with the dynamic terms
 /// also as numpy arrays: `M` (n×n), `g`, `c` = C(q,q̇)q̇ and `free_acceleration`.
 #[pyfunction]
-#[pyo3(signature = (urdf, q=None, qd=None, package_paths=Vec::new(), lock=None, inertia_repair="degenerate", inertia_floor=tddob_sim::robot::inertia::DEFAULT_INERTIA_FLOOR))]
+#[pyo3(signature = (urdf, q=None, qd=None, package_paths=Vec::new(), lock=None, inertia_repair="degenerate", inertia_floor=tddob_model::inertia::DEFAULT_INERTIA_FLOOR))]
 #[allow(clippy::too_many_arguments)]
 pub fn inspect<'py>(
     py: Python<'py>,
@@ -422,7 +422,7 @@ pub fn inspect<'py>(
             "inertia_floor: must be > 0 and < 1, got {inertia_floor}"
         )));
     }
-    let repair: tddob_sim::robot::InertiaRepair = serde::Deserialize::deserialize(
+    let repair: tddob_model::InertiaRepair = serde::Deserialize::deserialize(
         serde::de::value::StrDeserializer::<serde::de::value::Error>::new(inertia_repair),
     )
     .map_err(|_| {
@@ -430,7 +430,7 @@ pub fn inspect<'py>(
             "inertia_repair: `{inertia_repair}`: expected off, degenerate or all"
         ))
     })?;
-    let policy = tddob_sim::robot::InertiaPolicy {
+    let policy = tddob_model::InertiaPolicy {
         repair,
         floor: inertia_floor,
     };

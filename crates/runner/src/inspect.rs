@@ -5,7 +5,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use serde::Serialize;
-use tddob_sim::robot::{self, JointKind, LoadOptions};
+use tddob_model::{self as robot, JointKind, LoadOptions};
 use tddob_sim::{Arm, ArmOptions};
 
 use crate::error::Error;

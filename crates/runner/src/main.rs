@@ -130,9 +130,9 @@ enum Command {
         json: bool,
         /// Which link inertias are repaired: off, degenerate or all (as plant.inertia_repair).
         #[arg(long, default_value = "degenerate", value_parser = repair_policy)]
-        inertia_repair: tddob_sim::robot::InertiaRepair,
+        inertia_repair: tddob_model::InertiaRepair,
         /// Relative floor of the principal moments (as plant.inertia_floor).
-        #[arg(long, default_value_t = tddob_sim::robot::inertia::DEFAULT_INERTIA_FLOOR)]
+        #[arg(long, default_value_t = tddob_model::inertia::DEFAULT_INERTIA_FLOOR)]
         inertia_floor: f64,
     },
     /// Predict a scene's closed loop from the paper's analysis: poles, stable m̂ interval,
@@ -198,7 +198,7 @@ enum Command {
 }
 
 /// `--inertia-repair`, spelled as `plant.inertia_repair` is in a scene.
-fn repair_policy(value: &str) -> Result<tddob_sim::robot::InertiaRepair, String> {
+fn repair_policy(value: &str) -> Result<tddob_model::InertiaRepair, String> {
     serde::Deserialize::deserialize(
         serde::de::value::StrDeserializer::<serde::de::value::Error>::new(value),
     )
@@ -416,7 +416,7 @@ fn run(cli: Cli) -> Result<Done, Error> {
                     "--inertia-floor {inertia_floor}: must be > 0 and < 1"
                 )));
             }
-            let inertia = tddob_sim::robot::InertiaPolicy {
+            let inertia = tddob_model::InertiaPolicy {
                 repair: inertia_repair,
                 floor: inertia_floor,
             };

@@ -7,7 +7,7 @@ use std::hint::black_box;
 use std::path::Path;
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use tddob_sim::robot::{self, LoadOptions};
+use tddob_model::{self as robot, LoadOptions};
 use tddob_sim::{Arm, ArmOptions, JointState, Plant};
 
 fn panda(colliders: bool) -> Arm {

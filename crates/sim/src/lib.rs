@@ -8,12 +8,10 @@
 pub mod arm;
 pub mod linear;
 pub mod profile;
-pub mod robot;
 
 pub use arm::{Arm, ArmOptions, Contact, Obstacle, ObstacleShape, ScheduledPayload, WrenchPulse};
 pub use linear::{LinearPlantModel, LinearPlantState};
 pub use profile::TorqueProfile;
-pub use robot::{LoadOptions, MomentumTerms, RobotError, RobotModel};
 
 /// `t` moved onto the grid `k·step` when it lies within 1e-6 steps of a grid point, computed as
 /// `k as f64 * step` — the same product that gives a plant's clock after `k` steps — so an event
@@ -47,7 +45,7 @@ pub enum SimError {
     #[error("{field}: {message}")]
     Parameter { field: String, message: String },
     #[error(transparent)]
-    Robot(#[from] RobotError),
+    Robot(#[from] tddob_model::RobotError),
 }
 
 /// A joint-space plant: read the sensors, hold torques over a step. Implemented by the linear

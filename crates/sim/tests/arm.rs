@@ -5,19 +5,19 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use nalgebra::{DMatrix, DVector, Matrix2, Matrix3, Rotation3, Vector2, Vector3};
-use tddob_sim::robot::{self, LoadOptions, RobotError};
+use tddob_model::{self as robot, LoadOptions, RobotError};
 use tddob_sim::{Arm, ArmOptions, Plant};
 
 fn robots() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../robots")
 }
 
-fn load(relative: &str) -> tddob_sim::RobotModel {
+fn load(relative: &str) -> tddob_model::RobotModel {
     robot::load(&robots().join(relative), &LoadOptions::default()).expect("robot loads")
 }
 
 /// The Panda with its fingers locked half open (the second finger is a `<mimic>` joint).
-fn panda() -> tddob_sim::RobotModel {
+fn panda() -> tddob_model::RobotModel {
     let locked = BTreeMap::from([
         ("panda_finger_joint1".to_string(), 0.02),
         ("panda_finger_joint2".to_string(), 0.02),
@@ -197,7 +197,7 @@ fn passive_planar_arm_conserves_energy_to_first_order_in_dt() {
 }
 
 /// The planar arm with the given URDF `<dynamics>` on both joints.
-fn planar_with_dynamics(damping: f64, friction: f64) -> tddob_sim::RobotModel {
+fn planar_with_dynamics(damping: f64, friction: f64) -> tddob_model::RobotModel {
     let mut model = load("planar_2link/planar_2link.urdf");
     for j in &mut model.joints {
         j.damping = damping;
@@ -487,7 +487,7 @@ fn payload_adds_its_gravity_torque_and_reports_it_as_external() {
     let q = [0.4, -0.9];
     arm.set_state(&q, &[0.0, 0.0]);
     let before = arm.gravity_torque();
-    let payload = tddob_sim::robot::Inertial {
+    let payload = tddob_model::Inertial {
         mass: 1.5,
         com: Vector3::new(0.4, 0.0, 0.0),
         inertia: Matrix3::zeros(),

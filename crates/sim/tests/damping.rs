@@ -4,7 +4,7 @@
 use std::path::Path;
 
 use nalgebra::{DMatrix, DVector, Vector3};
-use tddob_sim::robot::{self, LoadOptions};
+use tddob_model::{self as robot, LoadOptions};
 use tddob_sim::{Arm, ArmOptions};
 
 #[test]

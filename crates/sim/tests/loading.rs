@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use nalgebra::{DMatrix, Matrix2, Vector3};
-use tddob_sim::robot::{self, Geometry, LoadOptions, RobotError, RobotModel};
+use tddob_model::{self as robot, Geometry, LoadOptions, RobotError, RobotModel};
 use tddob_sim::{Arm, ArmOptions};
 
 fn fixture(name: &str) -> PathBuf {

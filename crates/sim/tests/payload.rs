@@ -4,7 +4,7 @@
 use std::path::Path;
 
 use nalgebra::{Matrix3, Vector3};
-use tddob_sim::robot::{self, Inertial, LoadOptions};
+use tddob_model::{self as robot, Inertial, LoadOptions};
 use tddob_sim::{Arm, ArmOptions, Plant};
 
 fn planar_arm(dt: f64) -> Arm {

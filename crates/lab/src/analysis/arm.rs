@@ -5,7 +5,7 @@
 
 use tddob_analysis::intervals::stable_interval;
 use tddob_analysis::{modes, LinearPlant};
-use tddob_sim::robot::Inertial;
+use tddob_model::Inertial;
 
 use crate::experiment::{reference_at, Experiment};
 

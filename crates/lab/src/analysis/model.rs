@@ -5,7 +5,7 @@
 use tddob_analysis::single::{ClosedLoop, Integrator, SensorChain};
 use tddob_analysis::LinearPlant;
 use tddob_control::JointLaw;
-use tddob_sim::robot::Inertial;
+use tddob_model::Inertial;
 
 use crate::experiment::{ArmModel, Experiment};
 

@@ -8,7 +8,7 @@ use tddob_analysis::coupled::CoupledLoop;
 use tddob_analysis::single::{ClosedLoop, SensorChain, SensorNoise};
 use tddob_analysis::{log_grid, LinearPlant, Response};
 use tddob_control::{Compensation, JointLaw};
-use tddob_sim::robot::Inertial;
+use tddob_model::Inertial;
 use tddob_sim::TorqueProfile;
 
 use crate::experiment::Experiment;

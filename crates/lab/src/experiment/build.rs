@@ -115,7 +115,7 @@ pub fn build(scene: &LoadedScene) -> Result<(Experiment, Box<dyn Plant>), Error>
         Some(arm) => arm
             .model
             .dofs()
-            .map(|j| j.kind == tddob_sim::robot::JointKind::Prismatic)
+            .map(|j| j.kind == tddob_model::JointKind::Prismatic)
             .collect(),
         None => vec![true; joints.len()],
     };

@@ -5,7 +5,7 @@
 use std::collections::BTreeSet;
 use std::path::PathBuf;
 
-use tddob_sim::robot::{Geometry, JointKind, RobotModel};
+use tddob_model::{Geometry, JointKind, RobotModel};
 use tddob_sim::Plant;
 
 use super::Experiment;

@@ -8,8 +8,9 @@ use std::path::PathBuf;
 use nalgebra::{Isometry3, Vector3};
 use tddob_analysis::LinearPlant;
 use tddob_control::{Controller, JointSample};
-use tddob_sim::robot::Inertial;
-use tddob_sim::{Contact, RobotModel};
+use tddob_model::Inertial;
+use tddob_model::RobotModel;
+use tddob_sim::Contact;
 
 use crate::error::Error;
 use crate::scene::{ReferenceSpec, Variant};

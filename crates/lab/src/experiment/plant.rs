@@ -1,7 +1,7 @@
 //! The plant of a scene: a linear plant or a Rapier arm, with its disturbances.
 
 use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3};
-use tddob_sim::robot::{InertiaPolicy, LoadOptions};
+use tddob_model::{InertiaPolicy, LoadOptions};
 use tddob_sim::{
     Arm, ArmOptions, LinearPlant, LinearPlantModel, LinearPlantState, Obstacle, ObstacleShape,
     Plant, ScheduledPayload, TorqueProfile, WrenchPulse,
@@ -72,7 +72,7 @@ fn isometry(position: &[f64; 3], rpy: &[f64; 3]) -> Isometry3<f64> {
 fn build_arm(scene: &LoadedScene, spec: &UrdfSpec) -> Result<(Arm, Vec<Payload>), Error> {
     let s = &scene.scene;
     let base = scene.path.parent().unwrap_or(std::path::Path::new("."));
-    let model = tddob_sim::robot::load(
+    let model = tddob_model::load(
         &base.join(&spec.urdf),
         &LoadOptions {
             package_paths: spec.package_paths.iter().map(|p| base.join(p)).collect(),
@@ -145,7 +145,7 @@ fn build_arm(scene: &LoadedScene, spec: &UrdfSpec) -> Result<(Arm, Vec<Payload>)
         let payload = Payload {
             link: link(format!("payload[{i}].link"), &p.link, &arm)?,
             link_name: p.link.clone(),
-            inertial: tddob_sim::robot::Inertial {
+            inertial: tddob_model::Inertial {
                 mass: p.mass,
                 com: Vector3::from(p.com),
                 inertia: Matrix3::from_diagonal(&Vector3::from(p.inertia)),

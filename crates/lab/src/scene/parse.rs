@@ -60,7 +60,7 @@ pub fn read_file(path: &Path, limit: u64) -> Result<String, String> {
     if let Some(why) = not_a_file(path) {
         return Err(why.to_string());
     }
-    tddob_sim::robot::read_text(path, limit)
+    tddob_model::read_text(path, limit)
 }
 
 /// Largest scene file read, bytes.

@@ -91,14 +91,14 @@ pub struct UrdfSpec {
     pub linear: Option<LinearJointSpec>,
     /// Which link inertias the loader repairs (see the README, "Bring your own arm").
     #[serde(default)]
-    pub inertia_repair: tddob_sim::robot::InertiaRepair,
+    pub inertia_repair: tddob_model::InertiaRepair,
     /// Relative floor of the principal moments of inertia.
     #[serde(default = "default_inertia_floor")]
     pub inertia_floor: f64,
 }
 
 fn default_inertia_floor() -> f64 {
-    tddob_sim::robot::inertia::DEFAULT_INERTIA_FLOOR
+    tddob_model::inertia::DEFAULT_INERTIA_FLOOR
 }
 
 /// The paper plant on a prismatic joint of a URDF arm.

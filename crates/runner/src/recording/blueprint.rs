@@ -48,11 +48,11 @@ pub fn bounds(arm: &Arm) -> (Vector3<f64>, Vector3<f64>) {
     }
     for (pose, geometry) in arm.obstacle_shapes() {
         let radius = match geometry {
-            tddob_sim::robot::Geometry::Box { size } => 0.5 * size.norm(),
-            tddob_sim::robot::Geometry::Sphere { radius } => radius,
-            tddob_sim::robot::Geometry::Cylinder { radius, length }
-            | tddob_sim::robot::Geometry::Capsule { radius, length } => radius.hypot(0.5 * length),
-            tddob_sim::robot::Geometry::Mesh { .. } => 0.1,
+            tddob_model::Geometry::Box { size } => 0.5 * size.norm(),
+            tddob_model::Geometry::Sphere { radius } => radius,
+            tddob_model::Geometry::Cylinder { radius, length }
+            | tddob_model::Geometry::Capsule { radius, length } => radius.hypot(0.5 * length),
+            tddob_model::Geometry::Mesh { .. } => 0.1,
         };
         points.push((pose.translation.vector, radius));
     }

@@ -11,7 +11,7 @@ use rerun::{
     RecordingStream, Transform3D,
 };
 use tddob_lab::experiment::{ContactSample, WorldSample};
-use tddob_sim::robot::{Geometry, Shape};
+use tddob_model::{Geometry, Shape};
 use tddob_sim::Arm;
 
 use super::names::TIMELINE;

@@ -5,8 +5,8 @@ use nalgebra::{SymmetricEigen, Vector3};
 use rapier3d_f64::prelude::*;
 
 use super::{pose, scaled, vector, Arm, ArmOptions, Dof, ARM_GROUPS};
-use crate::robot::{Geometry, Inertial, JointKind, RobotError, RobotModel};
 use crate::SimError;
+use tddob_model::{Geometry, Inertial, JointKind, RobotError, RobotModel};
 
 /// Mass properties with principal axes computed robustly: the tensor is scaled to O(1) before
 /// the eigen-decomposition (glamx's solver has an absolute threshold that gives tiny tensors,
@@ -145,29 +145,9 @@ fn mesh_hull(
     scale: &Vector3<f64>,
     hull_vertex_cap: Option<usize>,
 ) -> Result<Hull, String> {
-    let bytes = crate::robot::read_bytes(path, crate::robot::MAX_MESH_BYTES)
-        .map_err(|e| format!("{}: cannot read mesh: {e}", path.display()))?;
-    if path
-        .extension()
-        .is_some_and(|x| x.eq_ignore_ascii_case("dae"))
-    {
-        crate::robot::check_declared_counts(&bytes)
-            .map_err(|e| format!("{}: cannot load mesh: {e}", path.display()))?;
-    }
-    let scene = mesh_loader::Loader::default()
-        .load_from_slice(&bytes, path)
-        .map_err(|e| format!("{}: cannot load mesh: {e}", path.display()))?;
-    let mut points: Vec<Vector> = scene
-        .meshes
+    let mut points: Vec<Vector> = tddob_model::mesh::vertices(path, scale)?
         .iter()
-        .flat_map(|m| m.vertices.iter())
-        .map(|v| {
-            Vector::new(
-                f64::from(v[0]) * scale.x,
-                f64::from(v[1]) * scale.y,
-                f64::from(v[2]) * scale.z,
-            )
-        })
+        .map(|v| Vector::new(v.x, v.y, v.z))
         .collect();
     let mut reduced = None;
     if points.len() > HULL_INPUT_POINTS {

@@ -9,8 +9,8 @@ use super::{
     OBSTACLE_GROUPS,
 };
 use crate::profile::TorqueProfile;
-use crate::robot::{Geometry, Inertial};
 use crate::SimError;
+use tddob_model::{Geometry, Inertial};
 
 impl Arm {
     /// Makes a prismatic DOF the paper's plant `m q̈ + b q̇ + k q = τ`: the child link's mass

@@ -4,7 +4,7 @@
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 
 use super::Arm;
-use crate::robot::Inertial;
+use tddob_model::Inertial;
 
 /// Inertial of two bodies rigidly joined, about their common centre of mass.
 pub fn combine(a: &Inertial, b: &Inertial) -> Inertial {

@@ -20,8 +20,8 @@ pub use dynamics::combine;
 use dynamics::scaled;
 
 use crate::profile::{total_torque, TorqueProfile};
-use crate::robot::{Inertial, RobotModel};
 use crate::{JointState, Plant, SimError};
+use tddob_model::{Inertial, RobotModel};
 
 /// Physics settings of an arm world.
 #[derive(Clone, Debug, PartialEq)]

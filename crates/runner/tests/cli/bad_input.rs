@@ -1,13 +1,10 @@
-//! The bad-input catalogue (`tests/catalogue/bad-input.toml`): every case ends with exit code
+//! The bad-input catalogue (`crates/runner/tests/catalogue/bad-input.toml`): every case ends with exit code
 //! 2 and one line that names the file and the field, without a panic or an internal name.
 
-#[path = "binary.rs"]
-#[allow(dead_code)] // shared by the CLI test files
-mod binary;
+use std::path::Path;
 
+use crate::support::{root, scratch, tddob, text};
 use serde::Deserialize;
-
-use binary::{root, scratch, tddob, text};
 
 /// A bad scene or command line.
 #[derive(Deserialize)]
@@ -43,8 +40,12 @@ struct Catalogue {
 const PLANT2: &str = "scenes/paper/plant2-damped.toml";
 
 fn catalogue() -> Catalogue {
-    let text = std::fs::read_to_string(root().join("tests/catalogue/bad-input.toml")).unwrap();
-    toml::from_str(&text).unwrap_or_else(|e| panic!("tests/catalogue/bad-input.toml: {e}"))
+    let text = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/catalogue/bad-input.toml"),
+    )
+    .unwrap();
+    toml::from_str(&text)
+        .unwrap_or_else(|e| panic!("crates/runner/tests/catalogue/bad-input.toml: {e}"))
 }
 
 /// The message of a case: exit 2, one line, no panic, every expected word.

@@ -16,6 +16,7 @@ use nalgebra::{Isometry3, Matrix3, Translation3, Unit, UnitQuaternion, Vector3};
 mod dynamics;
 pub mod inertia;
 mod loader;
+pub mod mesh;
 pub mod packages;
 mod xml;
 

@@ -1,4 +1,4 @@
-//! Shared by the tests that drive the `tddob` binary (`cli.rs`, `headless.rs`).
+//! Helpers for the tests that drive the `tddob` binary: spawn it, read what it wrote, signal it.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};

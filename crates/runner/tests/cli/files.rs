@@ -2,14 +2,9 @@
 //! FIFO never hangs a command, `plot` of nothing is an error, a default name from a file stem
 //! is checked like a written one, and a DOB that never switches on is said.
 
-#[path = "binary.rs"]
-#[allow(dead_code)] // shared by the CLI test files
-mod binary;
-
+use crate::support::{refused, scratch, tddob, tddob_within, text};
 use std::path::Path;
 use std::time::Duration;
-
-use binary::{refused, scratch, tddob, tddob_within, text};
 
 const PLANT2: &str = "scenes/paper/plant2-damped.toml";
 

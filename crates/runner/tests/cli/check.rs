@@ -1,11 +1,7 @@
 //! `tddob check`: regression runs against stored baselines, bit-identical whatever the
 //! parallelism, and what a missing or corrupt baseline does.
 
-#[path = "binary.rs"]
-#[allow(dead_code)] // shared by the CLI test files
-mod binary;
-
-use binary::{scratch, tddob, text};
+use crate::support::{scratch, tddob, text};
 
 const PAPER: &str = "scenes/paper";
 

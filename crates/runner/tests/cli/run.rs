@@ -1,10 +1,6 @@
 //! The `tddob` binary end to end: outputs of a run, and clear errors on bad input.
 
-#[path = "binary.rs"]
-#[allow(dead_code)] // shared by the CLI test files
-mod binary;
-
-use binary::{root, scratch, tddob};
+use crate::support::{root, scratch, tddob};
 
 const PLANT2: &str = "scenes/paper/plant2-damped.toml";
 

@@ -1,0 +1,12 @@
+//! The `tddob` binary end to end, one test binary by subject: what a run writes, the bad-input
+//! catalogue, regression checks, sweeps and merges, output folders, signals, and the files a
+//! command reads. The helpers that spawn the binary are in `support`.
+
+mod bad_input;
+mod check;
+mod files;
+mod outputs;
+mod run;
+mod signals;
+mod support;
+mod sweeps;
