@@ -148,7 +148,7 @@ impl Arm {
     }
 
     /// The wrench on `link` that explains the joint torques `tau` at positions `q` (see
-    /// [`crate::RobotModel::estimate_wrench`]), in the world frame: force, N, moment about
+    /// [`tddob_model::RobotModel::estimate_wrench`]), in the world frame: force, N, moment about
     /// the link origin, N·m, and that origin, m.
     pub fn estimate_wrench(
         &self,
@@ -201,7 +201,7 @@ impl Arm {
 
     /// `M(q)q̇`, `g(q)` and `C(q,q̇)ᵀq̇` of the URDF model alone at positions `q` and velocities
     /// `qd` (DOF order, as measured): what a generalized-momentum observer knows.
-    pub fn nominal_momentum_terms(&self, q: &[f64], qd: &[f64]) -> crate::MomentumTerms {
+    pub fn nominal_momentum_terms(&self, q: &[f64], qd: &[f64]) -> tddob_model::MomentumTerms {
         self.model.momentum_terms(q, qd, &self.root_gravity())
     }
 
