@@ -148,7 +148,7 @@ impl Arm {
     }
 
     /// The wrench on `link` that explains the joint torques `tau` at positions `q` (see
-    /// [`crate::RobotModel::estimate_wrench`]), in the world frame: force, N, moment about
+    /// [`tddob_model::RobotModel::estimate_wrench`]), in the world frame: force, N, moment about
     /// the link origin, N·m, and that origin, m.
     pub fn estimate_wrench(
         &self,
