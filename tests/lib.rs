@@ -15,7 +15,7 @@ pub struct Rows {
     pub all: Vec<Vec<JointRow>>,
 }
 
-impl RowSink for Rows {
+impl RowSink<tddob_lab::Error> for Rows {
     fn record(&mut self, row: &Row) -> Result<(), tddob_lab::Error> {
         self.t.push(row.time);
         self.joint.push(row.joints[0]);

@@ -226,8 +226,8 @@ impl MetricsSink {
     }
 }
 
-impl RowSink for MetricsSink {
-    fn record(&mut self, row: &Row) -> Result<(), Error> {
+impl<E> RowSink<E> for MetricsSink {
+    fn record(&mut self, row: &Row) -> Result<(), E> {
         for (time, text) in &row.events {
             self.events.push(EventRecord {
                 time: *time,

@@ -14,7 +14,7 @@ fn scene_file(relative: &str) -> PathBuf {
 
 struct Torques(Vec<Vec<f64>>);
 
-impl RowSink for Torques {
+impl RowSink<Error> for Torques {
     fn record(&mut self, row: &Row) -> Result<(), Error> {
         self.0.push(row.joints.iter().map(|j| j.tau).collect());
         Ok(())

@@ -18,7 +18,7 @@ fn scene_file(relative: &str) -> PathBuf {
 #[derive(Default)]
 struct Rows(Vec<(f64, Vec<(f64, f64)>)>);
 
-impl RowSink for Rows {
+impl RowSink<Error> for Rows {
     fn record(&mut self, row: &Row) -> Result<(), Error> {
         let joints = row.joints.iter().map(|j| (j.tau, j.e)).collect();
         self.0.push((row.time, joints));

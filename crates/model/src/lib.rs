@@ -14,6 +14,7 @@ use std::path::{Path, PathBuf};
 use nalgebra::{Isometry3, Matrix3, Translation3, Unit, UnitQuaternion, Vector3};
 
 mod dynamics;
+pub mod files;
 pub mod inertia;
 mod loader;
 pub mod mesh;
@@ -21,6 +22,7 @@ pub mod packages;
 mod xml;
 
 pub use dynamics::MomentumTerms;
+pub use files::{read_bytes, read_text, ReadError};
 pub use inertia::{InertiaPolicy, InertiaRepair};
 use loader::Loader;
 
@@ -34,31 +36,6 @@ pub const MAX_LINKS: usize = 256;
 
 /// Bytes a mesh file may have.
 pub const MAX_MESH_BYTES: u64 = 256 << 20;
-
-/// The bytes of the regular file `path`, refused past `limit` bytes (checked on its size
-/// before reading) and for anything but a regular file (a FIFO would block the read).
-pub fn read_bytes(path: &Path, limit: u64) -> Result<Vec<u8>, String> {
-    use std::io::Read;
-    let meta = std::fs::metadata(path).map_err(|e| e.to_string())?;
-    if !meta.is_file() {
-        return Err("not a regular file".to_string());
-    }
-    if meta.len() > limit {
-        return Err(format!(
-            "{} bytes, larger than the limit of {} MiB",
-            meta.len(),
-            limit >> 20
-        ));
-    }
-    let mut bytes = Vec::new();
-    std::fs::File::open(path)
-        .and_then(|f| f.take(limit + 1).read_to_end(&mut bytes))
-        .map_err(|e| e.to_string())?;
-    if bytes.len() as u64 > limit {
-        return Err(format!("larger than the limit of {} MiB", limit >> 20));
-    }
-    Ok(bytes)
-}
 
 /// Checks the element counts a COLLADA file declares (`count="N"`) against its size: every
 /// element takes at least one byte of text, so a larger count is a lie the parser would
@@ -315,16 +292,11 @@ impl RobotModel {
 
 /// Reads and checks a URDF.
 pub fn load(path: &Path, options: &LoadOptions) -> Result<RobotModel, RobotError> {
-    let text = read_text(path, MAX_URDF_BYTES).map_err(|message| RobotError::Io {
+    let text = read_text(path, MAX_URDF_BYTES).map_err(|e| RobotError::Io {
         path: path.to_path_buf(),
-        message,
+        message: e.to_string(),
     })?;
     parse(&text, path, options)
-}
-
-/// Reads a UTF-8 text file of at most `limit` bytes; the error says what went wrong.
-pub fn read_text(path: &Path, limit: u64) -> Result<String, String> {
-    String::from_utf8(read_bytes(path, limit)?).map_err(|_| "not UTF-8 text".to_string())
 }
 
 /// Parses and checks URDF text; `path` names it in errors and anchors relative mesh paths.

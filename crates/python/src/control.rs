@@ -36,7 +36,7 @@ pub(crate) fn build_experiment(
         let (experiment, _plant) = tddob_lab::build(&loaded)?;
         Ok(experiment)
     })?
-    .map_err(|e| error(&e))
+    .map_err(error)
 }
 
 fn variant_of(name: &str) -> PyResult<Variant> {
@@ -76,9 +76,9 @@ fn below_nyquist(q: QFilter, period: f64) -> PyResult<()> {
         ..
     } = q
     {
-        tddob_lab::scene::check::within_nyquist(bandwidth, period).map_err(|message| {
+        tddob_lab::scene::check::within_nyquist(bandwidth, period).map_err(|past| {
             PyValueError::new_err(format!(
-                "q_filter: bandwidth {message}: a Tustin low-pass there is no low-pass (its estimate vanishes); lower it, or use \"discretisation\": \"exact\""
+                "q_filter: bandwidth {past}: a Tustin low-pass there is no low-pass (its estimate vanishes); lower it, or use \"discretisation\": \"exact\""
             ))
         })?;
     }

@@ -7,7 +7,7 @@ use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyMapping, PyString, P
 use pyo3::IntoPyObjectExt;
 
 use tddob_lab::signals::csv_signals;
-use tddob_lab::{Error, Row, RowSink};
+use tddob_lab::{Row, RowSink};
 
 /// Deepest nesting of lists and tables a value given to tddob may have: far past any scene
 /// value, and far short of what would overflow the stack converting it.
@@ -307,8 +307,8 @@ impl Trajectory {
     }
 }
 
-impl RowSink for Trajectory {
-    fn record(&mut self, row: &Row) -> Result<(), Error> {
+impl<E> RowSink<E> for Trajectory {
+    fn record(&mut self, row: &Row) -> Result<(), E> {
         let width = 1 + row.joints.len() * csv_signals().count();
         if self.columns.len() < width {
             self.columns.resize_with(width, Vec::new);

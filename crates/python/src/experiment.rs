@@ -52,8 +52,9 @@ impl Inner {
     fn step(&mut self) -> Row {
         let row = tddob_lab::step(&self.experiment, &mut self.state, self.plant.as_mut());
         // In-memory sinks: they never fail.
-        let _ = self.trajectory.record(&row);
-        let _ = self.metrics.record(&row);
+        // Neither sink fails.
+        let _: Result<(), Error> = self.trajectory.record(&row);
+        let _: Result<(), Error> = self.metrics.record(&row);
         row
     }
 }
@@ -113,8 +114,7 @@ impl Experiment {
     fn new(py: Python<'_>, scene: PathBuf, set: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
         let overrides = overrides(set)?;
         let path = scene.clone();
-        let inner =
-            detached(py, move |_| Inner::build(&path, &overrides))?.map_err(|e| error(&e))?;
+        let inner = detached(py, move |_| Inner::build(&path, &overrides))?.map_err(error)?;
         Ok(Experiment {
             joints: inner.experiment.joints.clone(),
             inner: Mutex::new(inner),
@@ -160,7 +160,7 @@ impl Experiment {
                     && !stop.load(std::sync::atomic::Ordering::Relaxed)
                 {
                     let row = inner.step();
-                    let _ = rows.record(&row);
+                    let _: Result<(), Error> = rows.record(&row);
                     divergence = row.divergence;
                     count += 1;
                 }

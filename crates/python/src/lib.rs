@@ -21,10 +21,10 @@ mod control;
 mod convert;
 mod estimator;
 mod experiment;
-mod keywords;
 mod studies;
 
-pub(crate) use tddob_lab::Error;
+use tddob::error::{Argument, Names};
+pub(crate) use tddob::Error;
 
 pyo3::create_exception!(
     tddob,
@@ -32,8 +32,8 @@ pyo3::create_exception!(
     PyValueError,
     "A scene (or an override, or a file it names) is malformed, out of range or unreadable, \
      or an argument of run, compare, sweep, analyze or inspect is. The message is the CLI's \
-     one line, `FILE: FIELD: what is wrong`, its flags named as the keyword arguments \
-     (`set \"K=V\"` for `--set K=V`, `samples` for `--samples`)."
+     one line, `FILE: FIELD: what is wrong`, with the keyword arguments named where the CLI \
+     names its flags (`set \"K=V\"` for `--set K=V`, `samples` for `--samples`)."
 );
 pyo3::create_exception!(
     tddob,
@@ -61,17 +61,63 @@ const POLL: Duration = Duration::from_millis(20);
 /// Stack of the worker thread (the CLI runs on the 8 MiB main thread).
 const WORKER_STACK: usize = 64 << 20;
 
-/// The Python exception for a lab or runner error, with its one-line message (the CLI's, its
-/// flags named as the keyword arguments that stand for them: [`keywords::message`]).
-pub(crate) fn error(e: &Error) -> PyErr {
-    let message = keywords::message(e);
-    match e {
-        Error::Scene { .. } | Error::Usage(_) | Error::Robot(_) => SceneError::new_err(message),
-        // Reading the scene is input; writing an output folder is output.
-        Error::Io { message: m, .. } if m.starts_with("cannot read") => {
-            SceneError::new_err(message)
+/// The keyword arguments of the module's calls, where the CLI has its flags: `set "K=V"`
+/// for `--set K=V`, `jobs` for `-j`, `out=` for `--out`.
+pub(crate) struct Keywords;
+
+impl Names for Keywords {
+    fn argument(&self, argument: Argument) -> &'static str {
+        match argument {
+            Argument::Set => "set",
+            Argument::Grid => "grid",
+            Argument::Shard => "shard",
+            Argument::Jobs => "jobs",
+            Argument::Controllers => "controllers",
+            Argument::Samples => "samples",
+            Argument::Lock => "lock",
+            Argument::Q => "q",
+            Argument::Qd => "qd",
+            Argument::InertiaFloor => "inertia_floor",
+            Argument::InertiaRepair => "inertia_repair",
+            Argument::Out => "out=",
+            Argument::Scenes => "scenes",
+            Argument::Bless => "bless",
+            Argument::Junit => "junit",
+            Argument::QBandwidth => "q_bandwidth",
+            Argument::Connect => "connect",
+            Argument::Joints => "joints",
+            Argument::Window => "window",
+            Argument::X => "x",
+            Argument::Y => "y",
+            Argument::Along => "along",
         }
-        Error::Io { .. } | Error::Recording { .. } => OutputError::new_err(message),
+    }
+
+    /// An override or a grid value quoted as a Python string: `set "K=V"`.
+    fn given(&self, argument: Argument, value: &str) -> String {
+        match argument {
+            Argument::Set | Argument::Grid => format!(
+                "{} {}",
+                self.argument(argument),
+                serde_json::to_string(value).expect("a string serialises")
+            ),
+            _ => format!("{} {value}", self.argument(argument)),
+        }
+    }
+}
+
+/// The Python exception for a lab or runner error, with its one line rendered in the
+/// module's keyword arguments ([`Keywords`]).
+pub(crate) fn error(e: impl Into<Error>) -> PyErr {
+    let e = e.into();
+    let message = e.render(&Keywords);
+    match e {
+        Error::Lab(_)
+        | Error::GridPoint { .. }
+        | Error::Usage(_)
+        | Error::Argument { .. }
+        | Error::Input { .. } => SceneError::new_err(message),
+        Error::Output { .. } | Error::Recording { .. } => OutputError::new_err(message),
         Error::Diverged { .. } => DivergedError::new_err(message),
         Error::Interrupted { .. }
         | Error::InterruptedEarly { .. }

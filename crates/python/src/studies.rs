@@ -12,10 +12,10 @@ use tddob::recording::Viewer;
 use tddob::RunOptions;
 use tddob_lab::experiment::Outcome;
 use tddob_lab::metrics::{Metrics, MetricsSink};
-use tddob_lab::{analysis, scene, Error};
+use tddob_lab::{analysis, scene};
 
 use crate::convert::{array, count, grid_values, overrides, to_py, Trajectory};
-use crate::{detached, error, usage, DivergedError};
+use crate::{detached, error, usage, DivergedError, Error, Keywords};
 
 /// A folder of our own under the system's temporary folder, removed on drop.
 pub(crate) struct TempDir(PathBuf);
@@ -32,7 +32,7 @@ impl TempDir {
             "tddob-python-{kind}-{}-{n}-{nanos}",
             std::process::id()
         ));
-        std::fs::create_dir_all(&path).map_err(|e| Error::io(&path, e))?;
+        std::fs::create_dir_all(&path).map_err(|e| Error::output_io(&path, None, e))?;
         Ok(TempDir(path))
     }
 
@@ -57,8 +57,9 @@ struct Finished {
 
 /// The header of a written `trajectory.csv`: exactly the CLI's column names.
 fn written_header(path: &Path) -> Result<Vec<String>, Error> {
-    let mut reader = csv::Reader::from_path(path).map_err(|e| Error::io(path, e))?;
-    let header = reader.headers().map_err(|e| Error::io(path, e))?;
+    let unread = |e: csv::Error| Error::unread(path, None, std::io::Error::from(e).into());
+    let mut reader = csv::Reader::from_path(path).map_err(unread)?;
+    let header = reader.headers().map_err(unread)?;
     Ok(header.iter().map(str::to_string).collect())
 }
 
@@ -68,7 +69,7 @@ fn run_in_memory(path: &Path, overrides: &[String]) -> Result<Finished, Error> {
     let forecast = analysis::forecast(&experiment);
     let mut trajectory = Trajectory::new(tddob::trajectory::header(&experiment.joints));
     let mut metrics = MetricsSink::for_scene(&loaded)?;
-    let outcome = tddob_lab::run(
+    let outcome = tddob_lab::run::<Error>(
         &experiment,
         plant.as_mut(),
         &mut [&mut trajectory, &mut metrics],
@@ -122,7 +123,7 @@ pub(crate) fn diverged(
         time,
         message,
     }
-    .to_string();
+    .render(&Keywords);
     let err = DivergedError::new_err(text);
     let value = err.value(py);
     let attached = (|| -> PyResult<()> {
@@ -159,7 +160,7 @@ pub fn run_scene<'py>(
         None => run_in_memory(&path, &overrides),
         Some(out) => run_to_folder(&path, overrides, out, recording),
     })?
-    .map_err(|e| error(&e))?;
+    .map_err(error)?;
     let Finished {
         trajectory,
         metrics,
@@ -167,7 +168,7 @@ pub fn run_scene<'py>(
         out,
     } = finished;
     if let Some(time) = outcome.interrupted {
-        return Err(error(&Error::Interrupted { scene, time }));
+        return Err(error(Error::Interrupted { scene, time }));
     }
     let trajectory = trajectory.to_dict(py)?;
     let metrics_py = to_py(py, &metrics)?;
@@ -223,7 +224,7 @@ pub fn compare<'py>(
         };
         tddob::compare::run(&scene, &controllers, &overrides, &folder, recording)
     })?
-    .map_err(|e| error(&e))?;
+    .map_err(error)?;
     let result = PyDict::new(py);
     for entry in entries {
         let metrics = entry.metrics.as_ref().map(|m| to_py(py, m)).transpose()?;
@@ -274,11 +275,12 @@ pub fn sweep<'py>(
         ));
     }
     let shard = shard.filter(|s| !s.is_none()).map(shard_of).transpose()?;
+    // A negative count is refused as the runner refuses 0, in its words.
     let jobs = match jobs.filter(|j| !j.is_none()) {
-        Some(j) => count(j, "jobs", (1, usize::MAX), usage)?,
-        None => tddob::max_jobs(),
+        Some(j) => Some(count(j, "jobs", (tddob::MIN_JOBS, usize::MAX), usage)?),
+        None => None,
     };
-    let set_overrides = overrides.clone();
+    let jobs = tddob::jobs(jobs).map_err(error)?.run;
     let rows = detached(py, move |_| -> Result<_, Error> {
         let temp;
         let folder = match &out {
@@ -297,7 +299,7 @@ pub fn sweep<'py>(
             out: folder,
         })
     })?
-    .map_err(|e| error(&from_grid(e, &set_overrides)))?;
+    .map_err(error)?;
     let list = PyList::empty(py);
     for row in &rows {
         list.append(to_py(py, row)?)?;
@@ -326,31 +328,6 @@ fn shard_of(value: &Bound<'_, PyAny>) -> PyResult<(usize, usize)> {
     Ok((i, n))
 }
 
-/// A grid point's override that the lab refuses as an override (`--set K=V` in its message)
-/// came from `grid=`, unless `set=` holds it too.
-fn from_grid(e: Error, set: &[String]) -> Error {
-    match e {
-        Error::Scene {
-            file,
-            field,
-            message,
-        } => {
-            let field = match field.strip_prefix("--set ") {
-                Some(a) if !set.iter().any(|s| s == a) => {
-                    crate::keywords::override_field("grid", a)
-                }
-                _ => field,
-            };
-            Error::Scene {
-                file,
-                field,
-                message,
-            }
-        }
-        e => e,
-    }
-}
-
 /// The analysis of a scene, as `tddob analyze --json` prints it.
 /// `samples`: the configurations analysed, at most 1000 (0 is taken as 1).
 #[pyfunction]
@@ -363,17 +340,13 @@ pub fn analyze<'py>(
 ) -> PyResult<Bound<'py, PyAny>> {
     let overrides = overrides(set)?;
     let samples = match samples.filter(|s| !s.is_none()) {
-        Some(s) => count(s, "samples", (0, 1000), usage)?,
+        Some(s) => count(s, "samples", (0, usize::MAX), usage)?,
         None => 20,
     };
-    let report = detached(py, move |_| -> Result<_, Error> {
-        let loaded = scene::load(&scene, &overrides)?;
-        let (experiment, _plant) = tddob_lab::build(&loaded)?;
-        // On a thread of its own, so that Ctrl-C raises at once, as it ends the CLI's.
-        tddob::analyze::interruptible(&experiment, samples.max(1))
-            .ok_or(Error::InterruptedEarly { scene })
-    })?
-    .map_err(|e| error(&e))?;
+    let options = tddob::analyze::AnalyzeOptions { overrides, samples };
+    // The analysis runs on a thread of its own, so that Ctrl-C raises at once, as it ends the
+    // CLI's.
+    let report = detached(py, move |_| tddob::analyze::run(&scene, &options))?.map_err(error)?;
     to_py(py, &report)
 }
 
@@ -416,28 +389,16 @@ pub fn inspect<'py>(
         .map(|v| crate::convert::vector(v, 0, "qd"))
         .transpose()?
         .unwrap_or_default();
-    let locked = locks(lock)?;
-    if !(inertia_floor > 0.0 && inertia_floor < 1.0) {
-        return Err(usage(format!(
-            "inertia_floor: must be > 0 and < 1, got {inertia_floor}"
-        )));
-    }
-    let repair: tddob_model::InertiaRepair = serde::Deserialize::deserialize(
-        serde::de::value::StrDeserializer::<serde::de::value::Error>::new(inertia_repair),
-    )
-    .map_err(|_| {
-        usage(format!(
-            "inertia_repair: `{inertia_repair}`: expected off, degenerate or all"
-        ))
-    })?;
-    let policy = tddob_model::InertiaPolicy {
-        repair,
-        floor: inertia_floor,
+    let options = tddob::inspect::InspectOptions {
+        urdf,
+        package_paths,
+        locks: locks(lock)?,
+        q,
+        qd,
+        inertia_repair: inertia_repair.to_string(),
+        inertia_floor,
     };
-    let report = detached(py, move |_| {
-        tddob::inspect::inspect(&urdf, &package_paths, &locked, &q, &qd, policy)
-    })?
-    .map_err(|e| error(&e))?;
+    let report = detached(py, move |_| tddob::inspect::inspect(&options))?.map_err(error)?;
     let dict = to_py(py, &report)?.cast_into::<PyDict>()?;
     let m = PyArray2::from_vec2(py, &report.mass_matrix)
         .map_err(|e| PyValueError::new_err(e.to_string()))?;

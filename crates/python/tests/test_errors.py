@@ -201,10 +201,10 @@ def test_messages_name_keyword_arguments_not_cli_flags(cli, tmp_path):
     # An output folder tddob may not replace: `out=`.
     (tmp_path / "theirs").mkdir()
     (tmp_path / "theirs" / "notes.txt").write_text("mine")
-    with pytest.raises(tddob.OutputError, match=r"choose another out= folder$"):
+    with pytest.raises(tddob.OutputError, match=r"choose another out=$"):
         tddob.run(PAPER, out=tmp_path / "theirs")
     # The CLI keeps its flags.
     p = cli("run", PAPER, "--out", tmp_path / "cli", "--no-recording", "--set", "controller", check=False)
     assert cli_error(p) == f"{PAPER}: --set controller: expected key=value"
     p = cli("analyze", PAPER, "--samples", "5000", check=False)
-    assert cli_error(p) == "--samples 5000: at most 1000 configurations"
+    assert cli_error(p) == "--samples: must be <= 1000, got 5000"

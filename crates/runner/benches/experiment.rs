@@ -50,7 +50,7 @@ fn loops(c: &mut Criterion) {
                 experiment::run(
                     &experiment,
                     plant.as_mut(),
-                    &mut [&mut metrics as &mut dyn RowSink],
+                    &mut [&mut metrics as &mut dyn RowSink<tddob::Error>],
                 )
                 .expect("run");
             },
@@ -68,7 +68,7 @@ fn loops(c: &mut Criterion) {
                 experiment::run(
                     &experiment,
                     plant.as_mut(),
-                    &mut [&mut metrics as &mut dyn RowSink, &mut csv],
+                    &mut [&mut metrics as &mut dyn RowSink<tddob::Error>, &mut csv],
                 )
                 .expect("run");
                 csv.finish().expect("flush");
@@ -107,7 +107,7 @@ fn loops(c: &mut Criterion) {
                 experiment::run(
                     &experiment,
                     plant.as_mut(),
-                    &mut [&mut metrics as &mut dyn RowSink, &mut rerun],
+                    &mut [&mut metrics as &mut dyn RowSink<tddob::Error>, &mut rerun],
                 )
                 .expect("run");
                 rerun.finish().expect("flush");

@@ -1,6 +1,53 @@
 //! `tddob analyze`: the lab's analysis of a scene ([`tddob_lab::analysis`]) as text and figures.
 
+use std::path::{Path, PathBuf};
+
 use tddob_lab::analysis::{Configuration, Report};
+
+use crate::error::{Argument, Error};
+
+/// Most configurations `analyze` samples along an arm's reference (each costs an analysis).
+pub const MAX_SAMPLES: usize = 1000;
+
+/// `analyze`'s arguments.
+#[derive(Clone, Debug, PartialEq)]
+pub struct AnalyzeOptions {
+    /// `key=value` overrides of the scene.
+    pub overrides: Vec<String>,
+    /// Configurations sampled along an arm's reference (besides q0 and the payloads), at most
+    /// [`MAX_SAMPLES`]; 0 is taken as 1.
+    pub samples: usize,
+}
+
+/// The analysis of the scene at `scene`, its arguments checked first; an interrupt ends it
+/// ([`interruptible`]).
+pub fn run(scene: &Path, options: &AnalyzeOptions) -> Result<Report, Error> {
+    if options.samples > MAX_SAMPLES {
+        return Err(Error::argument(
+            Argument::Samples,
+            None,
+            format!("must be <= {MAX_SAMPLES}, got {}", options.samples),
+        ));
+    }
+    let loaded = crate::scene::load(scene, &options.overrides)?;
+    let (experiment, _plant) = crate::experiment::build(&loaded)?;
+    interruptible(&experiment, options.samples.max(1)).ok_or(Error::InterruptedEarly {
+        scene: scene.to_path_buf(),
+    })
+}
+
+/// Writes `report.json` and the figures into the folder `dir`, which replaces an older one
+/// whole (see [`crate::output::Staged`]).
+pub fn write(report: &Report, dir: &Path) -> Result<(), Error> {
+    let staged = crate::output::Staged::new(dir)?;
+    let file = staged.path().join(crate::output::REPORT);
+    let json = serde_json::to_string_pretty(report).expect("report serialises");
+    std::fs::write(&file, format!("{json}\n"))
+        .map_err(|e| Error::output_io(&file, None, e))
+        .and_then(|()| figures(report, staged.path()))
+        .map_err(|e| staged.unstage(e))?;
+    staged.commit().map(|_| ())
+}
 
 fn range(r: Option<[f64; 2]>) -> String {
     let end = |v: f64| {
@@ -177,10 +224,7 @@ pub fn text(report: &Report) -> String {
 /// solid, the paper's continuous formula dashed) for a linear plant; for an arm the contraction
 /// radius and the limiting mode's closed-loop radius along the run. Written as `stem.svg` and
 /// `stem.png` in `dir`; returns the stems.
-pub fn figures(
-    report: &Report,
-    dir: &std::path::Path,
-) -> Result<Vec<std::path::PathBuf>, crate::Error> {
+pub fn figures(report: &Report, dir: &Path) -> Result<Vec<PathBuf>, Error> {
     use crate::figures::{write, Figure, Series};
     let mut written = Vec::new();
     if let Some(curves) = report.frequency_response.get("disturbance_to_error") {

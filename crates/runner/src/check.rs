@@ -8,7 +8,7 @@ use std::time::Instant;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::error::Error;
+use crate::error::{Argument, Error, Text};
 use crate::metrics::Metrics;
 use crate::recording::Viewer;
 use crate::{run_scene_metrics, scene, RunOptions};
@@ -119,9 +119,11 @@ fn collect_scenes(paths: &[PathBuf]) -> Result<Vec<PathBuf>, Error> {
         seen: &mut std::collections::BTreeSet<PathBuf>,
         out: &mut Vec<PathBuf>,
     ) -> Result<(), Error> {
-        let real = dir.canonicalize().map_err(|e| Error::io(dir, e))?;
+        let real = dir
+            .canonicalize()
+            .map_err(|e| Error::unread(dir, None, e.into()))?;
         if ancestors.contains(&real) {
-            return Err(Error::io(
+            return Err(Error::bad_input(
                 dir,
                 format!(
                     "leads back to {} (a symbolic link loop): each scene is checked once",
@@ -134,9 +136,10 @@ fn collect_scenes(paths: &[PathBuf]) -> Result<Vec<PathBuf>, Error> {
             return Ok(());
         }
         ancestors.push(real);
+        let unread = |e: std::io::Error| Error::unread(dir, None, e.into());
         let mut entries: Vec<PathBuf> = std::fs::read_dir(dir)
-            .map_err(|e| Error::io(dir, e))?
-            .map(|e| e.map(|e| e.path()).map_err(|e| Error::io(dir, e)))
+            .map_err(unread)?
+            .map(|e| e.map(|e| e.path()).map_err(unread))
             .collect::<Result<_, _>>()?;
         entries.sort();
         for path in entries {
@@ -156,10 +159,10 @@ fn collect_scenes(paths: &[PathBuf]) -> Result<Vec<PathBuf>, Error> {
             walk(p, &mut Vec::new(), &mut folders, &mut files)?;
         } else if p.is_file() {
             files.push(p.clone());
-        } else if let Some(why) = crate::scene::not_a_file(p) {
-            return Err(Error::io(p, format!("cannot read scene: {why}")));
+        } else if let Some(why) = tddob_model::files::not_a_file(p) {
+            return Err(Error::unread(p, Some("cannot read scene"), why.into()));
         } else {
-            return Err(Error::io(p, "no such scene file or folder"));
+            return Err(Error::bad_input(p, "no such scene file or folder"));
         }
     }
     // Each file once, however it was reached.
@@ -167,7 +170,7 @@ fn collect_scenes(paths: &[PathBuf]) -> Result<Vec<PathBuf>, Error> {
     files.retain(|f| real.insert(f.canonicalize().unwrap_or_else(|_| f.clone())));
     files.sort();
     if files.is_empty() {
-        return Err(Error::Usage("no scenes to check".into()));
+        return Err(Error::usage("no scenes to check"));
     }
     Ok(files)
 }
@@ -240,11 +243,11 @@ fn read_baseline(path: &Path) -> Result<Option<Baseline>, Error> {
     if std::fs::symlink_metadata(path).is_err_and(|e| e.kind() == std::io::ErrorKind::NotFound) {
         return Ok(None);
     }
-    let text = crate::scene::read_file(path, MAX_BASELINE_BYTES)
-        .map_err(|e| Error::io(path, format!("cannot read baseline: {e}")))?;
+    let text = tddob_model::files::read_file(path, MAX_BASELINE_BYTES)
+        .map_err(|e| Error::unread(path, Some("cannot read baseline"), e))?;
     serde_json::from_str(&text)
         .map(Some)
-        .map_err(|e| Error::io(path, format!("malformed baseline: {e}")))
+        .map_err(|e| Error::malformed(path, "malformed baseline", e))
 }
 
 /// Runs one scene headless and returns its metrics (also when it diverged).
@@ -269,7 +272,7 @@ fn check_one(scene_path: &Path, options: &CheckOptions) -> Result<Outcome, Error
     };
     let loaded = match scene::load(scene_path, &[]) {
         Ok(l) => l,
-        Err(e) => return Ok(failed(scene_path.display().to_string(), e)),
+        Err(e) => return Ok(failed(scene_path.display().to_string(), e.into())),
     };
     let name = loaded.name();
     let result = (|| {
@@ -298,7 +301,7 @@ fn check_one(scene_path: &Path, options: &CheckOptions) -> Result<Outcome, Error
                     metrics: current,
                 };
                 std::fs::create_dir_all(&options.baselines)
-                    .map_err(|e| Error::io(&options.baselines, e))?;
+                    .map_err(|e| Error::output_io(&options.baselines, None, e))?;
                 let json = serde_json::to_string_pretty(&baseline).expect("baseline serialises");
                 crate::output::write_file(&path, (json + "\n").as_bytes())?;
                 Status::Blessed
@@ -329,7 +332,7 @@ fn distinct_names(scenes: &[PathBuf]) -> Result<(), Error> {
             continue;
         };
         if let Some(other) = names.insert(loaded.name(), path) {
-            return Err(Error::io(
+            return Err(Error::bad_input(
                 path,
                 format!(
                     "name: `{}` is also the name of {}; each scene needs its own name (its baseline is {}.json)",
@@ -352,7 +355,7 @@ pub fn run(options: &CheckOptions) -> Result<(Vec<Outcome>, Option<Error>), Erro
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(options.jobs.clamp(1, crate::max_jobs()))
         .build()
-        .map_err(|e| Error::Usage(format!("-j: {e}")))?;
+        .map_err(|e| Error::argument(Argument::Jobs, None, e.to_string()))?;
     let results: Vec<Option<Result<Outcome, Error>>> = pool.install(|| {
         scenes
             .par_iter()
@@ -379,6 +382,54 @@ pub fn run(options: &CheckOptions) -> Result<(Vec<Outcome>, Option<Error>), Erro
         }
     }
     Ok((outcomes, interrupted))
+}
+
+/// A check's end: every scene's outcome, and the interrupt that stopped it, if one did.
+pub struct Checked {
+    pub outcomes: Vec<Outcome>,
+    pub interrupted: Option<Error>,
+}
+
+impl Checked {
+    /// The results' table and how many passed and failed.
+    pub fn text(&self) -> String {
+        let failed = self.outcomes.iter().filter(|o| o.is_failure()).count();
+        format!(
+            "{}{} passed, {failed} failed\n",
+            table(&self.outcomes),
+            self.outcomes.len() - failed
+        )
+    }
+
+    /// The interrupt, else the first scene's bad input, else whether a scene failed
+    /// (regressed or has no baseline).
+    pub fn verdict(self) -> Result<bool, Error> {
+        if let Some(e) = self.interrupted {
+            return Err(e);
+        }
+        for o in &self.outcomes {
+            if let Status::Failed(message) = &o.status {
+                return Err(Error::usage(message.as_str()));
+            }
+        }
+        Ok(self.outcomes.iter().any(Outcome::is_failure))
+    }
+}
+
+/// Checks every scene ([`run`]), and writes the JUnit report `junit` of their outcomes, when
+/// given (checked writable before anything runs).
+pub fn check(options: &CheckOptions, junit: Option<&Path>) -> Result<Checked, Error> {
+    if let Some(path) = junit {
+        junit_writable(path)?;
+    }
+    let (outcomes, interrupted) = run(options)?;
+    if let Some(path) = junit {
+        write_junit(path, &outcomes)?;
+    }
+    Ok(Checked {
+        outcomes,
+        interrupted,
+    })
 }
 
 fn number(v: Option<f64>) -> String {
@@ -440,12 +491,14 @@ pub fn write_junit(path: &Path, outcomes: &[Outcome]) -> Result<(), Error> {
 /// report tddob wrote.
 pub fn junit_writable(path: &Path) -> Result<(), Error> {
     if std::fs::symlink_metadata(path).is_ok() {
-        let ours = crate::scene::read_file(path, 256 << 20)
+        let ours = tddob_model::files::read_file(path, 256 << 20)
             .is_ok_and(|text| text.contains("<testsuite name=\"tddob check\""));
         if !ours {
-            return Err(Error::io(
+            return Err(Error::refused(
                 path,
-                "--junit: exists and is not a JUnit report tddob wrote; tddob never overwrites it: choose another file",
+                Text::default().and(Argument::Junit).then(
+                    ": exists and is not a JUnit report tddob wrote; tddob never overwrites it: choose another file",
+                ),
             ));
         }
     }

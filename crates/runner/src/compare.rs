@@ -4,7 +4,7 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::error::Error;
+use crate::error::{Argument, Error};
 use crate::metrics::Metrics;
 use crate::recording::{self, blueprint, Viewer};
 use crate::{run_scene_metrics, run_scene_shared, RunOptions, SharedRecording};
@@ -65,15 +65,19 @@ pub fn run(
     recording: bool,
 ) -> Result<Vec<Entry>, Error> {
     if controllers.is_empty() {
-        return Err(Error::Usage(
-            "--controllers: name at least one variant".into(),
+        return Err(Error::argument(
+            Argument::Controllers,
+            None,
+            "name at least one variant",
         ));
     }
     for (i, c) in controllers.iter().enumerate() {
         if controllers[..i].contains(c) {
-            return Err(Error::Usage(format!(
-                "--controllers: `{c}` is given twice; each controller runs once"
-            )));
+            return Err(Error::argument(
+                Argument::Controllers,
+                None,
+                format!("`{c}` is given twice; each controller runs once"),
+            ));
         }
     }
     // Every controller's scene is checked before anything is written.
@@ -193,8 +197,9 @@ pub fn table(entries: &[Entry]) -> String {
 }
 
 /// The default output folder of a comparison.
-pub fn default_out(scene_name: &str) -> PathBuf {
-    PathBuf::from("out").join(format!("{scene_name}-compare"))
+pub fn default_out(scene: &Path, overrides: &[String]) -> Result<PathBuf, Error> {
+    let name = crate::scene::load(scene, overrides)?.name();
+    Ok(PathBuf::from("out").join(format!("{name}-compare")))
 }
 
 /// A figure as `1.234e-5`, or `–` for none.

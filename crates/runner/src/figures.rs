@@ -9,7 +9,7 @@ use plotters::coord::Shift;
 pub use plotters::prelude::SeriesLabelPosition;
 use plotters::prelude::*;
 
-use crate::error::Error;
+use crate::error::{Argument, Cause, Error, Problem, Text as Sentence};
 
 /// One curve; an empty label keeps it out of the legend.
 #[derive(Clone, Debug, PartialEq)]
@@ -94,10 +94,13 @@ fn register_font() {
     });
 }
 
-fn figure_error(path: &Path, e: impl std::fmt::Display) -> Error {
-    Error::Io {
+fn figure_error(path: &Path, e: impl Into<Cause>) -> Error {
+    Error::Output {
         path: path.to_path_buf(),
-        message: format!("cannot draw figure: {e}"),
+        problem: Problem::Failed {
+            doing: "cannot draw figure",
+            source: e.into(),
+        },
     }
 }
 
@@ -159,11 +162,11 @@ fn range(values: impl Iterator<Item = f64>, log: bool) -> (f64, f64) {
     }
 }
 
-fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, figure: &Figure) -> Result<(), String>
+fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, figure: &Figure) -> Result<(), Cause>
 where
     DB::ErrorType: 'static,
 {
-    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    root.fill(&WHITE)?;
     let mut x = range(
         figure.series.iter().flat_map(|s| s.x.iter().copied()),
         figure.log_x,
@@ -188,7 +191,7 @@ where
         .y_label_area_size(80);
     macro_rules! plot {
         ($chart:expr) => {{
-            let mut chart = $chart.map_err(|e| e.to_string())?;
+            let mut chart = $chart?;
             chart
                 .configure_mesh()
                 .x_desc(&figure.x_label)
@@ -199,8 +202,7 @@ where
                 .y_label_formatter(&|v| tick(*v, extra_digits(y, figure.log_y)))
                 .label_style(("sans-serif", 14))
                 .axis_desc_style(("sans-serif", 16))
-                .draw()
-                .map_err(|e| e.to_string())?;
+                .draw()?;
             for s in &figure.series {
                 let colour = PALETTE[s.colour % PALETTE.len()];
                 let points: Vec<(f64, f64)> =
@@ -217,22 +219,18 @@ where
                 // A series without a label stays out of the legend.
                 let labelled = !s.label.is_empty();
                 if s.points {
-                    let drawn = chart
-                        .draw_series(
-                            points
-                                .iter()
-                                .map(|p| Cross::new(*p, 6, colour.stroke_width(2))),
-                        )
-                        .map_err(|e| e.to_string())?;
+                    let drawn = chart.draw_series(
+                        points
+                            .iter()
+                            .map(|p| Cross::new(*p, 6, colour.stroke_width(2))),
+                    )?;
                     if labelled {
                         drawn.label(&s.label).legend(move |(x, y)| {
                             Cross::new((x + 10, y), 6, colour.stroke_width(2))
                         });
                     }
                 } else if s.dashed {
-                    let drawn = chart
-                        .draw_series(DashedLineSeries::new(points, 6, 4, style))
-                        .map_err(|e| e.to_string())?;
+                    let drawn = chart.draw_series(DashedLineSeries::new(points, 6, 4, style))?;
                     if labelled {
                         drawn.label(&s.label).legend(move |(x, y)| {
                             plotters::element::DashedPathElement::new(
@@ -244,9 +242,7 @@ where
                         });
                     }
                 } else {
-                    let drawn = chart
-                        .draw_series(LineSeries::new(points, style))
-                        .map_err(|e| e.to_string())?;
+                    let drawn = chart.draw_series(LineSeries::new(points, style))?;
                     if labelled {
                         drawn.label(&s.label).legend(move |(x, y)| {
                             PathElement::new([(x, y), (x + 20, y)], colour.stroke_width(3))
@@ -260,14 +256,12 @@ where
                     continue;
                 }
                 let colour = RGBColor(90, 90, 90);
-                let drawn = chart
-                    .draw_series(DashedLineSeries::new(
-                        [(*at, y.0), (*at, y.1)],
-                        3,
-                        3,
-                        colour.stroke_width(1),
-                    ))
-                    .map_err(|e| e.to_string())?;
+                let drawn = chart.draw_series(DashedLineSeries::new(
+                    [(*at, y.0), (*at, y.1)],
+                    3,
+                    3,
+                    colour.stroke_width(1),
+                ))?;
                 // One legend entry per distinct label.
                 if figure.markers[..k].iter().all(|(_, l)| l != label) {
                     drawn.label(label.as_str()).legend(move |(x, y)| {
@@ -284,13 +278,11 @@ where
                 if !(shown(*at_x, x) && shown(*at_y, y)) {
                     continue;
                 }
-                chart
-                    .draw_series(std::iter::once(Text::new(
-                        text.clone(),
-                        (*at_x, *at_y),
-                        ("sans-serif", 12).into_font().color(&BLACK.mix(0.7)),
-                    )))
-                    .map_err(|e| e.to_string())?;
+                chart.draw_series(std::iter::once(Text::new(
+                    text.clone(),
+                    (*at_x, *at_y),
+                    ("sans-serif", 12).into_font().color(&BLACK.mix(0.7)),
+                )))?;
             }
             // No legend box without an entry.
             if figure.series.iter().any(|s| !s.label.is_empty()) || !figure.markers.is_empty() {
@@ -300,8 +292,7 @@ where
                     .background_style(WHITE.mix(0.85))
                     .border_style(BLACK.mix(0.3))
                     .label_font(("sans-serif", 13))
-                    .draw()
-                    .map_err(|e| e.to_string())?;
+                    .draw()?;
             }
         }};
     }
@@ -321,11 +312,11 @@ where
 fn draw_panels<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     panels: &[Figure],
-) -> Result<(), String>
+) -> Result<(), Cause>
 where
     DB::ErrorType: 'static,
 {
-    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    root.fill(&WHITE)?;
     for (area, figure) in root
         .split_evenly((panels.len().max(1), 1))
         .iter()
@@ -333,7 +324,7 @@ where
     {
         draw(area, figure)?;
     }
-    root.present().map_err(|e| e.to_string())
+    Ok(root.present()?)
 }
 
 /// Pixels of a picture of `panels` stacked panels: 960 wide, 300 per panel (600 at least).
@@ -366,9 +357,12 @@ use crate::output::FIGURE_SIGNATURE as SIGNATURE;
 /// Checks that a figure may be written at `path`: nothing is there, or a figure tddob wrote.
 pub fn may_overwrite(path: &Path) -> Result<(), Error> {
     match std::fs::symlink_metadata(path) {
-        Ok(meta) if !meta.is_file() || !crate::output::signed_figure(path) => Err(Error::io(
+        Ok(meta) if !meta.is_file() || !crate::output::signed_figure(path) => Err(Error::refused(
             path,
-            "exists and is not a figure tddob wrote; tddob never overwrites it: choose another --out",
+            Sentence::from(
+                "exists and is not a figure tddob wrote; tddob never overwrites it: choose another ",
+            )
+            .and(Argument::Out),
         )),
         _ => Ok(()),
     }
@@ -377,8 +371,8 @@ pub fn may_overwrite(path: &Path) -> Result<(), Error> {
 fn render_with(
     path: &Path,
     size: (u32, u32),
-    svg: impl FnOnce(&DrawingArea<SVGBackend, Shift>) -> Result<(), String>,
-    bitmap: impl FnOnce(&DrawingArea<BitMapBackend, Shift>) -> Result<(), String>,
+    svg: impl FnOnce(&DrawingArea<SVGBackend, Shift>) -> Result<(), Cause>,
+    bitmap: impl FnOnce(&DrawingArea<BitMapBackend, Shift>) -> Result<(), Cause>,
 ) -> Result<(), Error> {
     may_overwrite(path)?;
     register_font();
@@ -413,10 +407,7 @@ fn render_with(
                 .and_then(|mut w| w.write_image_data(&pixels))
                 .map_err(|e| figure_error(path, e))
         }
-        _ => Err(Error::Usage(format!(
-            "{}: a figure is written as .svg or .png",
-            path.display()
-        ))),
+        _ => Err(Error::refused(path, "a figure is written as .svg or .png")),
     }
 }
 
@@ -437,11 +428,11 @@ fn ramp(t: f64) -> RGBColor {
     RGBColor(lerp(68.0, 253.0), lerp(1.0, 231.0), lerp(84.0, 37.0))
 }
 
-fn draw_map<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, map: &Map) -> Result<(), String>
+fn draw_map<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, map: &Map) -> Result<(), Cause>
 where
     DB::ErrorType: 'static,
 {
-    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    root.fill(&WHITE)?;
     let (nx, ny) = (map.x.len().max(1), map.y.len().max(1));
     let logs: Vec<f64> = map
         .values
@@ -465,8 +456,7 @@ where
         .margin(16)
         .x_label_area_size(48)
         .y_label_area_size(80)
-        .build_cartesian_2d(0.0..nx as f64, 0.0..ny as f64)
-        .map_err(|e| e.to_string())?;
+        .build_cartesian_2d(0.0..nx as f64, 0.0..ny as f64)?;
     let (xs, ys) = (map.x.clone(), map.y.clone());
     chart
         .configure_mesh()
@@ -479,8 +469,7 @@ where
         .y_label_formatter(&|v| label_at(&ys, *v))
         .label_style(("sans-serif", 13))
         .axis_desc_style(("sans-serif", 16))
-        .draw()
-        .map_err(|e| e.to_string())?;
+        .draw()?;
     for (i, column) in map.values.iter().enumerate() {
         for (j, v) in column.iter().enumerate() {
             let cell = [(i as f64, j as f64), (i as f64 + 1.0, j as f64 + 1.0)];
@@ -488,14 +477,10 @@ where
                 Some(v) if v.is_finite() && *v > 0.0 => ramp((v.log10() - lo) / span).filled(),
                 _ => RGBColor(200, 200, 200).filled(),
             };
-            chart
-                .draw_series([Rectangle::new(cell, colour)])
-                .map_err(|e| e.to_string())?;
+            chart.draw_series([Rectangle::new(cell, colour)])?;
             if v.is_none() {
                 let centre = (i as f64 + 0.5, j as f64 + 0.5);
-                chart
-                    .draw_series([Cross::new(centre, 8, RGBColor(170, 0, 0).stroke_width(2))])
-                    .map_err(|e| e.to_string())?;
+                chart.draw_series([Cross::new(centre, 8, RGBColor(170, 0, 0).stroke_width(2))])?;
             }
         }
     }
@@ -505,28 +490,24 @@ where
         .margin_top(60)
         .y_label_area_size(50)
         .caption(&map.value_label, ("sans-serif", 13))
-        .build_cartesian_2d(0.0..1.0, lo..lo + span)
-        .map_err(|e| e.to_string())?;
+        .build_cartesian_2d(0.0..1.0, lo..lo + span)?;
     scale
         .configure_mesh()
         .disable_mesh()
         .disable_x_axis()
         .y_label_formatter(&|v| format!("{:.2e}", 10f64.powf(*v)))
         .label_style(("sans-serif", 12))
-        .draw()
-        .map_err(|e| e.to_string())?;
+        .draw()?;
     let steps = 50;
     for k in 0..steps {
         let a = lo + span * k as f64 / steps as f64;
         let b = lo + span * (k + 1) as f64 / steps as f64;
-        scale
-            .draw_series([Rectangle::new(
-                [(0.0, a), (1.0, b)],
-                ramp(k as f64 / steps as f64).filled(),
-            )])
-            .map_err(|e| e.to_string())?;
+        scale.draw_series([Rectangle::new(
+            [(0.0, a), (1.0, b)],
+            ramp(k as f64 / steps as f64).filled(),
+        )])?;
     }
-    root.present().map_err(|e| e.to_string())
+    Ok(root.present()?)
 }
 
 /// The grid value whose cell centre is at `v` (cells are `[i, i+1)`), or nothing between them.

@@ -8,7 +8,7 @@ use serde::Serialize;
 use tddob_model::{self as robot, JointKind, LoadOptions};
 use tddob_sim::{Arm, ArmOptions};
 
-use crate::error::Error;
+use crate::error::{Argument, Error, Text};
 
 /// One joint as loaded.
 #[derive(Clone, Debug, Serialize, PartialEq)]
@@ -79,85 +79,128 @@ fn kind_name(kind: JointKind, locked: bool) -> &'static str {
 /// which a run counts as diverged.
 pub const MAX_STATE: f64 = 1e4;
 
-/// One value per DOF from a command-line list (zeros when it is empty), every one finite and
-/// at most [`MAX_STATE`] in magnitude.
-fn dof_vector(flag: &str, values: &[f64], names: &[String]) -> Result<Vec<f64>, Error> {
+/// `inspect`'s arguments, as a front end takes them; [`InspectOptions::load_options`] checks
+/// them.
+#[derive(Clone, Debug, PartialEq)]
+pub struct InspectOptions {
+    pub urdf: PathBuf,
+    /// Folders searched for `package://` URIs.
+    pub package_paths: Vec<PathBuf>,
+    /// Joints held fixed, `JOINT=VALUE` (rad or m).
+    pub locks: Vec<String>,
+    /// The configuration, DOF order, rad (m); zeros when empty.
+    pub q: Vec<f64>,
+    /// The velocities of the Coriolis torque, DOF order, rad/s (m/s); zeros when empty.
+    pub qd: Vec<f64>,
+    /// Which link inertias are repaired: `off`, `degenerate` or `all` (as
+    /// `plant.inertia_repair`).
+    pub inertia_repair: String,
+    /// Relative floor of the principal moments, in (0, 1) (as `plant.inertia_floor`).
+    pub inertia_floor: f64,
+}
+
+impl InspectOptions {
+    /// The loader's options these arguments ask for, or the argument that is wrong.
+    pub fn load_options(&self) -> Result<LoadOptions, Error> {
+        let floor = self.inertia_floor;
+        if !(floor > 0.0 && floor < 1.0) {
+            return Err(Error::argument(
+                Argument::InertiaFloor,
+                None,
+                format!("must be > 0 and < 1, got {floor}"),
+            ));
+        }
+        let repair: robot::InertiaRepair =
+            serde::Deserialize::deserialize(serde::de::value::StrDeserializer::<
+                serde::de::value::Error,
+            >::new(&self.inertia_repair))
+            .map_err(|_| {
+                Error::argument(
+                    Argument::InertiaRepair,
+                    None,
+                    format!("`{}`: expected off, degenerate or all", self.inertia_repair),
+                )
+            })?;
+        let mut locked = BTreeMap::new();
+        for entry in &self.locks {
+            let bad =
+                |problem: String| Error::argument(Argument::Lock, Some(entry.clone()), problem);
+            let (name, value) = entry
+                .split_once('=')
+                .ok_or_else(|| bad("expected JOINT=VALUE".into()))?;
+            let value: f64 = value
+                .parse()
+                .ok()
+                .filter(|v: &f64| v.is_finite())
+                .ok_or_else(|| bad(format!("`{value}` is not a finite number")))?;
+            locked.insert(name.to_string(), value);
+        }
+        Ok(LoadOptions {
+            package_paths: self.package_paths.clone(),
+            locked,
+            initial: BTreeMap::new(),
+            inertia: robot::InertiaPolicy { repair, floor },
+        })
+    }
+}
+
+/// One value per DOF of `argument` (zeros when it is empty), every one finite and at most
+/// [`MAX_STATE`] in magnitude.
+fn dof_vector(argument: Argument, values: &[f64], names: &[String]) -> Result<Vec<f64>, Error> {
     let n = names.len();
     if values.is_empty() {
         return Ok(vec![0.0; n]);
     }
+    let bad = |problem: String| Error::argument(argument, None, problem);
     if values.len() != n {
-        return Err(Error::Usage(format!(
-            "{flag}: expected {n} values ({}), got {}",
+        return Err(bad(format!(
+            "expected {n} values ({}), got {}",
             names.join(", "),
             values.len()
         )));
     }
     if let Some(i) = values.iter().position(|v| !v.is_finite()) {
-        return Err(Error::Usage(format!(
-            "{flag}: the value for {} is {}, not a finite number",
+        return Err(bad(format!(
+            "the value for {} is {}, not a finite number",
             names[i], values[i]
         )));
     }
     match values.iter().position(|v| v.abs() > MAX_STATE) {
-        Some(i) => Err(Error::Usage(format!(
-            "{flag}: the value for {} is {:e}, beyond the limit of {MAX_STATE:e} (where a run counts as diverged)",
+        Some(i) => Err(bad(format!(
+            "the value for {} is {:e}, beyond the limit of {MAX_STATE:e} (where a run counts as diverged)",
             names[i], values[i]
         ))),
         None => Ok(values.to_vec()),
     }
 }
 
-/// An error naming `what` when one of `values` is not finite: `inspect` never prints `null`.
-fn finite(what: &str, values: &[f64]) -> Result<(), Error> {
+/// An error naming `what` (and the argument it came from) when one of `values` is not
+/// finite: `inspect` never prints `null`.
+fn finite(urdf: &Path, what: Text, values: &[f64]) -> Result<(), Error> {
     if values.iter().all(|v| v.is_finite()) {
         Ok(())
     } else {
-        Err(Error::Usage(format!(
-            "{what} is not finite at this q and q̇ (the model overflows): check the URDF's masses and the velocities"
-        )))
+        Err(Error::bad_input(
+            urdf,
+            what.then(
+                " is not finite at this q and q̇ (the model overflows): check the URDF's masses and the velocities",
+            ),
+        ))
     }
 }
 
-/// Loads `urdf` and evaluates the model at `q` (DOF order; zero if empty).
-pub fn inspect(
-    urdf: &Path,
-    package_paths: &[PathBuf],
-    locked: &[String],
-    q: &[f64],
-    qd: &[f64],
-    inertia: robot::InertiaPolicy,
-) -> Result<Report, Error> {
-    if let Some(why) = crate::scene::not_a_file(urdf) {
-        return Err(Error::io(urdf, format!("cannot read URDF: {why}")));
+/// Loads the URDF and evaluates the model at `q` and `qd` (DOF order; zero if empty).
+pub fn inspect(options: &InspectOptions) -> Result<Report, Error> {
+    let urdf = options.urdf.as_path();
+    let load = options.load_options()?;
+    if let Some(why) = tddob_model::files::not_a_file(urdf) {
+        return Err(Error::unread(urdf, Some("cannot read URDF"), why.into()));
     }
-    let mut lock = BTreeMap::new();
-    for entry in locked {
-        let (name, value) = entry
-            .split_once('=')
-            .ok_or_else(|| Error::Usage(format!("--lock {entry}: expected JOINT=VALUE")))?;
-        let value: f64 = value
-            .parse()
-            .ok()
-            .filter(|v: &f64| v.is_finite())
-            .ok_or_else(|| {
-                Error::Usage(format!("--lock {entry}: `{value}` is not a finite number"))
-            })?;
-        lock.insert(name.to_string(), value);
-    }
-    let model = robot::load(
-        urdf,
-        &LoadOptions {
-            package_paths: package_paths.to_vec(),
-            locked: lock,
-            initial: BTreeMap::new(),
-            inertia,
-        },
-    )?;
+    let model = robot::load(urdf, &load)?;
     let n = model.dofs().count();
     let names = model.dof_names();
-    let q = dof_vector("--q", q, &names)?;
-    let qd = dof_vector("--qd", qd, &names)?;
+    let q = dof_vector(Argument::Q, &options.q, &names)?;
+    let qd = dof_vector(Argument::Qd, &options.qd, &names)?;
     let joints = model
         .joints
         .iter()
@@ -191,7 +234,7 @@ pub fn inspect(
             }
         })
         .collect();
-    let options = ArmOptions {
+    let arm_options = ArmOptions {
         solver_iterations: 1,
         colliders: false,
         ..ArmOptions::default()
@@ -203,7 +246,7 @@ pub fn inspect(
         model.warnings.clone(),
     );
     let mut arm =
-        Arm::new(model, options).map_err(|e| Error::Usage(format!("{}: {e}", urdf.display())))?;
+        Arm::new(model, arm_options).map_err(|e| Error::bad_input(urdf, e.to_string()))?;
     arm.set_state(&q, &vec![0.0; n]);
     let m = arm.mass_matrix();
     let g = arm.gravity_torque();
@@ -215,12 +258,16 @@ pub fn inspect(
         .map(|(a, b)| a - b)
         .collect();
     arm.advance(&vec![0.0; n], arm.options.dt)
-        .map_err(|e| Error::Usage(e.to_string()))?;
+        .map_err(|e| Error::bad_input(urdf, e.to_string()))?;
     let free_acceleration = arm.free_acceleration();
-    finite("M(q)", m.as_slice())?;
-    finite("g(q)", g.as_slice())?;
-    finite("the free acceleration", &free_acceleration)?;
-    finite("C(q, q̇)q̇ (--qd)", &coriolis_torque)?;
+    finite(urdf, "M(q)".into(), m.as_slice())?;
+    finite(urdf, "g(q)".into(), g.as_slice())?;
+    finite(urdf, "the free acceleration".into(), &free_acceleration)?;
+    finite(
+        urdf,
+        Text::from("C(q, q̇)q̇ (").and(Argument::Qd).then(")"),
+        &coriolis_torque,
+    )?;
     Ok(Report {
         robot: name,
         urdf: urdf.to_path_buf(),

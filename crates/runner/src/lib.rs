@@ -8,7 +8,9 @@
 
 pub mod analyze;
 pub mod check;
+pub mod cli;
 pub mod compare;
+pub mod error;
 pub mod figures;
 pub mod inspect;
 pub mod output;
@@ -21,7 +23,8 @@ pub mod trajectory;
 
 use std::path::{Path, PathBuf};
 
-pub use tddob_lab::{analysis, error, experiment, metrics, scene, signals, Error};
+pub use error::Error;
+pub use tddob_lab::{analysis, experiment, metrics, scene, signals};
 
 use experiment::RowSink;
 use metrics::{Metrics, MetricsSink};
@@ -97,7 +100,7 @@ pub fn run_scene_shared(
 pub fn run_scene_with_sink(
     path: &Path,
     options: &RunOptions,
-    sink: &mut dyn RowSink,
+    sink: &mut dyn RowSink<Error>,
 ) -> Result<(Metrics, experiment::Outcome), Error> {
     run_and_write(path, options, None, &mut [sink])
 }
@@ -115,6 +118,71 @@ fn interrupted(path: &Path, outcome: &experiment::Outcome) -> Result<(), Error> 
 /// The most runs (`-j`) tddob runs at once: the machine's parallelism.
 pub fn max_jobs() -> usize {
     std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
+/// How many runs a batch (check, sweep) runs at once.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Jobs {
+    pub run: usize,
+    /// The number asked for, when it was more than the machine runs at once ([`max_jobs`]):
+    /// `run` is then that.
+    pub capped_from: Option<usize>,
+}
+
+/// The fewest runs at once a batch may be asked for.
+pub const MIN_JOBS: usize = 1;
+
+/// The runs at once that `requested` asks for (`None`: the machine's parallelism): at least
+/// [`MIN_JOBS`], and never more than the machine runs at once (a million must not start a
+/// million threads).
+pub fn jobs(requested: Option<usize>) -> Result<Jobs, Error> {
+    let cores = max_jobs();
+    match requested {
+        Some(n) if n < MIN_JOBS => Err(Error::argument(
+            error::Argument::Jobs,
+            None,
+            format!("must be >= {MIN_JOBS}, got {n}"),
+        )),
+        Some(n) if n > cores => Ok(Jobs {
+            run: cores,
+            capped_from: Some(n),
+        }),
+        Some(n) => Ok(Jobs {
+            run: n,
+            capped_from: None,
+        }),
+        None => Ok(Jobs {
+            run: cores,
+            capped_from: None,
+        }),
+    }
+}
+
+/// A run's output folder when none is given: `out/<scene name>`.
+pub fn default_out(scene: &Path, overrides: &[String]) -> Result<PathBuf, Error> {
+    Ok(PathBuf::from("out").join(scene::load(scene, overrides)?.name()))
+}
+
+impl RunReport {
+    /// Each joint's figures on a line (`rms|e|`, steady-state e, peak |τ|), then the folder
+    /// written.
+    pub fn text(&self) -> String {
+        let figure = |v: Option<f64>| v.map_or_else(|| "–".to_string(), |v| format!("{v:.3e}"));
+        let mut text = String::new();
+        for (joint, m) in &self.metrics.joints {
+            text.push_str(&format!(
+                "{joint}: rms|e| {}, steady-state e {}, peak |tau| {:.3e}\n",
+                figure(m.windows.get("all").and_then(|w| w.rms_error)),
+                figure(m.steady_state_error),
+                m.peak_torque
+            ));
+        }
+        text.push_str(&format!(
+            "wrote {}\n",
+            one_line(&self.out.display().to_string())
+        ));
+        text
+    }
 }
 
 /// A message on one line: newlines and other control characters (which a path may hold)
@@ -176,7 +244,7 @@ fn run_and_write(
     path: &Path,
     options: &RunOptions,
     shared: Option<&SharedRecording>,
-    extra: &mut [&mut dyn RowSink],
+    extra: &mut [&mut dyn RowSink<Error>],
 ) -> Result<(Metrics, experiment::Outcome), Error> {
     let scene = scene::load(path, &options.overrides)?;
     let (experiment, mut plant) = experiment::build(&scene)?;
@@ -218,7 +286,7 @@ fn write_staged(
     viewer: &Viewer,
     recording: bool,
     shared: Option<&SharedRecording>,
-    extra: &mut [&mut dyn RowSink],
+    extra: &mut [&mut dyn RowSink<Error>],
     mut warnings: Vec<String>,
 ) -> Result<(Metrics, experiment::Outcome), Error> {
     let dir = staged.path().to_path_buf();
@@ -240,7 +308,7 @@ fn write_staged(
         .map(|s| RerunSink::attach(s.rec.clone(), s.path, &s.prefix, arm, &layout))
         .transpose()?;
     let outcome = {
-        let mut sinks: Vec<&mut dyn RowSink> = vec![&mut csv, &mut metrics];
+        let mut sinks: Vec<&mut dyn RowSink<Error>> = vec![&mut csv, &mut metrics];
         if let Some(r) = rerun.as_mut() {
             sinks.push(r);
         }
@@ -263,6 +331,7 @@ fn write_staged(
     let metrics = metrics.metrics(experiment, forecast, &outcome, &warnings);
     let json = serde_json::to_string_pretty(&metrics).expect("metrics serialise to JSON");
     let metrics_path = dir.join(output::METRICS);
-    std::fs::write(&metrics_path, json + "\n").map_err(|e| Error::io(&metrics_path, e))?;
+    std::fs::write(&metrics_path, json + "\n")
+        .map_err(|e| Error::output_io(&metrics_path, None, e))?;
     Ok((metrics, outcome))
 }

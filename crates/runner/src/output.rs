@@ -14,7 +14,9 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::Error;
+use tddob_model::ReadError;
+
+use crate::error::{Argument, Error, Problem, Text};
 
 /// A run's rows, one per control sample.
 pub const TRAJECTORY: &str = "trajectory.csv";
@@ -76,7 +78,7 @@ static NEXT: AtomicU64 = AtomicU64::new(0);
 /// whatever the target's (a 250-byte folder name must not be refused because of it).
 fn sibling(target: &Path, kind: &str) -> Result<PathBuf, Error> {
     if target.file_name().is_none() {
-        return Err(Error::io(
+        return Err(Error::refused(
             target,
             "is not a folder name that can be replaced",
         ));
@@ -115,15 +117,15 @@ fn listing(dir: &Path) -> std::io::Result<BTreeSet<String>> {
 
 /// The marker of `dir`: `Ok(None)` when there is none, `Ok(Some(None))` for an earlier
 /// version's empty marker.
-fn manifest(dir: &Path) -> Result<Option<Option<Manifest>>, String> {
+fn manifest(dir: &Path) -> Result<Option<Option<Manifest>>, ReadError> {
     let path = dir.join(MARKER);
     match std::fs::symlink_metadata(&path) {
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
-        Err(e) => return Err(e.to_string()),
+        Err(e) => return Err(e.into()),
         Ok(m) if !m.is_file() => return Ok(None),
         Ok(_) => {}
     }
-    let text = tddob_lab::scene::read_file(&path, 64 << 20)?;
+    let text = tddob_model::files::read_file(&path, 64 << 20)?;
     if text.trim().is_empty() {
         return Ok(Some(None));
     }
@@ -154,10 +156,9 @@ fn is_figure_name(name: &str) -> bool {
 /// The entries of `dir` that tddob did not write: empty when `dir` may be replaced. A folder
 /// without a marker is tddob's only when it is empty; a listed figure only when it is signed
 /// (a user's file put in its place is not tddob's).
-fn foreign(dir: &Path) -> Result<Vec<String>, String> {
-    let top = || -> Result<Vec<String>, String> {
-        let mut names: Vec<String> = std::fs::read_dir(dir)
-            .map_err(|e| e.to_string())?
+fn foreign(dir: &Path) -> Result<Vec<String>, ReadError> {
+    let top = || -> Result<Vec<String>, ReadError> {
+        let mut names: Vec<String> = std::fs::read_dir(dir)?
             .flatten()
             .map(|e| e.file_name().to_string_lossy().into_owned())
             .collect();
@@ -166,8 +167,7 @@ fn foreign(dir: &Path) -> Result<Vec<String>, String> {
     };
     match manifest(dir)? {
         None => top(),
-        Some(Some(m)) => Ok(listing(dir)
-            .map_err(|e| e.to_string())?
+        Some(Some(m)) => Ok(listing(dir)?
             .into_iter()
             .filter(|f| {
                 !m.files.contains(f)
@@ -203,24 +203,29 @@ fn some_of(names: &[String]) -> String {
 }
 
 /// Why `dir` (which exists) may not be replaced, if it may not.
-fn refusal(dir: &Path) -> Option<String> {
+fn refusal(dir: &Path) -> Option<Problem> {
+    let unread = |source: ReadError| Problem::Read {
+        doing: Some("cannot read output folder"),
+        source,
+    };
     let meta = match std::fs::metadata(dir) {
         Ok(m) => m,
-        Err(e) => return Some(format!("cannot read output folder: {e}")),
+        Err(e) => return Some(unread(e.into())),
     };
+    let another = |why: String| Some(Problem::Refused(Text::from(why).and(Argument::Out)));
     if !meta.is_dir() {
-        return Some("exists and is not a folder; choose another --out".into());
+        return another("exists and is not a folder; choose another ".into());
     }
     let marked = matches!(manifest(dir), Ok(Some(_)));
     match foreign(dir) {
-        Err(e) => Some(format!("cannot read output folder: {e}")),
+        Err(e) => Some(unread(e)),
         Ok(names) if names.is_empty() => None,
-        Ok(names) if marked => Some(format!(
-            "is a tddob output folder but holds {}, which tddob did not write; tddob never removes them: move them or choose another --out",
+        Ok(names) if marked => another(format!(
+            "is a tddob output folder but holds {}, which tddob did not write; tddob never removes them: move them or choose another ",
             some_of(&names)
         )),
-        Ok(names) => Some(format!(
-            "exists and is not a tddob output folder (it holds {}, and no {MARKER} marker); tddob replaces only its own folders: choose another --out",
+        Ok(names) => another(format!(
+            "exists and is not a tddob output folder (it holds {}, and no {MARKER} marker); tddob replaces only its own folders: choose another ",
             some_of(&names)
         )),
     }
@@ -229,43 +234,15 @@ fn refusal(dir: &Path) -> Option<String> {
 /// `e` with the staging folder `from` named as the folder `to` it stands for: a message never
 /// names a hidden staging folder.
 pub fn unstage(e: Error, from: &Path, to: &Path) -> Error {
-    let swap_path = |p: PathBuf| match p.strip_prefix(from) {
-        Ok(rest) if rest.as_os_str().is_empty() => to.to_path_buf(),
-        Ok(rest) => to.join(rest),
-        Err(_) => p,
-    };
     let (a, b) = (from.display().to_string(), to.display().to_string());
-    let swap_text = |m: String| m.replace(&a, &b);
-    match e {
-        Error::Io { path, message } => Error::Io {
-            path: swap_path(path),
-            message: swap_text(message),
+    e.map_names(
+        &|p: PathBuf| match p.strip_prefix(from) {
+            Ok(rest) if rest.as_os_str().is_empty() => to.to_path_buf(),
+            Ok(rest) => to.join(rest),
+            Err(_) => p,
         },
-        Error::Recording { path, message } => Error::Recording {
-            path: swap_path(path),
-            message: swap_text(message),
-        },
-        Error::Scene {
-            file,
-            field,
-            message,
-        } => Error::Scene {
-            file,
-            field,
-            message: swap_text(message),
-        },
-        Error::Usage(m) => Error::Usage(swap_text(m)),
-        Error::Diverged {
-            scene,
-            time,
-            message,
-        } => Error::Diverged {
-            scene,
-            time,
-            message: swap_text(message),
-        },
-        other => other,
-    }
+        &|m: String| m.replace(&a, &b),
+    )
 }
 
 /// An output folder being written. [`Staged::commit`] puts it in place; dropped uncommitted,
@@ -286,9 +263,12 @@ impl Staged {
         let target = if std::fs::symlink_metadata(target).is_ok() {
             let real = target
                 .canonicalize()
-                .map_err(|e| Error::io(target, format!("cannot read output folder: {e}")))?;
-            if let Some(why) = refusal(&real) {
-                return Err(Error::io(target, why));
+                .map_err(|e| Error::output_io(target, Some("cannot read output folder"), e))?;
+            if let Some(problem) = refusal(&real) {
+                return Err(Error::Output {
+                    path: target.to_path_buf(),
+                    problem,
+                });
             }
             real
         } else {
@@ -297,7 +277,7 @@ impl Staged {
         let staging = sibling(&target, "tmp")?;
         let create = |dir: &Path| {
             std::fs::create_dir_all(dir)
-                .map_err(|e| Error::io(&target, format!("cannot create output folder: {e}")))
+                .map_err(|e| Error::output_io(&target, Some("cannot create output folder"), e))
         };
         if let Some(parent) = staging.parent() {
             create(parent)?;
@@ -331,9 +311,9 @@ impl Staged {
     /// Lists everything in the staging folder in its marker.
     fn write_manifest(&self) -> Result<(), Error> {
         let files = listing(&self.staging)
-            .map_err(|e| Error::io(&self.shown, format!("cannot list the output folder: {e}")))?;
+            .map_err(|e| Error::output_io(&self.shown, Some("cannot list the output folder"), e))?;
         write_marker(&self.staging, files)
-            .map_err(|e| Error::io(&self.shown, format!("cannot write output folder: {e}")))
+            .map_err(|e| Error::output_io(&self.shown, Some("cannot write output folder"), e))
     }
 
     /// Replaces the target with the staged folder. The target is checked again: a file put
@@ -342,26 +322,27 @@ impl Staged {
         self.write_manifest()?;
         let had_old = std::fs::symlink_metadata(&self.target).is_ok();
         if had_old {
-            if let Some(why) = refusal(&self.target) {
+            if let Some(problem) = refusal(&self.target) {
                 self.committed = true;
-                return Err(Error::io(
-                    &self.shown,
-                    format!(
-                        "{why} (it changed during the run); the new output is kept in {}",
-                        self.staging.display()
-                    ),
-                ));
+                return Err(Error::Output {
+                    path: self.shown.clone(),
+                    problem: Problem::Changed {
+                        problem: Box::new(problem),
+                        kept: self.staging.clone(),
+                    },
+                });
             }
         }
         let old = sibling(&self.target, "old")?;
         if had_old {
-            std::fs::rename(&self.target, &old).map_err(|e| Error::io(&self.shown, e))?;
+            std::fs::rename(&self.target, &old)
+                .map_err(|e| Error::output_io(&self.shown, None, e))?;
         }
         if let Err(e) = std::fs::rename(&self.staging, &self.target) {
             if had_old {
                 let _ = std::fs::rename(&old, &self.target);
             }
-            return Err(Error::io(&self.shown, e));
+            return Err(Error::output_io(&self.shown, None, e));
         }
         self.committed = true;
         if had_old {
@@ -410,9 +391,10 @@ pub fn may_write(dir: &Path, name: &str) -> Result<(), Error> {
     if listed && path.is_file() {
         Ok(())
     } else {
-        Err(Error::io(
+        Err(Error::refused(
             &path,
-            "exists and was not written by tddob; tddob never overwrites it: give --out",
+            Text::from("exists and was not written by tddob; tddob never overwrites it: give ")
+                .and(Argument::Out),
         ))
     }
 }
@@ -428,12 +410,12 @@ pub fn register(dir: &Path, names: &[&str]) -> Result<(), Error> {
             // An earlier version's marker lists nothing: list what is there now if all of it
             // is tddob's.
             Ok(Some(None)) if foreign(folder).is_ok_and(|f| f.is_empty()) => {
-                listing(folder).map_err(|e| Error::io(folder, e))?
+                listing(folder).map_err(|e| Error::output_io(folder, None, e))?
             }
             _ => return Ok(false),
         };
         let files = files.into_iter().chain(entries).collect();
-        write_marker(folder, files).map_err(|e| Error::io(folder, e))?;
+        write_marker(folder, files).map_err(|e| Error::output_io(folder, None, e))?;
         Ok(true)
     };
     if !add(dir, names.iter().map(|n| n.to_string()).collect())? {
@@ -466,10 +448,10 @@ pub fn write_file(path: &Path, bytes: &[u8]) -> Result<(), Error> {
     let staging = sibling(path, "tmp")?;
     std::fs::write(&staging, bytes).map_err(|e| {
         let _ = std::fs::remove_file(&staging);
-        Error::io(path, e)
+        Error::output_io(path, None, e)
     })?;
     std::fs::rename(&staging, path).map_err(|e| {
         let _ = std::fs::remove_file(&staging);
-        Error::io(path, e)
+        Error::output_io(path, None, e)
     })
 }

@@ -2,7 +2,7 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::error::Error;
+use crate::error::{Argument, Error, Kind};
 use crate::recording::Viewer;
 use crate::{run_scene, RunOptions};
 
@@ -108,14 +108,14 @@ pub struct PaperOptions {
 
 fn scene_files(dir: &Path) -> Result<Vec<PathBuf>, Error> {
     let entries =
-        std::fs::read_dir(dir).map_err(|e| Error::io(dir, format!("cannot list scenes: {e}")))?;
+        std::fs::read_dir(dir).map_err(|e| Error::input_io(dir, "cannot list scenes", e))?;
     let mut files: Vec<PathBuf> = entries
         .filter_map(|e| e.ok().map(|e| e.path()))
         .filter(|p| p.extension().is_some_and(|x| x == "toml"))
         .collect();
     files.sort();
     if files.is_empty() {
-        return Err(Error::io(dir, "no *.toml scenes in this folder"));
+        return Err(Error::bad_input(dir, "no *.toml scenes in this folder"));
     }
     Ok(files)
 }
@@ -126,10 +126,11 @@ fn scene_files(dir: &Path) -> Result<Vec<PathBuf>, Error> {
 /// and the interrupt is returned.
 pub fn run(options: &PaperOptions) -> Result<Vec<PaperRow>, Error> {
     if !(options.q_bandwidth.is_finite() && options.q_bandwidth > 0.0) {
-        return Err(Error::Usage(format!(
-            "--q-bandwidth: must be finite and > 0, got {}",
-            options.q_bandwidth
-        )));
+        return Err(Error::argument(
+            Argument::QBandwidth,
+            None,
+            format!("must be finite and > 0, got {}", options.q_bandwidth),
+        ));
     }
     let files = scene_files(&options.scenes)?;
     // Every scene is checked before anything is written, and must reach past the start of
@@ -137,14 +138,17 @@ pub fn run(options: &PaperOptions) -> Result<Vec<PaperRow>, Error> {
     for file in &files {
         let loaded = crate::scene::load(file, &[])?;
         if loaded.scene.duration <= PAPER_FROM {
-            return Err(loaded.error(
-                "duration",
-                format!(
+            return Err(loaded
+                .error(
+                    "duration",
+                    Kind::Inconsistent,
+                    format!(
                     "{} s ends before {} s, where the paper figure starts (after the initial step has settled)",
-                    loaded.scene.duration,
-                    PAPER_FROM
-                ),
-            ));
+                        loaded.scene.duration,
+                        PAPER_FROM
+                    ),
+                )
+                .into());
         }
     }
     let staged = crate::output::Staged::new(&options.out)?;
@@ -207,16 +211,19 @@ fn run_staged(
                 .joints
                 .values()
                 .next()
-                .ok_or_else(|| Error::io(file, "plant has no joint"))?;
+                .ok_or_else(|| Error::bad_input(file, "plant has no joint"))?;
             let window = |name: &str| {
                 joint
                     .windows
                     .get(name)
                     .and_then(|w| w.max_abs_error)
-                    .ok_or_else(|| Error::Scene {
-                        file: file.clone(),
-                        field: format!("metrics.windows.{name}"),
-                        message: "the paper study needs this window".into(),
+                    .ok_or_else(|| {
+                        Error::from(tddob_lab::Error::scene(
+                            file,
+                            format!("metrics.windows.{name}"),
+                            Kind::Missing,
+                            "the paper study needs this window",
+                        ))
                     })
             };
             rows.push(PaperRow {

@@ -82,16 +82,17 @@ mod unix {
         super::raise(signum);
     }
 
-    pub fn install() -> Result<(), String> {
+    pub fn install() -> std::io::Result<()> {
         for signum in [super::SIGINT, super::SIGTERM] {
             // SAFETY: `on_signal` only stores to atomics, which is async-signal-safe, and
             // `signal` is the C library's (BSD semantics on glibc, musl and macOS: the handler
             // stays installed and interrupted reads and writes restart).
             let previous = unsafe { signal(signum, on_signal) };
             if previous == ERROR {
-                return Err(format!(
-                    "signal {signum}: {}",
-                    std::io::Error::last_os_error()
+                let e = std::io::Error::last_os_error();
+                return Err(std::io::Error::new(
+                    e.kind(),
+                    format!("signal {signum}: {e}"),
                 ));
             }
         }
@@ -100,7 +101,7 @@ mod unix {
 }
 
 /// Installs the handlers of SIGINT and SIGTERM (Ctrl-C and Ctrl-Break elsewhere).
-pub fn install() -> Result<(), String> {
+pub fn install() -> std::io::Result<()> {
     #[cfg(unix)]
     {
         unix::install()
@@ -113,7 +114,7 @@ pub fn install() -> Result<(), String> {
             }
             raise(SIGINT)
         })
-        .map_err(|e| e.to_string())
+        .map_err(std::io::Error::other)
     }
 }
 

@@ -46,7 +46,7 @@ pub struct CsvSink {
     block: Vec<f64>,
     sender: Option<SyncSender<Vec<f64>>>,
     /// The writer's result, sent when it ends.
-    done: Option<Receiver<Result<(), String>>>,
+    done: Option<Receiver<std::io::Result<()>>>,
     /// The writer stopped answering: nothing more is sent, the error is the stall.
     stalled: bool,
 }
@@ -56,7 +56,7 @@ fn write_rows(
     mut out: BufWriter<File>,
     blocks: std::sync::mpsc::Receiver<Vec<f64>>,
     width: usize,
-) -> Result<(), String> {
+) -> std::io::Result<()> {
     let mut number = ryu::Buffer::new();
     let mut line: Vec<u8> = Vec::with_capacity(32 * width);
     for block in blocks {
@@ -69,22 +69,23 @@ fn write_rows(
                 line.extend_from_slice(number.format(*v).as_bytes());
             }
             line.push(b'\n');
-            out.write_all(&line).map_err(|e| e.to_string())?;
+            out.write_all(&line)?;
         }
     }
-    out.flush().map_err(|e| e.to_string())
+    out.flush()
 }
 
 impl CsvSink {
     pub fn create(path: &Path, joints: &[String]) -> Result<Self, Error> {
         let file =
-            File::create(path).map_err(|e| Error::io(path, format!("cannot create: {e}")))?;
+            File::create(path).map_err(|e| Error::output_io(path, Some("cannot create"), e))?;
         let mut writer = BufWriter::with_capacity(1 << 16, file);
         let header = header(joints);
         {
             let mut csv = csv::Writer::from_writer(&mut writer);
-            csv.write_record(&header).map_err(|e| Error::io(path, e))?;
-            csv.flush().map_err(|e| Error::io(path, e))?;
+            csv.write_record(&header)
+                .map_err(|e| Error::output_io(path, None, e.into()))?;
+            csv.flush().map_err(|e| Error::output_io(path, None, e))?;
         }
         let width = header.len();
         // Two blocks in flight at most: the simulation waits rather than buffering without end.
@@ -97,10 +98,10 @@ impl CsvSink {
                 let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
                     write_rows(writer, blocks, width)
                 }))
-                .unwrap_or_else(|_| Err("the writer thread panicked".into()));
+                .unwrap_or_else(|_| Err(std::io::Error::other("the writer thread panicked")));
                 let _ = report.send(result);
             })
-            .map_err(|e| Error::io(path, format!("cannot start the writer: {e}")))?;
+            .map_err(|e| Error::output_io(path, Some("cannot start the writer"), e))?;
         Ok(CsvSink {
             path: path.to_path_buf(),
             width,
@@ -116,9 +117,13 @@ impl CsvSink {
         self.stalled = true;
         self.sender = None;
         self.done = None;
-        Error::io(
+        Error::output_io(
             &self.path,
-            "the disk stopped taking writes (full or hung?); the file is incomplete",
+            None,
+            std::io::Error::new(
+                std::io::ErrorKind::TimedOut,
+                "the disk stopped taking writes (full or hung?); the file is incomplete",
+            ),
         )
     }
 
@@ -146,9 +151,11 @@ impl CsvSink {
         match sent {
             Some(Ok(())) => Ok(()),
             // The writer only stops early on an I/O error: report it.
-            Some(Err(())) => self
-                .join()
-                .and(Err(Error::io(&self.path, "the writer stopped"))),
+            Some(Err(())) => self.join().and(Err(Error::output_io(
+                &self.path,
+                None,
+                std::io::Error::other("the writer stopped"),
+            ))),
             None => Err(self.stall()),
         }
     }
@@ -161,12 +168,14 @@ impl CsvSink {
         };
         let result = crate::signal::wait(FINISH_TIMEOUT, |step| match done.recv_timeout(step) {
             Ok(result) => Some(result),
-            Err(RecvTimeoutError::Disconnected) => Some(Err("the writer thread ended".into())),
+            Err(RecvTimeoutError::Disconnected) => {
+                Some(Err(std::io::Error::other("the writer thread ended")))
+            }
             Err(RecvTimeoutError::Timeout) => None,
         });
         match result {
             Some(Ok(())) => Ok(()),
-            Some(Err(e)) => Err(Error::io(&self.path, e)),
+            Some(Err(e)) => Err(Error::output_io(&self.path, None, e)),
             None => Err(self.stall()),
         }
     }
@@ -188,7 +197,7 @@ impl Drop for CsvSink {
     }
 }
 
-impl RowSink for CsvSink {
+impl RowSink<Error> for CsvSink {
     fn record(&mut self, row: &Row) -> Result<(), Error> {
         self.block.push(row.time);
         for r in &row.joints {

@@ -7,7 +7,7 @@ use super::controller::{build_controller, nominal_inertia, torque_limits};
 use super::estimator::Identifiability;
 use super::plant::build_plant;
 use super::{ArmModel, Event, Experiment, NominalModel, PlantFacts, Sensors, Window};
-use crate::error::Error;
+use crate::error::{Error, Kind};
 use crate::scene::check::has_sample;
 use crate::scene::{InitialEstimate, LoadedScene, PlantSpec, ReferenceSpec, Scene, Variant};
 use tddob_sim::on_grid;
@@ -64,6 +64,7 @@ pub fn build(scene: &LoadedScene) -> Result<(Experiment, Box<dyn Plant>), Error>
     if s.controller.variant.is_model_based() && plant.arm().is_none() {
         return Err(scene.error(
             "controller.variant",
+            Kind::Inconsistent,
             format!(
                 "`{}` uses the URDF model and needs a URDF plant",
                 s.controller.variant.name()

@@ -9,7 +9,7 @@ use tddob_model::{Geometry, JointKind, RobotModel};
 use tddob_sim::Plant;
 
 use super::Experiment;
-use crate::error::Error;
+use crate::error::{Error, Kind, Subject};
 use crate::scene::{check::has_sample, LoadedScene, PlantSpec};
 
 /// Slack on a joint limit, relative: a position on the limit as written is inside.
@@ -64,15 +64,18 @@ pub(super) fn plant(
             continue;
         };
         if outside(*q, limits) {
-            return Err(scene.error(
-                format!("plant.initial_position.{}", joint.name),
-                format!(
-                    "{q} {u} is outside the joint's limits [{}, {}] {u}",
-                    limits[0],
-                    limits[1],
-                    u = unit(joint.kind)
-                ),
-            ));
+            return Err(scene
+                .error(
+                    format!("plant.initial_position.{}", joint.name),
+                    Kind::OutOfRange,
+                    format!(
+                        "{q} {u} is outside the joint's limits [{}, {}] {u}",
+                        limits[0],
+                        limits[1],
+                        u = unit(joint.kind)
+                    ),
+                )
+                .about(Subject::Joint(joint.name.clone())));
         }
     }
     for joint in &model.joints {
@@ -88,25 +91,29 @@ pub(super) fn plant(
             continue;
         };
         if outside(at, limits) {
-            return Err(scene.error(
-                format!("{field}.{}", joint.name),
-                format!(
-                    "{at} {u} is outside the joint's travel [{}, {}] {u}",
-                    limits[0],
-                    limits[1],
-                    u = unit(joint.kind)
-                ),
-            ));
+            return Err(scene
+                .error(
+                    format!("{field}.{}", joint.name),
+                    Kind::OutOfRange,
+                    format!(
+                        "{at} {u} is outside the joint's travel [{}, {}] {u}",
+                        limits[0],
+                        limits[1],
+                        u = unit(joint.kind)
+                    ),
+                )
+                .about(Subject::Joint(joint.name.clone())));
         }
     }
     let fixed = |field: String, name: &str| -> Result<(), Error> {
         match model.link_index(name) {
             Some(link) if !moves(model, link) => Err(scene.error(
-                field,
+                field, Kind::Inconsistent,
                 format!(
                     "`{name}` is bolted to the world (the root link, or fixed to it): nothing there loads a joint"
                 ),
-            )),
+            )
+            .about(Subject::Link(name.to_string()))),
             _ => Ok(()),
         }
     };

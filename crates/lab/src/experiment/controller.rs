@@ -6,7 +6,7 @@ use tddob_control::{
 };
 use tddob_sim::Plant;
 
-use crate::error::Error;
+use crate::error::{Error, Kind, Subject};
 use crate::scene::{
     ControllerSpec, DerivedInertia, DiscretisationSpec, LoadedScene, NominalInertia, QFilterSpec,
     Variant,
@@ -34,6 +34,7 @@ pub(super) fn nominal_inertia(
             let (Some(low), Some(high)) = (modes.first(), modes.last()) else {
                 return Err(scene.error(
                     field,
+                    Kind::Inconsistent,
                     "\"mass-matrix\" needs an invertible M(q0); give numbers",
                 ));
             };
@@ -43,6 +44,7 @@ pub(super) fn nominal_inertia(
         (NominalInertia::Derived(_), None) => {
             return Err(scene.error(
                 field,
+                Kind::Inconsistent,
                 "\"mass-matrix\" needs a URDF plant with an invertible M(q0); give numbers",
             ))
         }
@@ -142,6 +144,7 @@ pub(super) fn build_controller(
     if spec.variant == Variant::TdHighGain && spec.q_filter != QFilterSpec::Identity {
         return Err(scene.error(
             "controller.q_filter",
+            Kind::Inconsistent,
             "the high-gain form is the TD-DOB with Q = 1; use type = \"identity\"",
         ));
     }
@@ -167,7 +170,9 @@ pub(super) fn build_controller(
             } else {
                 format!("controller.{} (joint `{joint}`)", e.parameter)
             };
-            scene.error(field, e.message)
+            scene
+                .error(field, Kind::OutOfRange, e.message)
+                .about(Subject::Joint(joint.to_string()))
         })?;
         models.push(model);
     }

@@ -9,7 +9,7 @@ use tddob_control::{
 };
 
 use super::{Measurement, NominalModel};
-use crate::error::Error;
+use crate::error::{Error, Kind, Subject};
 use crate::scene::{EstimatorKind, LoadedScene};
 
 /// Which nominal model the estimator's measurement uses.
@@ -96,7 +96,13 @@ pub(super) fn build_estimator(
         .map(|t| scene.per_joint(joints, "estimator.threshold", t))
         .transpose()?;
     let observer = ExternalTorqueObserver::new(&gain, threshold, scene.scene.control_period)
-        .map_err(|e| scene.error(format!("estimator.{}", e.parameter), e.message))?;
+        .map_err(|e| {
+            scene.error(
+                format!("estimator.{}", e.parameter),
+                Kind::OutOfRange,
+                e.message,
+            )
+        })?;
     let model = match nominal.linear {
         Some(plant) if joints.len() == 1 => Model::Linear(plant),
         _ => Model::Arm,
@@ -106,14 +112,21 @@ pub(super) fn build_estimator(
         (Some(name), Some(arm)) => match arm.robot.link_index(name) {
             Some(i) => Some((i, name.clone())),
             None => {
-                return Err(scene.error(
-                    "estimator.contact_link",
-                    format!("unknown link `{name}` in the URDF"),
-                ))
+                return Err(scene
+                    .error(
+                        "estimator.contact_link",
+                        Kind::UnknownName,
+                        format!("unknown link `{name}` in the URDF"),
+                    )
+                    .about(Subject::Link(name.clone())))
             }
         },
         (Some(_), None) => {
-            return Err(scene.error("estimator.contact_link", "needs a URDF plant"));
+            return Err(scene.error(
+                "estimator.contact_link",
+                Kind::Inconsistent,
+                "needs a URDF plant",
+            ));
         }
     };
     Ok(Estimator {

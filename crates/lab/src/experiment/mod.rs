@@ -12,7 +12,6 @@ use tddob_model::Inertial;
 use tddob_model::RobotModel;
 use tddob_sim::Contact;
 
-use crate::error::Error;
 use crate::scene::{ReferenceSpec, Variant};
 
 mod build;
@@ -162,17 +161,6 @@ pub struct Experiment {
     pub initial_position: Vec<f64>,
 }
 
-impl Experiment {
-    /// An error about `field` of this experiment's scene.
-    pub fn error(&self, field: impl Into<String>, message: impl Into<String>) -> Error {
-        Error::Scene {
-            file: self.scene_file.clone(),
-            field: field.into(),
-            message: message.into(),
-        }
-    }
-}
-
 /// What the sensors report at one control sample, per joint: the only thing a controller or
 /// an estimator sees of the plant.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -290,7 +278,8 @@ pub struct Outcome {
 /// Set by a signal handler; [`run`] stops at the next sample, so outputs stay valid.
 pub static INTERRUPT: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
 
-/// Receives every row of a run, in order.
-pub trait RowSink {
-    fn record(&mut self, row: &Row) -> Result<(), Error>;
+/// Receives every row of a run, in order; a failed record (`E`, the sink's own error: a full
+/// disk, a closed stream) ends the run with it.
+pub trait RowSink<E> {
+    fn record(&mut self, row: &Row) -> Result<(), E>;
 }

@@ -8,7 +8,7 @@ use tddob_sim::{
 };
 
 use super::Payload;
-use crate::error::Error;
+use crate::error::{Error, Kind, Subject};
 use crate::scene::{
     DisturbanceSpec, LinearPlantSpec, LoadedScene, ObstacleSpec, PlantSpec, UrdfSpec,
 };
@@ -34,7 +34,7 @@ pub(super) fn build_plant(scene: &LoadedScene) -> Result<(Box<dyn Plant>, Vec<Pa
                 ("wrench", s.wrench.is_empty()),
             ] {
                 if !empty {
-                    return Err(scene.error(section, "needs a URDF plant"));
+                    return Err(scene.error(section, Kind::Inconsistent, "needs a URDF plant"));
                 }
             }
             let model = LinearPlantModel {
@@ -88,6 +88,7 @@ fn build_arm(scene: &LoadedScene, spec: &UrdfSpec) -> Result<(Arm, Vec<Payload>)
     if (ratio - ratio.round()).abs() > 1e-9 * ratio {
         return Err(scene.error(
             "control_period",
+            Kind::Inconsistent,
             format!(
                 "{} s is not a whole multiple of plant.physics_dt = {} s",
                 s.control_period, spec.physics_dt
@@ -134,10 +135,13 @@ fn build_arm(scene: &LoadedScene, spec: &UrdfSpec) -> Result<(Arm, Vec<Payload>)
     let link = |field: String, name: &str, arm: &Arm| {
         arm.model.link_index(name).ok_or_else(|| {
             let names: Vec<&str> = arm.model.links.iter().map(|l| l.name.as_str()).collect();
-            scene.error(
-                field,
-                format!("unknown link `{name}`; the links are {}", names.join(", ")),
-            )
+            scene
+                .error(
+                    field,
+                    Kind::UnknownName,
+                    format!("unknown link `{name}`; the links are {}", names.join(", ")),
+                )
+                .about(Subject::Link(name.to_string()))
         })
     };
     let mut payloads = Vec::with_capacity(s.payload.len());
@@ -221,7 +225,7 @@ fn obstacle(spec: &ObstacleSpec) -> Obstacle {
 fn sim_error(scene: &LoadedScene, e: tddob_sim::SimError) -> Error {
     match e {
         tddob_sim::SimError::Parameter { field, message } => {
-            scene.error(format!("plant.{field}"), message)
+            scene.error(format!("plant.{field}"), Kind::OutOfRange, message)
         }
         tddob_sim::SimError::Robot(e) => Error::Robot(e),
     }

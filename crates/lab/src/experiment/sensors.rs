@@ -12,7 +12,7 @@ use tddob_control::{Differentiator, DifferentiatorState, JointSample};
 use tddob_sim::JointState;
 
 use super::Measurement;
-use crate::error::Error;
+use crate::error::{Error, Kind};
 use crate::scene::{DerivativeSource, DerivativeSpec, LoadedScene, PerJoint, PerJointDerivative};
 
 /// Latency bound, control samples: the analysis carries four states per sample of latency
@@ -147,7 +147,7 @@ fn derivative(
             let name = crate::scene::serde_name(&other);
             let sensor = crate::scene::serde_name(&sensor);
             return Err(scene.error(
-                field,
+                field, Kind::UnknownName,
                 format!(
                     "`{name}` is not a source of {base}: must be \"{sensor}\", \"difference\", or {{ type = \"filtered\", bandwidth = ω }}"
                 ),
@@ -157,8 +157,13 @@ fn derivative(
             bandwidth: f.bandwidth,
         },
     };
-    d.check(period)
-        .map_err(|e| scene.error(format!("{field}.{}", e.parameter), e.message))?;
+    d.check(period).map_err(|e| {
+        scene.error(
+            format!("{field}.{}", e.parameter),
+            Kind::OutOfRange,
+            e.message,
+        )
+    })?;
     Ok(Some(d))
 }
 
@@ -215,6 +220,7 @@ fn quanta(scene: &LoadedScene, joints: &[String], prismatic: &[bool]) -> Result<
             }
             Some((n, at)) => Err(scene.error(
                 at.clone(),
+                Kind::OutOfRange,
                 format!("counts must be from 1 to {MAX_ENCODER_COUNTS:e}, got {n}"),
             )),
         })
@@ -228,6 +234,7 @@ impl Sensors {
         if spec.measurement_delay > MAX_MEASUREMENT_DELAY {
             return Err(scene.error(
                 "sensors.measurement_delay",
+                Kind::TooLarge,
                 format!(
                     "{} samples is more than the {MAX_MEASUREMENT_DELAY} this tool holds",
                     spec.measurement_delay

@@ -10,7 +10,6 @@ use super::{
     RowSink, WorldSample, WrenchSample, COLLISION_DETECTED, DIVERGENCE_VELOCITY, FIRST_CONTACT,
     INTERRUPT,
 };
-use crate::error::Error;
 use crate::scene::Variant;
 
 /// Everything that changes while an experiment runs, as plain data: the data of
@@ -269,11 +268,11 @@ pub fn step(experiment: &Experiment, state: &mut RunState, plant: &mut dyn Plant
 /// Runs `experiment` on `plant` from its initial state, streaming every row to `sinks`. A
 /// divergence ends the run early and is reported in the outcome, after the rows before it
 /// were streamed; so does [`INTERRUPT`].
-pub fn run(
+pub fn run<E>(
     experiment: &Experiment,
     plant: &mut dyn Plant,
-    sinks: &mut [&mut dyn RowSink],
-) -> Result<Outcome, Error> {
+    sinks: &mut [&mut dyn RowSink<E>],
+) -> Result<Outcome, E> {
     let mut state = RunState::new(experiment, plant);
     while !state.finished(experiment) {
         if INTERRUPT.load(std::sync::atomic::Ordering::Relaxed) {

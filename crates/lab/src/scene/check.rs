@@ -6,7 +6,7 @@ use super::{
     DiscretisationSpec, DisturbanceSpec, LoadedScene, NominalInertia, ObstacleSpec, PayloadSpec,
     PerJoint, PlantSpec, QFilterSpec, ReferenceSpec, Scene, UrdfSpec,
 };
-use crate::error::Error;
+use crate::error::{Error, Kind};
 
 /// Most control samples in one run (about 33 min at 1 kHz): the outputs hold one row per sample.
 pub const MAX_SAMPLES: f64 = 2e6;
@@ -41,17 +41,24 @@ pub const MAX_ENTRIES: usize = 1_000;
 /// Keys whose value may be infinite: the end of something that never ends, or no limit.
 const INFINITE_OK: [&str; 3] = ["detach", "end", "torque_limit"];
 
-/// Every float in the TOML tree is finite, except `+inf` under the `INFINITE_OK` keys (`detach`, `end`, `torque_limit`); the error
-/// is the dotted path of the field and what is wrong.
-pub fn finite_numbers(table: &toml::Table) -> Result<(), (String, String)> {
-    fn walk(value: &toml::Value, path: &str, infinite_ok: bool) -> Result<(), (String, String)> {
+/// What is wrong where in a TOML tree: the field's dotted path, the kind, the sentence.
+type Fault = (String, Kind, String);
+
+/// Every float in the TOML tree is finite, except `+inf` under the `INFINITE_OK` keys
+/// (`detach`, `end`, `torque_limit`), and no list is longer than [`MAX_ENTRIES`].
+pub fn finite_numbers(table: &toml::Table) -> Result<(), Fault> {
+    fn walk(value: &toml::Value, path: &str, infinite_ok: bool) -> Result<(), Fault> {
         match value {
-            toml::Value::Float(v) if v.is_nan() => {
-                Err((path.to_string(), "must be a number, got NaN".into()))
-            }
-            toml::Value::Float(v) if v.is_infinite() && !(infinite_ok && *v > 0.0) => {
-                Err((path.to_string(), format!("must be finite, got {v}")))
-            }
+            toml::Value::Float(v) if v.is_nan() => Err((
+                path.to_string(),
+                Kind::NotFinite,
+                "must be a number, got NaN".into(),
+            )),
+            toml::Value::Float(v) if v.is_infinite() && !(infinite_ok && *v > 0.0) => Err((
+                path.to_string(),
+                Kind::NotFinite,
+                format!("must be finite, got {v}"),
+            )),
             toml::Value::Table(t) => t.iter().try_for_each(|(k, v)| {
                 let path = if path.is_empty() {
                     k.clone()
@@ -64,6 +71,7 @@ pub fn finite_numbers(table: &toml::Table) -> Result<(), (String, String)> {
                 if a.len() > MAX_ENTRIES {
                     return Err((
                         path.to_string(),
+                        Kind::TooLarge,
                         format!(
                             "has {} entries, more than the limit of {MAX_ENTRIES}",
                             a.len()
@@ -85,13 +93,13 @@ pub fn finite_numbers(table: &toml::Table) -> Result<(), (String, String)> {
 /// The range checks of a typed scene that need no plant.
 pub fn ranges(scene: &LoadedScene) -> Result<(), Error> {
     let s = &scene.scene;
-    let err = |field: &str, message: String| Err(scene.error(field, message));
+    let err = |field: &str, kind: Kind, message: String| Err(scene.error(field, kind, message));
     let name = scene.name();
     if let Some(why) = not_a_name(&name) {
         return match &s.name {
-            Some(_) => err("name", format!("`{name}` is not a name: {why}")),
+            Some(_) => err("name", Kind::WrongType, format!("`{name}` is not a name: {why}")),
             None => err(
-                "name",
+                "name", Kind::WrongType,
                 format!(
                     "the default name `{name}` (the scene file's stem) is not a name: {why}; give the scene a `name`"
                 ),
@@ -103,6 +111,7 @@ pub fn ranges(scene: &LoadedScene) -> Result<(), Error> {
     if s.control_period > s.duration {
         return err(
             "control_period",
+            Kind::Inconsistent,
             format!(
                 "{} s is longer than the run (duration = {} s): not one sample would run",
                 s.control_period, s.duration
@@ -112,7 +121,7 @@ pub fn ranges(scene: &LoadedScene) -> Result<(), Error> {
     let samples = (s.duration / s.control_period).round();
     if samples > MAX_SAMPLES {
         return err(
-            "duration",
+            "duration", Kind::TooLarge,
             format!(
                 "{samples:e} control samples (duration / control_period) exceed the limit of {MAX_SAMPLES:e}; split the run"
             ),
@@ -124,7 +133,7 @@ pub fn ranges(scene: &LoadedScene) -> Result<(), Error> {
             let substeps = (s.duration / tddob_sim::linear::MAX_SUBSTEP).ceil();
             if substeps > MAX_PHYSICS_STEPS {
                 return err(
-                    "duration",
+                    "duration", Kind::TooLarge,
                     format!(
                         "{substeps:e} integration steps of the linear plant (duration / {} s) exceed the limit of {MAX_PHYSICS_STEPS:e}; split the run",
                         tddob_sim::linear::MAX_SUBSTEP
@@ -167,7 +176,7 @@ pub fn ranges(scene: &LoadedScene) -> Result<(), Error> {
     )?;
     if s.estimator.wrench_damping > MAX_WRENCH_DAMPING {
         return Err(scene.error(
-            "estimator.wrench_damping",
+            "estimator.wrench_damping", Kind::OutOfRange,
             format!(
                 "must be at most {MAX_WRENCH_DAMPING} N·m (it only regularises the pseudo-inverse near a singularity), got {:e}",
                 s.estimator.wrench_damping
@@ -178,7 +187,7 @@ pub fn ranges(scene: &LoadedScene) -> Result<(), Error> {
         let field = format!("metrics.windows.{name}");
         if reserved_window(name) {
             return err(
-                &field,
+                &field, Kind::Inconsistent,
                 format!(
                     "`{name}` is a window tddob computes itself (all, before_switch_on, after_switch_on, payload<i>_before, payload<i>_during, payload<i>_after); give yours another name"
                 ),
@@ -187,6 +196,7 @@ pub fn ranges(scene: &LoadedScene) -> Result<(), Error> {
         if start >= end {
             return err(
                 &field,
+                Kind::Inconsistent,
                 format!("must be [start, end] with start < end, got [{start}, {end}]"),
             );
         }
@@ -234,7 +244,11 @@ pub(crate) fn positive(scene: &LoadedScene, field: &str, value: f64) -> Result<(
     if value.is_finite() && value > 0.0 {
         Ok(())
     } else {
-        Err(scene.error(field, format!("must be finite and > 0, got {value}")))
+        Err(scene.error(
+            field,
+            Kind::OutOfRange,
+            format!("must be finite and > 0, got {value}"),
+        ))
     }
 }
 
@@ -242,7 +256,11 @@ pub(crate) fn non_negative(scene: &LoadedScene, field: &str, value: f64) -> Resu
     if value.is_finite() && value >= 0.0 {
         Ok(())
     } else {
-        Err(scene.error(field, format!("must be finite and >= 0, got {value}")))
+        Err(scene.error(
+            field,
+            Kind::OutOfRange,
+            format!("must be finite and >= 0, got {value}"),
+        ))
     }
 }
 
@@ -259,18 +277,20 @@ fn window(
     if start < 0.0 {
         return Err(scene.error(
             format!("{field}.{start_key}"),
+            Kind::OutOfRange,
             format!("must be >= 0 s, got {start}"),
         ));
     }
     if end <= start {
         return Err(scene.error(
             format!("{field}.{end_key}"),
+            Kind::Inconsistent,
             format!("must be after {start_key} = {start} s, got {end}"),
         ));
     }
     if !has_sample(s, start, end) {
         return Err(scene.error(
-            format!("{field}.{start_key}"),
+            format!("{field}.{start_key}"), Kind::Inconsistent,
             format!(
                 "[{start}, {end}) s holds no control sample of the run (0 … {} s): it would never act",
                 s.duration
@@ -284,14 +304,19 @@ fn urdf(scene: &LoadedScene, spec: &UrdfSpec, samples: f64) -> Result<(), Error>
     let s = &scene.scene;
     let base = scene.path.parent().unwrap_or(std::path::Path::new("."));
     let file = base.join(&spec.urdf);
-    if let Some(why) = super::not_a_file(&file) {
-        return Err(scene.error("plant.urdf", format!("{}: {why}", file.display())));
+    if let Some(why) = tddob_model::files::not_a_file(&file) {
+        return Err(scene.error(
+            "plant.urdf",
+            Kind::File,
+            format!("{}: {why}", file.display()),
+        ));
     }
     positive(scene, "plant.physics_dt", spec.physics_dt)?;
     let substeps = (s.control_period / spec.physics_dt).round();
     if substeps > MAX_SUBSTEPS {
         return Err(scene.error(
             "plant.physics_dt",
+            Kind::TooLarge,
             format!(
                 "{substeps:e} physics steps per control period exceed the limit of {MAX_SUBSTEPS:e}"
             ),
@@ -299,7 +324,7 @@ fn urdf(scene: &LoadedScene, spec: &UrdfSpec, samples: f64) -> Result<(), Error>
     }
     if samples * substeps > MAX_PHYSICS_STEPS {
         return Err(scene.error(
-            "plant.physics_dt",
+            "plant.physics_dt", Kind::TooLarge,
             format!(
                 "{:e} physics steps (duration / physics_dt) exceed the limit of {MAX_PHYSICS_STEPS:e}; split the run",
                 samples * substeps
@@ -309,6 +334,7 @@ fn urdf(scene: &LoadedScene, spec: &UrdfSpec, samples: f64) -> Result<(), Error>
     if !(1..=MAX_SOLVER_ITERATIONS).contains(&spec.solver_iterations) {
         return Err(scene.error(
             "plant.solver_iterations",
+            Kind::OutOfRange,
             format!(
                 "must be 1 … {MAX_SOLVER_ITERATIONS}, got {}",
                 spec.solver_iterations
@@ -318,6 +344,7 @@ fn urdf(scene: &LoadedScene, spec: &UrdfSpec, samples: f64) -> Result<(), Error>
     if (1..4).contains(&spec.hull_vertices) {
         return Err(scene.error(
             "plant.hull_vertices",
+            Kind::OutOfRange,
             format!(
                 "a hull needs at least 4 vertices (0 keeps the full hull), got {}",
                 spec.hull_vertices
@@ -329,6 +356,7 @@ fn urdf(scene: &LoadedScene, spec: &UrdfSpec, samples: f64) -> Result<(), Error>
     if spec.inertia_floor >= 1.0 {
         return Err(scene.error(
             "plant.inertia_floor",
+            Kind::OutOfRange,
             format!(
                 "is a fraction of a link's largest principal moment and must be < 1, got {}",
                 spec.inertia_floor
@@ -353,6 +381,7 @@ fn sensors(scene: &LoadedScene) -> Result<(), Error> {
         if v.abs() > MAX_SENSOR_NOISE {
             return Err(scene.error(
                 field,
+                Kind::OutOfRange,
                 format!("{v:e} is past the bound of {MAX_SENSOR_NOISE:e} this tool holds"),
             ));
         }
@@ -370,13 +399,17 @@ fn sensors(scene: &LoadedScene) -> Result<(), Error> {
     }
     for (field, bias) in entries("sensors.accelerometer_bias", &sensors.accelerometer_bias) {
         if !bias.is_finite() {
-            return Err(scene.error(field, format!("must be finite, got {bias}")));
+            return Err(scene.error(
+                field,
+                Kind::NotFinite,
+                format!("must be finite, got {bias}"),
+            ));
         }
         bounded(&field, bias)?;
     }
     if sensors.actuation_delay > MAX_ACTUATION_DELAY {
         return Err(scene.error(
-            "sensors.actuation_delay",
+            "sensors.actuation_delay", Kind::TooLarge,
             format!(
                 "{} samples exceed the limit of {MAX_ACTUATION_DELAY}: the pre-run analysis of the loop grows as the cube of the delay (about 1 s at {MAX_ACTUATION_DELAY})",
                 sensors.actuation_delay
@@ -398,6 +431,7 @@ fn references(scene: &LoadedScene) -> Result<(), Error> {
                 if waypoints.is_empty() || !increasing {
                     return Err(scene.error(
                         format!("{field}.waypoints"),
+                        Kind::Inconsistent,
                         "needs [time, position] pairs with strictly increasing times",
                     ));
                 }
@@ -427,14 +461,22 @@ fn each(field: &str, value: &PerJoint) -> Vec<(String, f64)> {
     }
 }
 
+/// A bandwidth (rad/s) past the Nyquist frequency `π/T` of a control period `T` (s).
+#[derive(Clone, Copy, Debug, PartialEq, thiserror::Error)]
+#[error(
+    "{omega:e} rad/s is past the Nyquist frequency π/T = {:.4e} rad/s of the control period ({period} s)",
+    MAX_BANDWIDTH_PERIOD / period
+)]
+pub struct PastNyquist {
+    pub omega: f64,
+    pub period: f64,
+}
+
 /// A bandwidth `omega` (rad/s) that the control period `period` (s) can represent: `ω·T` at
-/// most π; else what is wrong, for the caller to name the field.
-pub fn within_nyquist(omega: f64, period: f64) -> Result<(), String> {
+/// most π; the error is for the caller to name the field.
+pub fn within_nyquist(omega: f64, period: f64) -> Result<(), PastNyquist> {
     if omega * period > MAX_BANDWIDTH_PERIOD {
-        return Err(format!(
-            "{omega:e} rad/s is past the Nyquist frequency π/T = {:.4e} rad/s of the control period ({period} s)",
-            MAX_BANDWIDTH_PERIOD / period
-        ));
+        return Err(PastNyquist { omega, period });
     }
     Ok(())
 }
@@ -442,7 +484,7 @@ pub fn within_nyquist(omega: f64, period: f64) -> Result<(), String> {
 /// [`within_nyquist`] for the scene's `field`, with `what` the consequence.
 fn below_nyquist(scene: &LoadedScene, field: &str, omega: f64, what: &str) -> Result<(), Error> {
     within_nyquist(omega, scene.scene.control_period)
-        .map_err(|message| scene.error(field, format!("{message}: {what}")))
+        .map_err(|message| scene.error(field, Kind::Inconsistent, format!("{message}: {what}")))
 }
 
 fn controller(scene: &LoadedScene) -> Result<(), Error> {
@@ -460,7 +502,11 @@ fn controller(scene: &LoadedScene) -> Result<(), Error> {
     if let Some(limit) = &c.torque_limit {
         for (field, v) in each("controller.torque_limit", limit) {
             if v.is_nan() || v <= 0.0 {
-                return Err(scene.error(field, format!("must be > 0 (inf for none), got {v}")));
+                return Err(scene.error(
+                    field,
+                    Kind::OutOfRange,
+                    format!("must be > 0 (inf for none), got {v}"),
+                ));
             }
         }
     }
@@ -482,6 +528,7 @@ fn controller(scene: &LoadedScene) -> Result<(), Error> {
     if c.switch_on_time < 0.0 {
         return Err(scene.error(
             "controller.switch_on_time",
+            Kind::OutOfRange,
             format!("must be >= 0 s, got {}", c.switch_on_time),
         ));
     }
@@ -532,6 +579,7 @@ fn payload(scene: &LoadedScene, field: &str, p: &PayloadSpec) -> Result<(), Erro
     if p.mass > MAX_PAYLOAD_MASS {
         return Err(scene.error(
             format!("{field}.mass"),
+            Kind::OutOfRange,
             format!(
                 "{:e} kg is more than the limit of {MAX_PAYLOAD_MASS:e} kg",
                 p.mass
@@ -542,6 +590,7 @@ fn payload(scene: &LoadedScene, field: &str, p: &PayloadSpec) -> Result<(), Erro
         if c.abs() > MAX_PAYLOAD_OFFSET {
             return Err(scene.error(
                 format!("{field}.com[{i}]"),
+                Kind::OutOfRange,
                 format!(
                     "{c:e} m is farther from the link than the limit of {MAX_PAYLOAD_OFFSET} m"
                 ),
@@ -552,6 +601,7 @@ fn payload(scene: &LoadedScene, field: &str, p: &PayloadSpec) -> Result<(), Erro
         if *moment > MAX_PAYLOAD_INERTIA {
             return Err(scene.error(
                 format!("{field}.inertia[{i}]"),
+                Kind::OutOfRange,
                 format!("{moment:e} kg·m² is more than the limit of {MAX_PAYLOAD_INERTIA:e} kg·m²"),
             ));
         }
@@ -559,7 +609,7 @@ fn payload(scene: &LoadedScene, field: &str, p: &PayloadSpec) -> Result<(), Erro
     let [a, b, c] = p.inertia;
     if p.inertia.iter().any(|v| *v < 0.0) || a + b < c || b + c < a || a + c < b {
         return Err(scene.error(
-            format!("{field}.inertia"),
+            format!("{field}.inertia"), Kind::Inconsistent,
             format!(
                 "principal moments [{a}, {b}, {c}] kg·m² are not a rigid body's: each must be >= 0 and no larger than the sum of the other two"
             ),

@@ -12,7 +12,7 @@ use std::path::PathBuf;
 
 use serde::Deserialize;
 
-use crate::error::Error;
+use crate::error::{Error, Kind, Subject};
 
 pub mod check;
 mod controller;
@@ -28,7 +28,7 @@ pub use controller::{
     QFilterSpec, Variant,
 };
 pub use estimator::{EstimatorKind, EstimatorSpec, DEFAULT_ESTIMATOR_BANDWIDTH};
-pub use parse::{hash, hash_bytes, load, not_a_file, parse, read_file, MAX_SCENE_BYTES};
+pub use parse::{hash, hash_bytes, load, parse, MAX_SCENE_BYTES};
 pub use plant::{
     DisturbanceSpec, LinearJointSpec, LinearPlantSpec, ObstacleSpec, PayloadSpec, PlantSpec,
     UrdfSpec, WrenchSpec,
@@ -120,13 +120,9 @@ impl LoadedScene {
         })
     }
 
-    /// An error about `field` of this scene.
-    pub fn error(&self, field: impl Into<String>, message: impl Into<String>) -> Error {
-        Error::Scene {
-            file: self.path.clone(),
-            field: field.into(),
-            message: message.into(),
-        }
+    /// An error of `kind` about `field` of this scene.
+    pub fn error(&self, field: impl Into<String>, kind: Kind, message: impl Into<String>) -> Error {
+        Error::scene(&self.path, field, kind, message)
     }
 
     /// `name` is one of the plant's `joints`, or an error about `field` that lists them.
@@ -134,11 +130,13 @@ impl LoadedScene {
         joints.iter().position(|j| j == name).ok_or_else(|| {
             self.error(
                 field,
+                Kind::UnknownName,
                 format!(
                     "unknown joint `{name}`; the plant's joints are {}",
                     joints.join(", ")
                 ),
             )
+            .about(Subject::Joint(name.to_string()))
         })
     }
 
@@ -181,10 +179,10 @@ impl LoadedScene {
                 joints
                     .iter()
                     .map(|j| {
-                        table
-                            .get(j)
-                            .copied()
-                            .ok_or_else(|| self.error(field, format!("no value for joint `{j}`")))
+                        table.get(j).copied().ok_or_else(|| {
+                            self.error(field, Kind::Missing, format!("no value for joint `{j}`"))
+                                .about(Subject::Joint(j.clone()))
+                        })
                     })
                     .collect()
             }

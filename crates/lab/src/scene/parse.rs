@@ -1,66 +1,19 @@
-//! Reading a scene: TOML text, `--set` overrides on the tree, then the typed scene, with the
-//! failing field's path and "did you mean" suggestions in every error.
+//! Reading a scene: TOML text, overrides (`key=value`) on the tree, then the typed scene, with
+//! the failing field's path and "did you mean" suggestions in every error.
 
 use std::path::Path;
 
 use super::{check, LoadedScene, Scene};
-use crate::error::Error;
+use crate::error::{Error, Kind, Origin};
 
 /// Reads, overrides and checks a scene file.
 pub fn load(path: &Path, overrides: &[String]) -> Result<LoadedScene, Error> {
-    let text = read_file(path, MAX_SCENE_BYTES).map_err(|e| Error::Io {
-        path: path.to_path_buf(),
-        message: format!("cannot read scene: {e}"),
-    })?;
+    let text =
+        tddob_model::files::read_file(path, MAX_SCENE_BYTES).map_err(|source| Error::Read {
+            file: path.to_path_buf(),
+            source,
+        })?;
     parse(path, &text, overrides)
-}
-
-/// Why tddob does not read `path`, if it does not: a FIFO (whose read waits for a writer that
-/// may never come), a socket, a block device, a terminal or a folder. Regular files and the
-/// other character devices are read, with a size bound (`/dev/zero` stops at the bound).
-/// `None` as well when `path` cannot be examined: reading it then says why.
-pub fn not_a_file(path: &Path) -> Option<&'static str> {
-    let meta = std::fs::metadata(path).ok()?;
-    let kind = meta.file_type();
-    if kind.is_file() {
-        return None;
-    }
-    if kind.is_dir() {
-        return Some("is a folder, not a file");
-    }
-    #[cfg(unix)]
-    {
-        use std::io::IsTerminal;
-        use std::os::unix::fs::FileTypeExt;
-        if kind.is_fifo() {
-            return Some("is a FIFO (named pipe), not a regular file; tddob reads only files");
-        }
-        if kind.is_socket() {
-            return Some("is a socket, not a regular file; tddob reads only files");
-        }
-        if kind.is_block_device() {
-            return Some("is a block device, not a regular file; tddob reads only files");
-        }
-        if kind.is_char_device() {
-            // A terminal would wait for typing; /dev/zero and the like are read with the bound.
-            return match std::fs::File::open(path) {
-                Ok(f) if f.is_terminal() => {
-                    Some("is a terminal, not a regular file; tddob reads only files")
-                }
-                _ => None,
-            };
-        }
-    }
-    Some("is not a regular file; tddob reads only files")
-}
-
-/// Reads the text of `path`: refused unless it is a file ([`not_a_file`]), and at most
-/// `limit` bytes.
-pub fn read_file(path: &Path, limit: u64) -> Result<String, String> {
-    if let Some(why) = not_a_file(path) {
-        return Err(why.to_string());
-    }
-    tddob_model::read_text(path, limit)
 }
 
 /// Largest scene file read, bytes.
@@ -68,21 +21,28 @@ pub const MAX_SCENE_BYTES: u64 = 1 << 20;
 
 /// Parses scene text (from `path`, named in errors) with `key=value` overrides.
 pub fn parse(path: &Path, text: &str, overrides: &[String]) -> Result<LoadedScene, Error> {
-    let scene_error = |field: String, message: String| Error::Scene {
-        file: path.to_path_buf(),
-        field,
-        message,
-    };
-    let mut table: toml::Table = text
-        .parse()
-        .map_err(|e: toml::de::Error| scene_error("(syntax)".into(), syntax_message(&e, text)))?;
-    for assignment in overrides {
-        apply_override(&mut table, assignment)
-            .map_err(|m| scene_error(format!("--set {assignment}"), m))?;
+    let mut table: toml::Table = text.parse().map_err(|e: toml::de::Error| {
+        Error::scene(path, "(syntax)", Kind::Syntax, syntax_message(&e, text))
+    })?;
+    for (index, assignment) in overrides.iter().enumerate() {
+        apply_override(&mut table, assignment).map_err(|message| {
+            let field = assignment
+                .split_once('=')
+                .map_or(assignment.as_str(), |(k, _)| k);
+            let mut e = Error::scene(path, field.trim(), Kind::Override, message.to_string());
+            if let Error::Scene { location, .. } = &mut e {
+                location.origin = Origin::Override {
+                    index,
+                    assignment: assignment.clone(),
+                };
+            }
+            e
+        })?;
     }
     // Before the typed read, so a NaN is named by the field the user wrote (an untagged enum
     // would otherwise report the last variant it tried).
-    check::finite_numbers(&table).map_err(|(field, message)| scene_error(field, message))?;
+    check::finite_numbers(&table)
+        .map_err(|(field, kind, message)| Error::scene(path, field, kind, message))?;
     let plant = table.get("plant").cloned();
     let scene: Scene =
         serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(|e| {
@@ -93,7 +53,9 @@ pub fn parse(path: &Path, text: &str, overrides: &[String]) -> Result<LoadedScen
                 }
                 (path, _) => (path.to_string(), e.inner().to_string()),
             };
-            scene_error(field, plain_types(&with_suggestion(first_line(&message))))
+            let message = first_line(&message);
+            let kind = serde_kind(&message);
+            Error::scene(path, field, kind, plain_types(&with_suggestion(message)))
         })?;
     let loaded = LoadedScene {
         path: path.to_path_buf(),
@@ -102,6 +64,19 @@ pub fn parse(path: &Path, text: &str, overrides: &[String]) -> Result<LoadedScen
     };
     check::ranges(&loaded)?;
     Ok(loaded)
+}
+
+/// The kind of a serde message.
+fn serde_kind(message: &str) -> Kind {
+    if message.starts_with("unknown field") {
+        Kind::UnknownField
+    } else if message.starts_with("unknown variant") {
+        Kind::UnknownName
+    } else if message.starts_with("missing field") {
+        Kind::Missing
+    } else {
+        Kind::WrongType
+    }
 }
 
 /// serde's Rust integer types in a message, in a scene author's words.
@@ -133,6 +108,7 @@ pub fn hash(text: &str, overrides: &[String]) -> String {
     use sha2::{Digest, Sha256};
     let mut h = Sha256::new();
     h.update(text.as_bytes());
+    // The separator is the CLI's flag, kept so that the hashes of earlier runs still match.
     for o in overrides {
         h.update(b"\n--set ");
         h.update(o.as_bytes());
@@ -201,12 +177,30 @@ fn with_suggestion(message: String) -> String {
     }
 }
 
+/// What is wrong with an override.
+#[derive(Debug, thiserror::Error)]
+enum OverrideError {
+    #[error("expected key=value")]
+    NoAssignment,
+    #[error("{0} is out of the range of a TOML integer (64-bit signed)")]
+    IntegerRange(String),
+    #[error("`{0}` is not a dotted key")]
+    NotADottedKey(String),
+    #[error("`{part}` is not an index of a list of {len}")]
+    NotAnIndex { part: String, len: usize },
+    #[error("`{0}` is not a table or list")]
+    NotATable(String),
+    #[error("`{0}` does not name a table entry")]
+    NoEntry(String),
+}
+
 /// Applies one `dotted.key=value` override; the value is read as TOML (a number, boolean,
-/// array, inline table or quoted string) and otherwise taken as a bare string.
-fn apply_override(table: &mut toml::Table, assignment: &str) -> Result<(), String> {
+/// array, inline table or quoted string) and otherwise taken as a bare string. The error is
+/// what is wrong with the override (the caller locates it).
+fn apply_override(table: &mut toml::Table, assignment: &str) -> Result<(), OverrideError> {
     let (key, raw) = assignment
         .split_once('=')
-        .ok_or_else(|| "expected key=value".to_string())?;
+        .ok_or(OverrideError::NoAssignment)?;
     let value = format!("v = {raw}")
         .parse::<toml::Table>()
         .ok()
@@ -216,14 +210,11 @@ fn apply_override(table: &mut toml::Table, assignment: &str) -> Result<(), Strin
     let overflows = digits.len() >= 19 && !digits.starts_with('0');
     if value.is_str() && overflows && digits.bytes().all(|b| b.is_ascii_digit()) {
         // An integer TOML cannot hold would otherwise reach the field as a string.
-        return Err(format!(
-            "{} is out of the range of a TOML integer (64-bit signed)",
-            raw.trim()
-        ));
+        return Err(OverrideError::IntegerRange(raw.trim().to_string()));
     }
     let parts: Vec<&str> = key.trim().split('.').collect();
     if parts.iter().any(|p| p.is_empty()) {
-        return Err(format!("`{key}` is not a dotted key"));
+        return Err(OverrideError::NotADottedKey(key.to_string()));
     }
     let (last, parents) = parts.split_last().expect("split yields at least one part");
     // Walk to the parent: tables by key (created when missing), arrays of tables by index,
@@ -241,9 +232,12 @@ fn apply_override(table: &mut toml::Table, assignment: &str) -> Result<(), Strin
                     part.parse::<usize>()
                         .ok()
                         .and_then(|i| a.get_mut(i))
-                        .ok_or_else(|| format!("`{part}` is not an index of a list of {len}"))?
+                        .ok_or_else(|| OverrideError::NotAnIndex {
+                            part: part.to_string(),
+                            len,
+                        })?
                 }
-                _ => return Err(format!("`{part}` is not a table or list")),
+                _ => return Err(OverrideError::NotATable(part.to_string())),
             };
         }
         match cursor {
@@ -257,11 +251,14 @@ fn apply_override(table: &mut toml::Table, assignment: &str) -> Result<(), Strin
                     .parse::<usize>()
                     .ok()
                     .and_then(|i| a.get_mut(i))
-                    .ok_or_else(|| format!("`{last}` is not an index of a list of {len}"))?;
+                    .ok_or_else(|| OverrideError::NotAnIndex {
+                        part: last.to_string(),
+                        len,
+                    })?;
                 *slot = value;
                 Ok(())
             }
-            _ => Err(format!("`{key}` does not name a table entry")),
+            _ => Err(OverrideError::NoEntry(key.to_string())),
         }
     })();
     if let toml::Value::Table(t) = node {
@@ -291,7 +288,7 @@ nominal_inertia = 1.0
 
     fn field_of(e: Error) -> String {
         match e {
-            Error::Scene { field, .. } => field,
+            Error::Scene { location, .. } => location.field,
             other => panic!("expected a scene error, got {other}"),
         }
     }
@@ -326,6 +323,43 @@ nominal_inertia = 1.0
         let text = e.to_string();
         assert!(text.contains("m.toml"), "{text}");
         assert!(text.contains("did you mean `kp`"), "{text}");
+    }
+
+    #[test]
+    fn a_bad_override_is_located_in_the_override_it_is() {
+        let set = [
+            "controller.kp=49".to_string(),
+            "controller.kp.x=1".to_string(),
+        ];
+        let e = parse(Path::new("m.toml"), MINIMAL, &set).unwrap_err();
+        let Error::Scene { location, kind, .. } = &e else {
+            panic!("expected a scene error, got {e}");
+        };
+        assert_eq!(*kind, Kind::Override);
+        assert_eq!(location.field, "controller.kp.x");
+        assert_eq!(
+            location.origin,
+            Origin::Override {
+                index: 1,
+                assignment: "controller.kp.x=1".into()
+            }
+        );
+        assert_eq!(
+            e.to_string(),
+            "m.toml: override `controller.kp.x=1`: `controller.kp.x` does not name a table entry"
+        );
+    }
+
+    #[test]
+    fn serde_errors_carry_their_kind() {
+        let kind = |set: &str| match parse(Path::new("m.toml"), MINIMAL, &[set.into()]) {
+            Err(Error::Scene { kind, .. }) => kind,
+            other => panic!("expected a scene error, got {other:?}"),
+        };
+        assert_eq!(kind("controller.kpp=1"), Kind::UnknownField);
+        assert_eq!(kind("controller.variant=\"td-magic\""), Kind::UnknownName);
+        assert_eq!(kind("duration=\"long\""), Kind::WrongType);
+        assert_eq!(kind("duration=nan"), Kind::NotFinite);
     }
 
     #[test]

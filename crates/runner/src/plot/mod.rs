@@ -3,7 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::error::Error;
+use crate::error::{Argument, Error, Text};
 use crate::figures::{self, Figure, Series, SeriesLabelPosition};
 use crate::metrics::Metrics;
 
@@ -27,8 +27,23 @@ pub struct PlotOptions {
     pub relation: Option<Relation>,
 }
 
+/// The window `[START, END]` of `values` (none when empty), s: two finite times, the first
+/// the earlier.
+pub fn window(values: &[f64]) -> Result<Option<(f64, f64)>, Error> {
+    match values {
+        [] => Ok(None),
+        [a, b] if a.is_finite() && b.is_finite() && a < b => Ok(Some((*a, *b))),
+        [a, b] => Err(Error::argument(
+            Argument::Window,
+            None,
+            format!("must be START,END with START < END, got {a},{b}"),
+        )),
+        _ => Err(Error::argument(Argument::Window, None, "give START,END")),
+    }
+}
+
 fn read_metrics(dir: &Path) -> Option<Metrics> {
-    let text = crate::scene::read_file(&dir.join(crate::output::METRICS), 64 << 20).ok()?;
+    let text = tddob_model::files::read_file(&dir.join(crate::output::METRICS), 64 << 20).ok()?;
     serde_json::from_str(&text).ok()
 }
 
@@ -41,11 +56,15 @@ fn chosen_joints(
     if !asked.is_empty() {
         for j in asked {
             if !trajectory.joints.contains(j) {
-                return Err(Error::Usage(format!(
-                    "--joints: unknown joint `{j}` in {}; its joints are {}",
-                    file.display(),
-                    trajectory.joints.join(", ")
-                )));
+                return Err(Error::argument(
+                    Argument::Joints,
+                    None,
+                    format!(
+                        "unknown joint `{j}` in {}; its joints are {}",
+                        file.display(),
+                        trajectory.joints.join(", ")
+                    ),
+                ));
             }
         }
         return Ok(asked.to_vec());
@@ -210,14 +229,19 @@ fn compare_panels(dir: &Path, options: &PlotOptions) -> Result<Vec<Figure>, Erro
             }
             // A controller whose run ended before the window (it diverged) is left out,
             // named in the titles; the window must hold some controller's samples.
-            Err(e @ Error::Usage(_)) if w.is_some() => empty.push((name.clone(), e)),
+            Err(
+                e @ Error::Argument {
+                    argument: Argument::Window,
+                    ..
+                },
+            ) if w.is_some() => empty.push((name.clone(), e)),
             Err(e) => return Err(e),
         }
     }
     let Some((_, first)) = trajectories.first() else {
         return Err(match empty.into_iter().next() {
             Some((_, e)) => e,
-            None => Error::Usage(format!("{}: no controller folders", dir.display())),
+            None => Error::bad_input(dir, "no controller folders"),
         });
     };
     let joints = chosen_joints(
@@ -276,11 +300,7 @@ fn compare_panels(dir: &Path, options: &PlotOptions) -> Result<Vec<Figure>, Erro
 /// Draws the figure of `dir` (a run, comparison or sweep folder); returns the files written.
 pub fn plot(dir: &Path, options: &PlotOptions) -> Result<Vec<PathBuf>, Error> {
     if let Some((a, b)) = options.window {
-        if !(a.is_finite() && b.is_finite() && a < b) {
-            return Err(Error::Usage(format!(
-                "--window: must be START,END with START < END, got {a},{b}"
-            )));
-        }
+        window(&[a, b])?;
     }
     let defaults = ["plot.svg", "plot.png"];
     let targets = match &options.out {
@@ -299,10 +319,16 @@ pub fn plot(dir: &Path, options: &PlotOptions) -> Result<Vec<PathBuf>, Error> {
     };
     let sweep = dir.join(crate::output::SUMMARY_JSON).exists();
     if sweep && (!options.joints.is_empty() || options.window.is_some()) {
-        return Err(Error::Usage(format!(
-            "--joints/--window: {} is a sweep folder; they choose what to draw of a run or a comparison",
-            dir.display()
-        )));
+        return Err(Error::usage(
+            Text::default()
+                .and(Argument::Joints)
+                .then("/")
+                .and(Argument::Window)
+                .then(format!(
+                    ": {} is a sweep folder; they choose what to draw of a run or a comparison",
+                    dir.display()
+                )),
+        ));
     }
     if sweep {
         match sweep_figure(dir, options.relation.as_ref())? {
@@ -314,19 +340,25 @@ pub fn plot(dir: &Path, options: &PlotOptions) -> Result<Vec<PathBuf>, Error> {
             }
         }
     } else if options.relation.is_some() {
-        return Err(Error::Usage(format!(
-            "--x/--y: {} is not a sweep folder (no summary.json); they plot a sweep's metrics",
-            dir.display()
-        )));
+        return Err(Error::usage(
+            Text::default()
+                .and(Argument::X)
+                .then("/")
+                .and(Argument::Y)
+                .then(format!(
+                    ": {} is not a sweep folder (no summary.json); they plot a sweep's metrics",
+                    dir.display()
+                )),
+        ));
     } else if dir.join(crate::output::TRAJECTORY).is_file() {
         draw(&run_panels(dir, options)?)?;
     } else if !controllers(dir).is_empty() {
         draw(&compare_panels(dir, options)?)?;
     } else {
-        return Err(Error::Usage(format!(
-            "{}: not a run, comparison or sweep folder (no trajectory.csv, controller folders or summary.json)",
-            dir.display()
-        )));
+        return Err(Error::bad_input(
+            dir,
+            "not a run, comparison or sweep folder (no trajectory.csv, controller folders or summary.json)",
+        ));
     }
     // A figure written into a tddob output folder is listed in its marker, so that a later
     // run there may replace it (`register` leaves any other folder alone).

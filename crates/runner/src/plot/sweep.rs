@@ -4,7 +4,7 @@
 
 use std::path::Path;
 
-use crate::error::Error;
+use crate::error::{Argument, Error, Text};
 use crate::figures::{Figure, Map, Series, SeriesLabelPosition};
 use crate::sweep::{Summary, SweepRow};
 
@@ -31,7 +31,10 @@ pub(super) fn sweep_figure(dir: &Path, relation: Option<&Relation>) -> Result<Sw
     let path = dir.join(crate::output::SUMMARY_JSON);
     let summary: Summary = crate::sweep::read_summary(&path)?;
     if summary.runs.is_empty() {
-        return Err(Error::io(&path, "holds no runs: there is nothing to draw"));
+        return Err(Error::bad_input(
+            &path,
+            "holds no runs: there is nothing to draw",
+        ));
     }
     let scene = summary
         .sweep
@@ -80,13 +83,16 @@ impl Quantity {
     }
 }
 
-/// Resolves the key `key` given to `flag` against the sweep's axes and its runs' metrics.
-fn quantity(summary: &Summary, flag: &str, key: &str) -> Result<Quantity, Error> {
+/// Resolves the key `key` given to `argument` against the sweep's axes and its runs'
+/// metrics.
+fn quantity(summary: &Summary, argument: Argument, key: &str) -> Result<Quantity, Error> {
+    let bad = |problem: Text| Error::argument(argument, None, problem);
     if let Some((_, values)) = summary.sweep.grid.iter().find(|(k, _)| k == key) {
         if let Some(v) = values.iter().find(|v| v.parse::<f64>().is_err()) {
-            return Err(Error::Usage(format!(
-                "{flag}: the axis {key} is not numeric (it has the value {v}); use it as --along"
-            )));
+            return Err(bad(Text::from(format!(
+                "the axis {key} is not numeric (it has the value {v}); use it as "
+            ))
+            .and(Argument::Along)));
         }
         return Ok(Quantity::Axis(key.to_string()));
     }
@@ -102,18 +108,18 @@ fn quantity(summary: &Summary, flag: &str, key: &str) -> Result<Quantity, Error>
         [one] => Ok(Quantity::Metric((**one).clone())),
         [] => {
             let diverged = summary.runs.iter().filter(|r| r.diverged).count();
-            Err(Error::Usage(format!(
-                "{flag}: `{key}` is neither a grid axis nor a metric of the sweep's runs (keys as in summary.json's runs, e.g. `{}`){}",
+            Err(bad(format!(
+                "`{key}` is neither a grid axis nor a metric of the sweep's runs (keys as in summary.json's runs, e.g. `{}`){}",
                 keys.iter().next().map_or("", |k| k.as_str()),
                 if diverged > 0 {
                     format!("; {diverged} of its {} runs diverged, and a diverged run's figures are null", summary.runs.len())
                 } else {
                     String::new()
                 }
-            )))
+            ).into()))
         }
-        many => Err(Error::Usage(format!(
-            "{flag}: `{key}` matches {} metrics ({}{}): give more of the key",
+        many => Err(bad(format!(
+            "`{key}` matches {} metrics ({}{}): give more of the key",
             many.len(),
             many.iter()
                 .take(3)
@@ -121,7 +127,8 @@ fn quantity(summary: &Summary, flag: &str, key: &str) -> Result<Quantity, Error>
                 .collect::<Vec<_>>()
                 .join(", "),
             if many.len() > 3 { ", …" } else { "" }
-        ))),
+        )
+        .into())),
     }
 }
 
@@ -134,18 +141,22 @@ fn short(key: &str) -> &str {
 /// `--x` against `--y` over the runs that did not diverge: one curve per combination of the
 /// other axes' values, through the `along` axis' values in grid order.
 fn relation_figure(summary: &Summary, relation: &Relation, scene: &str) -> Result<Figure, Error> {
-    let x = quantity(summary, "--x", &relation.x)?;
-    let y = quantity(summary, "--y", &relation.y)?;
+    let x = quantity(summary, Argument::X, &relation.x)?;
+    let y = quantity(summary, Argument::Y, &relation.y)?;
     let grid = &summary.sweep.grid;
     let along = match &relation.along {
         Some(a) => grid.iter().position(|(k, _)| k == a).ok_or_else(|| {
-            Error::Usage(format!(
-                "--along: `{a}` is not an axis of the sweep (its axes: {})",
-                grid.iter()
-                    .map(|(k, _)| k.as_str())
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            ))
+            Error::argument(
+                Argument::Along,
+                None,
+                format!(
+                    "`{a}` is not an axis of the sweep (its axes: {})",
+                    grid.iter()
+                        .map(|(k, _)| k.as_str())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ),
+            )
         })?,
         None => grid.len().saturating_sub(1),
     };
@@ -175,7 +186,7 @@ fn relation_figure(summary: &Summary, relation: &Relation, scene: &str) -> Resul
         curves.entry(others).or_default().push((position, xv, yv));
     }
     if curves.is_empty() {
-        return Err(Error::Usage(format!(
+        return Err(Error::usage(format!(
             "no run of the sweep has both {} and {} (diverged runs are left out)",
             x.name(),
             y.name()
@@ -256,10 +267,10 @@ fn default_figure(summary: &Summary, scene: &str, path: &Path) -> Result<SweepFi
         [(key, values)] => {
             let xs: Vec<f64> = values.iter().filter_map(|v| number(v)).collect();
             if xs.len() != values.len() {
-                return Err(Error::Usage(format!(
-                    "{}: the axis {key} is not numeric; plot draws numeric axes",
-                    path.display()
-                )));
+                return Err(Error::bad_input(
+                    path,
+                    format!("the axis {key} is not numeric; plot draws numeric axes"),
+                ));
             }
             let mut runs: Vec<_> = summary.runs.iter().collect();
             runs.sort_by(|a, b| {
@@ -336,10 +347,16 @@ fn default_figure(summary: &Summary, scene: &str, path: &Path) -> Result<SweepFi
                 value_label: "RMS e (worst joint)".into(),
             }))
         }
-        _ => Err(Error::Usage(format!(
-            "{}: plot draws sweeps over one or two axes, this one has {} (or give --x and --y)",
-            path.display(),
-            grid.len()
-        ))),
+        _ => Err(Error::bad_input(
+            path,
+            Text::from(format!(
+                "plot draws sweeps over one or two axes, this one has {} (or give ",
+                grid.len()
+            ))
+            .and(Argument::X)
+            .then(" and ")
+            .and(Argument::Y)
+            .then(")"),
+        )),
     }
 }

@@ -6,7 +6,7 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use crate::error::Error;
+use crate::error::{Argument, Error};
 
 /// Most points per column: four per pixel column of a figure.
 pub const MAX_POINTS: usize = 4000;
@@ -18,20 +18,25 @@ pub(super) struct Trajectory {
     pub joints: Vec<String>,
 }
 
+/// A CSV that could not be read: its I/O error, or the CSV reader's (as the source of one).
+fn unreadable(path: &Path, e: csv::Error) -> Error {
+    Error::unread(path, None, std::io::Error::from(e).into())
+}
+
 /// The header, after checking the file is a tddob trajectory.
 fn header(path: &Path) -> Result<(csv::Reader<std::fs::File>, Vec<String>), Error> {
-    if let Some(why) = crate::scene::not_a_file(path) {
-        return Err(Error::io(path, why));
+    if let Some(why) = tddob_model::files::not_a_file(path) {
+        return Err(Error::unread(path, None, why.into()));
     }
-    let mut reader = csv::Reader::from_path(path).map_err(|e| Error::io(path, e))?;
+    let mut reader = csv::Reader::from_path(path).map_err(|e| unreadable(path, e))?;
     let header: Vec<String> = reader
         .headers()
-        .map_err(|e| Error::io(path, e))?
+        .map_err(|e| unreadable(path, e))?
         .iter()
         .map(str::to_string)
         .collect();
     if header.first().map(String::as_str) != Some("t") {
-        return Err(Error::io(
+        return Err(Error::bad_input(
             path,
             "not a tddob trajectory (first column is not t)",
         ));
@@ -46,14 +51,14 @@ fn rows<'a>(
     path: &'a Path,
 ) -> impl Iterator<Item = Result<Vec<f64>, Error>> + 'a {
     reader.records().enumerate().map(move |(line, record)| {
-        let record = record.map_err(|e| Error::io(path, e))?;
+        let record = record.map_err(|e| unreadable(path, e))?;
         record
             .iter()
             .enumerate()
             .take(header.len())
             .map(|(k, field)| {
                 field.parse().map_err(|_| {
-                    Error::io(
+                    Error::bad_input(
                         path,
                         format!(
                             "row {}: `{field}` in column {} is not a number",
@@ -127,17 +132,21 @@ pub(super) fn read_trajectory(
         count += usize::from(inside(t, window));
     }
     let Some(first) = first else {
-        return Err(Error::io(
+        return Err(Error::bad_input(
             path,
             "holds no rows (a header only): there is nothing to draw",
         ));
     };
     if count == 0 {
         let (a, b) = window.unwrap_or_default();
-        return Err(Error::Usage(format!(
-            "--window {a},{b}: holds no sample of {} (t = {first} … {last} s): the figure would be empty",
-            path.display()
-        )));
+        return Err(Error::argument(
+            Argument::Window,
+            Some(format!("{a},{b}")),
+            format!(
+                "holds no sample of {} (t = {first} … {last} s): the figure would be empty",
+                path.display()
+            ),
+        ));
     }
     let per_bucket = count.div_ceil(MAX_POINTS / 2).max(1);
     let (mut reader, names) = header(path)?;

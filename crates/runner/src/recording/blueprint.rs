@@ -20,6 +20,8 @@ use rerun::log::{Chunk, RowId};
 use rerun::{EntityPath, RecordingStream, RecordingStreamBuilder, TimePoint, Timeline};
 use tddob_sim::Arm;
 
+use crate::error::Cause;
+
 use super::names::{
     join, joint_group, signal_entity, Eye, Layout, CONTACT_FORCE, EVENTS, TIMELINE, WORLD,
 };
@@ -250,13 +252,12 @@ fn property(
     store: &StoreId,
     path: String,
     archetype: &dyn rerun::AsComponents,
-) -> Result<LogMsg, String> {
+) -> Result<LogMsg, Cause> {
     let time = TimePoint::from([(Timeline::new_sequence("blueprint"), 0)]);
     let chunk = Chunk::builder(path)
         .with_archetype(RowId::new(), time, archetype)
-        .build()
-        .map_err(|e| e.to_string())?;
-    let arrow = chunk.to_arrow_msg().map_err(|e| e.to_string())?;
+        .build()?;
+    let arrow = chunk.to_arrow_msg()?;
     Ok(LogMsg::ArrowMsg(store.clone(), arrow))
 }
 
@@ -266,21 +267,16 @@ fn point(v: &Vector3<f64>) -> [f32; 3] {
 
 /// Sends `blueprint` to `rec` as its active and default layout, with `eyes[0]` set on every
 /// 3D view and legends hidden on the overview plots, in the upper right corner elsewhere.
-pub fn send(rec: &RecordingStream, blueprint: &Blueprint, eyes: &[Eye]) -> Result<(), String> {
+pub fn send(rec: &RecordingStream, blueprint: &Blueprint, eyes: &[Eye]) -> Result<(), Cause> {
     let (memory, storage) = RecordingStreamBuilder::new(APPLICATION)
         .blueprint()
-        .memory()
-        .map_err(|e| e.to_string())?;
+        .memory()?;
     let activation = BlueprintActivation {
         make_active: true,
         make_default: true,
     };
-    blueprint
-        .send(&memory, activation)
-        .map_err(|e| e.to_string())?;
-    memory
-        .flush_with_timeout(std::time::Duration::from_secs(10))
-        .map_err(|e| e.to_string())?;
+    blueprint.send(&memory, activation)?;
+    memory.flush_with_timeout(std::time::Duration::from_secs(10))?;
     let msgs = storage.take();
     let command = msgs
         .iter()

@@ -86,9 +86,9 @@ pub struct Eye {
 }
 
 /// A recording error about the file `path`.
-pub fn recording_error(path: &Path, e: impl std::fmt::Display) -> Error {
+pub fn recording_error(path: &Path, e: impl Into<crate::error::Cause>) -> Error {
     Error::Recording {
         path: path.to_path_buf(),
-        message: e.to_string(),
+        source: e.into(),
     }
 }

@@ -46,7 +46,7 @@ pub struct RerunSink {
 }
 
 /// `recording_error` for `map_err`, whatever the error type.
-fn failed<E: std::fmt::Display>(path: &Path) -> impl Fn(E) -> Error + Copy + '_ {
+fn failed<E: Into<crate::error::Cause>>(path: &Path) -> impl Fn(E) -> Error + Copy + '_ {
     move |e| recording_error(path, e)
 }
 
@@ -217,7 +217,7 @@ impl RerunSink {
     }
 }
 
-impl RowSink for RerunSink {
+impl RowSink<Error> for RerunSink {
     fn record(&mut self, row: &Row) -> Result<(), Error> {
         let time = row.time;
         // An event after the row (the first contact at t + T) is logged after it.

@@ -32,7 +32,7 @@ const FILE_QUEUE: usize = 256;
 /// What goes down one of a [`Tee`]'s threads.
 enum Command {
     Message(LogMsg),
-    Flush(SyncSender<Result<(), String>>),
+    Flush(SyncSender<Result<(), SinkFlushError>>),
 }
 
 /// One sink on a thread of its own, so that a sink that blocks (a stalled disk, a viewer that
@@ -52,10 +52,7 @@ impl Forward {
                     match command {
                         Command::Message(msg) => sink.send(msg),
                         Command::Flush(reply) => {
-                            let result = sink
-                                .flush_blocking(FILE_FLUSH_TIMEOUT)
-                                .map_err(|e| e.to_string());
-                            let _ = reply.send(result);
+                            let _ = reply.send(sink.flush_blocking(FILE_FLUSH_TIMEOUT));
                         }
                     }
                 }
@@ -203,37 +200,38 @@ impl Tee {
         }
     }
 
-    fn flush_file(&self) -> Result<(), String> {
+    fn flush_file(&self) -> Result<(), SinkFlushError> {
+        let failed = || SinkFlushError::failed(self.state.file_error().unwrap_or_default());
         if let Some(e) = self.state.file_error() {
-            return Err(e);
+            return Err(SinkFlushError::failed(e));
         }
         let (reply, answer) = sync_channel(1);
         if !self.send_file(Command::Flush(reply)) {
-            return Err(self.state.file_error().unwrap_or_default());
+            return Err(failed());
         }
         let result = crate::signal::wait(FILE_FLUSH_TIMEOUT, |step| {
             match answer.recv_timeout(step) {
                 Ok(result) => Some(result),
-                Err(RecvTimeoutError::Disconnected) => Some(Err(
-                    "the file writer stopped: a write failed (the disk is full, or the file too large?)"
-                        .into(),
-                )),
+                Err(RecvTimeoutError::Disconnected) => Some(Err(SinkFlushError::failed(
+                    "the file writer stopped: a write failed (the disk is full, or the file too large?)",
+                ))),
                 Err(RecvTimeoutError::Timeout) => None,
             }
         });
         let result = result.unwrap_or_else(|| {
-            Err("the disk did not take the recording's last writes in time (full or hung?); the recording is incomplete".into())
+            Err(SinkFlushError::failed("the disk did not take the recording's last writes in time (full or hung?); the recording is incomplete"))
         });
         if let Err(e) = &result {
             // File-writer thread shut down prematurely: it stopped on a failed write.
+            let e = e.to_string();
             let e = if e.contains("shut down prematurely") {
                 "the file writer stopped: a write failed (the disk is full, or the file too large?)"
                     .to_string()
             } else {
-                e.clone()
+                e
             };
             self.state.fail_file(e);
-            return Err(self.state.file_error().unwrap_or_default());
+            return Err(failed());
         }
         result
     }
@@ -258,14 +256,16 @@ impl Tee {
         let result = crate::signal::wait(VIEWER_FLUSH_TIMEOUT, |step| {
             match answer.recv_timeout(step) {
                 Ok(result) => Some(result),
-                Err(RecvTimeoutError::Disconnected) => Some(Err("the stream ended".into())),
+                Err(RecvTimeoutError::Disconnected) => {
+                    Some(Err(SinkFlushError::failed("the stream ended")))
+                }
                 Err(RecvTimeoutError::Timeout) => None,
             }
         });
         match result {
             Some(Ok(())) => {}
             Some(Err(e)) => {
-                let e = e.lines().next().unwrap_or_default().to_string();
+                let e = e.to_string().lines().next().unwrap_or_default().to_string();
                 self.state
                     .lose_viewer(format!("viewer {url}: {e}; the run's files are whole"));
             }
@@ -288,7 +288,7 @@ impl LogSink for Tee {
     fn flush_blocking(&self, _timeout: Duration) -> Result<(), SinkFlushError> {
         let file = self.flush_file();
         self.flush_viewer();
-        file.map_err(SinkFlushError::failed)
+        file
     }
 }
 

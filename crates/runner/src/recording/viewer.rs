@@ -7,7 +7,7 @@ use rerun::external::re_uri::ProxyUri;
 use rerun::sink::GrpcSink;
 
 use super::names::recording_error;
-use crate::error::Error;
+use crate::error::{Argument, Error};
 
 /// Where the recording goes besides the file.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -32,9 +32,11 @@ pub fn reachable_viewer(viewer: &Viewer, warnings: &mut Vec<String>) -> Result<V
         return Ok(viewer.clone());
     };
     let uri: ProxyUri = url.parse().map_err(|e| {
-        Error::Usage(format!(
-            "--connect {url}: not a viewer URL ({e}); expected e.g. rerun+http://127.0.0.1:9876/proxy"
-        ))
+        Error::argument(
+            Argument::Connect,
+            Some(url.clone()),
+            format!("not a viewer URL ({e}); expected e.g. rerun+http://127.0.0.1:9876/proxy"),
+        )
     })?;
     let origin = &uri.origin;
     let address = format!("{}:{}", origin.host, origin.port);

@@ -15,6 +15,7 @@ use tddob_model::{Geometry, Shape};
 use tddob_sim::Arm;
 
 use super::names::TIMELINE;
+use crate::error::Cause;
 
 /// Newtons per metre of drawn contact arrow.
 const FORCE_SCALE: f32 = 0.01;
@@ -40,7 +41,7 @@ fn link_entity(root: &str, link: &str) -> String {
 
 /// Logs one geometry as static data on `entity`; a mesh the loader did not find is drawn as
 /// nothing (the loader's warning says so).
-fn log_shape(rec: &RecordingStream, entity: &str, shape: &Shape) -> Result<(), String> {
+fn log_shape(rec: &RecordingStream, entity: &str, shape: &Shape) -> Result<(), Cause> {
     if let Geometry::Mesh {
         missing: Some(_), ..
     } = &shape.geometry
@@ -51,14 +52,13 @@ fn log_shape(rec: &RecordingStream, entity: &str, shape: &Shape) -> Result<(), S
         Geometry::Mesh { scale, .. } if *scale != Vector3::new(1.0, 1.0, 1.0) => Some(scale),
         _ => None,
     };
-    let e = |e: rerun::RecordingStreamError| e.to_string();
-    rec.log_static(entity, &transform(&shape.origin, scale))
-        .map_err(e)?;
+    rec.log_static(entity, &transform(&shape.origin, scale))?;
     match &shape.geometry {
         Geometry::Mesh { path, .. } => {
-            let asset = Asset3D::from_file_path(path)
-                .map_err(|err| format!("{}: {err}", path.display()))?;
-            rec.log_static(entity, &asset).map_err(e)
+            let asset = Asset3D::from_file_path(path).map_err(|err| {
+                std::io::Error::new(err.kind(), format!("{}: {err}", path.display()))
+            })?;
+            Ok(rec.log_static(entity, &asset)?)
         }
         Geometry::Box { size } => rec
             .log_static(
@@ -69,27 +69,27 @@ fn log_shape(rec: &RecordingStream, entity: &str, shape: &Shape) -> Result<(), S
                     size.z as f32 / 2.0,
                 ]]),
             )
-            .map_err(e),
+            .map_err(Cause::from),
         Geometry::Sphere { radius } => rec
             .log_static(entity, &Ellipsoids3D::from_radii([*radius as f32]))
-            .map_err(e),
+            .map_err(Cause::from),
         Geometry::Cylinder { radius, length } => rec
             .log_static(
                 entity,
                 &Cylinders3D::from_lengths_and_radii([*length as f32], [*radius as f32]),
             )
-            .map_err(e),
+            .map_err(Cause::from),
         Geometry::Capsule { radius, length } => rec
             .log_static(
                 entity,
                 &Capsules3D::from_lengths_and_radii([*length as f32], [*radius as f32]),
             )
-            .map_err(e),
+            .map_err(Cause::from),
     }
 }
 
 /// Logs the arm's geometry and the obstacles once, as static data.
-pub fn log_static(rec: &RecordingStream, root: &str, arm: &Arm) -> Result<(), String> {
+pub fn log_static(rec: &RecordingStream, root: &str, arm: &Arm) -> Result<(), Cause> {
     for link in &arm.model.links {
         let shapes = if link.visuals.is_empty() {
             &link.collisions
@@ -162,8 +162,7 @@ impl Frames {
         time: f64,
         world: &WorldSample,
         contact: Option<&ContactSample>,
-    ) -> Result<(), String> {
-        let e = |e: rerun::RecordingStreamError| e.to_string();
+    ) -> Result<(), Cause> {
         self.times.push(time);
         for (l, pose) in world.link_poses.iter().enumerate() {
             let q = pose.rotation.coords;
@@ -182,8 +181,7 @@ impl Frames {
             rec.log(
                 format!("{}/payload", self.root),
                 &Points3D::new(payloads.clone()).with_radii([0.03]),
-            )
-            .map_err(e)?;
+            )?;
             self.payloads = Some(payloads);
         }
         if !contacts.is_empty() || self.contacts {
@@ -195,8 +193,7 @@ impl Frames {
             rec.log(
                 format!("{}/contacts", self.root),
                 &Arrows3D::from_vectors(vectors).with_origins(origins),
-            )
-            .map_err(e)?;
+            )?;
             self.contacts = !contacts.is_empty();
         }
         if let Some(w) = contact.and_then(|c| c.wrench.as_ref()) {
@@ -205,14 +202,13 @@ impl Frames {
                 format!("{}/contact_estimate", self.root),
                 &Arrows3D::from_vectors([point(&(w.force_estimate * f64::from(FORCE_SCALE)))])
                     .with_origins([point(&w.origin)]),
-            )
-            .map_err(e)?;
+            )?;
         }
         Ok(())
     }
 
     /// Sends the buffered link poses.
-    pub fn send(&mut self, rec: &RecordingStream) -> Result<(), String> {
+    pub fn send(&mut self, rec: &RecordingStream) -> Result<(), Cause> {
         if self.times.is_empty() {
             return Ok(());
         }
@@ -221,10 +217,8 @@ impl Frames {
             let columns = Transform3D::update_fields()
                 .with_many_translation(self.translations[l].drain(..))
                 .with_many_quaternion(self.rotations[l].drain(..))
-                .columns_of_unit_batches()
-                .map_err(|e| e.to_string())?;
-            rec.send_columns(entity.as_str(), [time.clone()], columns)
-                .map_err(|e| e.to_string())?;
+                .columns_of_unit_batches()?;
+            rec.send_columns(entity.as_str(), [time.clone()], columns)?;
         }
         Ok(())
     }

@@ -1,7 +1,7 @@
 //! The grid of a sweep: its axes as `--grid key=v1,v2,...` gives them, the checks made
 //! before anything runs, `--shard i/n`, and the decoding of a run index into its grid values.
 
-use crate::error::Error;
+use crate::error::{Argument, Error, Text};
 
 /// Most runs in one sweep grid (the product of its axes' lengths), checked before anything
 /// is allocated or run: every run writes a folder.
@@ -14,9 +14,28 @@ pub struct Axis {
     pub values: Vec<String>,
 }
 
+/// What is unbalanced in an axis's values.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum Unbalanced {
+    #[error("an unmatched `{0}`")]
+    Unmatched(char),
+    #[error("an unclosed quote")]
+    UnclosedQuote,
+    #[error("a `{0}` is missing")]
+    Missing(char),
+}
+
+/// A grid of more runs than [`MAX_RUNS`]: its axes' lengths.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error(
+    "the grid has {} runs, more than the limit of {MAX_RUNS}",
+    .0.iter().map(usize::to_string).collect::<Vec<_>>().join(" × ")
+)]
+pub struct TooManyRuns(pub Vec<usize>);
+
 /// Splits `v1,v2,...` at the commas outside brackets, braces and quotes, so that a value may
 /// be an array or an inline table: `{type="low-pass", order=1, bandwidth=10},{type="identity"}`.
-fn split_values(text: &str) -> Result<Vec<String>, String> {
+fn split_values(text: &str) -> Result<Vec<String>, Unbalanced> {
     let mut values = Vec::new();
     let mut current = String::new();
     let mut depth: Vec<char> = Vec::new();
@@ -41,7 +60,7 @@ fn split_values(text: &str) -> Result<Vec<String>, String> {
             ']' | '}' => {
                 let open = depth.pop();
                 if open != Some(c) {
-                    return Err(format!("an unmatched `{c}`"));
+                    return Err(Unbalanced::Unmatched(c));
                 }
             }
             ',' if depth.is_empty() => {
@@ -53,10 +72,10 @@ fn split_values(text: &str) -> Result<Vec<String>, String> {
         current.push(c);
     }
     if quote.is_some() {
-        return Err("an unclosed quote".into());
+        return Err(Unbalanced::UnclosedQuote);
     }
     if let Some(c) = depth.last() {
-        return Err(format!("a `{c}` is missing"));
+        return Err(Unbalanced::Missing(*c));
     }
     values.push(current);
     Ok(values
@@ -68,15 +87,13 @@ fn split_values(text: &str) -> Result<Vec<String>, String> {
 
 /// Parses `key=v1,v2,...`; a value may be an inline table or array (its commas do not split).
 pub fn parse_axis(text: &str) -> Result<Axis, Error> {
+    let bad = |problem: String| Error::argument(Argument::Grid, Some(text.to_string()), problem);
     let (key, values) = text
         .split_once('=')
-        .ok_or_else(|| Error::Usage(format!("--grid {text}: expected key=v1,v2,...")))?;
-    let values = split_values(values)
-        .map_err(|why| Error::Usage(format!("--grid {text}: the values have {why}")))?;
+        .ok_or_else(|| bad("expected key=v1,v2,...".into()))?;
+    let values = split_values(values).map_err(|why| bad(format!("the values have {why}")))?;
     if key.trim().is_empty() || values.is_empty() {
-        return Err(Error::Usage(format!(
-            "--grid {text}: needs a key and at least one value"
-        )));
+        return Err(bad("needs a key and at least one value".into()));
     }
     Ok(Axis {
         key: key.trim().to_string(),
@@ -84,20 +101,24 @@ pub fn parse_axis(text: &str) -> Result<Axis, Error> {
     })
 }
 
+/// The axes of `texts` (each `key=v1,v2,...`), checked as a grid ([`check_grid`]).
+pub fn axes(texts: &[String]) -> Result<Vec<Axis>, Error> {
+    let grid = texts
+        .iter()
+        .map(|t| parse_axis(t))
+        .collect::<Result<Vec<_>, _>>()?;
+    check_grid(&grid)?;
+    Ok(grid)
+}
+
 /// The number of runs of `grid`, when it is at most [`MAX_RUNS`].
-pub(super) fn runs_of(grid: &[(String, Vec<String>)]) -> Result<usize, String> {
+pub(super) fn runs_of(grid: &[(String, Vec<String>)]) -> Result<usize, TooManyRuns> {
     let mut product: usize = 1;
     for (_, values) in grid {
         product = product
             .checked_mul(values.len())
             .filter(|p| *p <= MAX_RUNS)
-            .ok_or_else(|| {
-                let sizes: Vec<String> = grid.iter().map(|(_, v)| v.len().to_string()).collect();
-                format!(
-                    "the grid has {} runs, more than the limit of {MAX_RUNS}",
-                    sizes.join(" × ")
-                )
-            })?;
+            .ok_or_else(|| TooManyRuns(grid.iter().map(|(_, v)| v.len()).collect()))?;
     }
     Ok(product)
 }
@@ -112,28 +133,34 @@ pub(super) fn repeated_key<'a>(keys: impl Iterator<Item = &'a str>) -> Option<&'
 /// [`MAX_RUNS`] runs. Returns the number of runs.
 pub fn check_grid(grid: &[Axis]) -> Result<usize, Error> {
     if grid.is_empty() {
-        return Err(Error::Usage(
-            "--grid: give at least one key=v1,v2,... axis".into(),
+        return Err(Error::argument(
+            Argument::Grid,
+            None,
+            "give at least one key=v1,v2,... axis",
         ));
     }
     if let Some(key) = repeated_key(grid.iter().map(|a| a.key.as_str())) {
-        return Err(Error::Usage(format!(
-            "--grid {key}: the key is given twice; put every value in one --grid"
-        )));
+        return Err(Error::argument(
+            Argument::Grid,
+            Some(key.to_string()),
+            Text::from("the key is given twice; put every value in one ").and(Argument::Grid),
+        ));
     }
     let pairs: Vec<(String, Vec<String>)> = grid
         .iter()
         .map(|a| (a.key.clone(), a.values.clone()))
         .collect();
-    runs_of(&pairs).map_err(|m| Error::Usage(format!("--grid: {m}")))
+    runs_of(&pairs).map_err(|m| Error::argument(Argument::Grid, None, m.to_string()))
 }
 
 /// Parses `i/n` with `0 <= i < n <= MAX_RUNS`.
 pub fn parse_shard(text: &str) -> Result<(usize, usize), Error> {
     let bad = || {
-        Error::Usage(format!(
-            "--shard {text}: expected i/n with 0 <= i < n <= {MAX_RUNS}, e.g. 0/4"
-        ))
+        Error::argument(
+            Argument::Shard,
+            Some(text.to_string()),
+            format!("expected i/n with 0 <= i < n <= {MAX_RUNS}, e.g. 0/4"),
+        )
     };
     let (i, n) = text.split_once('/').ok_or_else(bad)?;
     let (i, n): (usize, usize) = (

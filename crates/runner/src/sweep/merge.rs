@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use super::grid::{point, runs_of, MAX_RUNS};
 use super::summary::{publish, read_summary, Summary, SweepHeader, SweepRow};
-use crate::error::Error;
+use crate::error::{Argument, Error, Text};
 
 /// `path` made absolute and free of symbolic links as far as it exists.
 fn real(path: &Path) -> PathBuf {
@@ -20,13 +20,16 @@ fn real(path: &Path) -> PathBuf {
 }
 
 /// Why the header `h` is not of the same sweep as `first` (the first shard's), if it is not.
-fn other_sweep(h: &SweepHeader, first: &SweepHeader) -> Option<String> {
+fn other_sweep(h: &SweepHeader, first: &SweepHeader) -> Option<Text> {
     if h.tool_version != first.tool_version {
-        return Some(format!(
-            "was made by tddob {}, not {}",
-            or_unknown(&h.tool_version),
-            or_unknown(&first.tool_version)
-        ));
+        return Some(
+            format!(
+                "was made by tddob {}, not {}",
+                or_unknown(&h.tool_version),
+                or_unknown(&first.tool_version)
+            )
+            .into(),
+        );
     }
     if h.scene_hash != first.scene_hash {
         let changed: Vec<&String> = h
@@ -35,15 +38,22 @@ fn other_sweep(h: &SweepHeader, first: &SweepHeader) -> Option<String> {
             .filter(|(file, digest)| first.inputs.get(*file).is_some_and(|d| d != *digest))
             .map(|(file, _)| file)
             .collect();
-        return Some(match changed.first() {
-            Some(file) => {
-                format!("its input {file} differs (the scene or a file it reads was edited)")
+        return Some(
+            match changed.first() {
+                Some(file) => {
+                    format!("its input {file} differs (the scene or a file it reads was edited)")
+                }
+                None => "its inputs differ (the scene, its overrides, its URDF or meshes)".into(),
             }
-            None => "its inputs differ (the scene, its overrides, its URDF or meshes)".into(),
-        });
+            .into(),
+        );
     }
     if h.overrides != first.overrides {
-        return Some("its --set overrides differ".into());
+        return Some(
+            Text::from("its ")
+                .and(Argument::Set)
+                .then(" overrides differ"),
+        );
     }
     if h.grid != first.grid {
         return Some("its grid differs".into());
@@ -62,6 +72,16 @@ fn or_unknown(version: &str) -> &str {
     }
 }
 
+/// The error of a summary that is no shard's.
+fn whole(path: &Path) -> Error {
+    Error::bad_input(
+        path,
+        Text::from("is a whole sweep, not a shard (")
+            .and(Argument::Shard)
+            .then(" i/n)"),
+    )
+}
+
 /// Joins the `summary.json` of the shards of one sweep into one summary in `out`, ordered by
 /// run. Shards of different sweeps (inputs, tool version, overrides, grid or shard count),
 /// interrupted shards, a shard given twice, missing shards and summaries that are not whole
@@ -69,17 +89,22 @@ fn or_unknown(version: &str) -> &str {
 /// of the shards.
 pub fn merge(shards: &[PathBuf], out: &Path) -> Result<Vec<SweepRow>, Error> {
     if shards.is_empty() {
-        return Err(Error::Usage("merge: name the shard folders".into()));
+        return Err(Error::usage("merge: name the shard folders"));
     }
     let target = real(out);
     for dir in shards {
         let shard = real(dir);
         if shard.starts_with(&target) || target.starts_with(&shard) {
-            return Err(Error::Usage(format!(
-                "merge --out {}: is, holds or lies inside the shard {}; merging would replace (part of) it: choose another --out",
-                out.display(),
-                dir.display()
-            )));
+            return Err(Error::Usage(
+                Text::from("merge ")
+                    .and(Argument::Out)
+                    .then(format!(
+                        " {}: is, holds or lies inside the shard {}; merging would replace (part of) it: choose another ",
+                        out.display(),
+                        dir.display()
+                    ))
+                    .and(Argument::Out),
+            ));
         }
     }
     let mut parts: Vec<(PathBuf, Summary)> = Vec::new();
@@ -90,50 +115,49 @@ pub fn merge(shards: &[PathBuf], out: &Path) -> Result<Vec<SweepRow>, Error> {
     }
     let (first_path, first) = &parts[0];
     let Some((_, count)) = first.sweep.shard else {
-        return Err(Error::io(
-            first_path,
-            "is a whole sweep, not a shard (--shard i/n)",
-        ));
+        return Err(whole(first_path));
     };
     let grid = &first.sweep.grid;
     if grid.is_empty() || grid.iter().any(|(_, v)| v.is_empty()) {
-        return Err(Error::io(
+        return Err(Error::bad_input(
             first_path,
             "sweep.grid: has an axis without values",
         ));
     }
-    let total = runs_of(grid).map_err(|m| Error::io(first_path, format!("sweep.grid: {m}")))?;
+    let total =
+        runs_of(grid).map_err(|m| Error::bad_input(first_path, format!("sweep.grid: {m}")))?;
     let mut seen_shard = BTreeMap::new();
     let mut seen_run: Vec<bool> = vec![false; total];
     let mut rows = Vec::new();
     for (path, part) in &parts {
         let h = &part.sweep;
         let Some((i, n)) = h.shard else {
-            return Err(Error::io(
-                path,
-                "is a whole sweep, not a shard (--shard i/n)",
-            ));
+            return Err(whole(path));
         };
         if n == 0 || i >= n || n > MAX_RUNS {
-            return Err(Error::io(
+            return Err(Error::bad_input(
                 path,
                 format!("sweep.shard: [{i}, {n}] is not a shard i/n with 0 <= i < n <= {MAX_RUNS}"),
             ));
         }
         if let Some(why) = other_sweep(h, &first.sweep) {
-            return Err(Error::io(
+            return Err(Error::bad_input(
                 path,
-                format!(
-                    "belongs to another sweep than {}: {why}",
+                Text::from(format!(
+                    "belongs to another sweep than {}: ",
                     first_path.display()
-                ),
+                ))
+                .then_text(why),
             ));
         }
         if h.interrupted {
-            return Err(Error::io(path, "is an interrupted shard: run it again"));
+            return Err(Error::bad_input(
+                path,
+                "is an interrupted shard: run it again",
+            ));
         }
         if let Some(other) = seen_shard.insert(i, path.clone()) {
-            return Err(Error::io(
+            return Err(Error::bad_input(
                 path,
                 format!(
                     "shard {i}/{count} is given twice (also {})",
@@ -144,13 +168,13 @@ pub fn merge(shards: &[PathBuf], out: &Path) -> Result<Vec<SweepRow>, Error> {
         for row in &part.runs {
             let r = row.run;
             let Some(expected) = point(grid, r) else {
-                return Err(Error::io(
+                return Err(Error::bad_input(
                     path,
                     format!("run {r}: not a run of the grid's {total}"),
                 ));
             };
             if r % n != i {
-                return Err(Error::io(
+                return Err(Error::bad_input(
                     path,
                     format!("run {r}: belongs to shard {}/{n}, not {i}/{n}", r % n),
                 ));
@@ -163,7 +187,7 @@ pub fn merge(shards: &[PathBuf], out: &Path) -> Result<Vec<SweepRow>, Error> {
                         .collect::<Vec<_>>()
                         .join(", ")
                 };
-                return Err(Error::io(
+                return Err(Error::bad_input(
                     path,
                     format!(
                         "run {r}: its grid values ({}) are not the grid's ({})",
@@ -173,7 +197,7 @@ pub fn merge(shards: &[PathBuf], out: &Path) -> Result<Vec<SweepRow>, Error> {
                 ));
             }
             if std::mem::replace(&mut seen_run[r], true) {
-                return Err(Error::io(path, format!("run {r} appears twice")));
+                return Err(Error::bad_input(path, format!("run {r} appears twice")));
             }
             rows.push(row.clone());
         }
@@ -183,7 +207,7 @@ pub fn merge(shards: &[PathBuf], out: &Path) -> Result<Vec<SweepRow>, Error> {
         .map(|i| format!("{i}/{count}"))
         .collect();
     if !missing.is_empty() {
-        return Err(Error::Usage(format!(
+        return Err(Error::usage(format!(
             "merge: shards {} are missing",
             missing.join(", ")
         )));
@@ -194,7 +218,7 @@ pub fn merge(shards: &[PathBuf], out: &Path) -> Result<Vec<SweepRow>, Error> {
         .collect();
     if !absent.is_empty() {
         let shown: Vec<&str> = absent.iter().take(5).map(String::as_str).collect();
-        return Err(Error::Usage(format!(
+        return Err(Error::usage(format!(
             "merge: runs {}{} of the grid's {total} are in no shard's summary: a summary is incomplete; run its shard again",
             shown.join(", "),
             if absent.len() > 5 { ", …" } else { "" }

@@ -11,7 +11,7 @@ use indicatif::ProgressBar;
 use rayon::prelude::*;
 
 use crate::check::flatten;
-use crate::error::Error;
+use crate::error::{Argument, Error};
 use crate::recording::Viewer;
 use crate::{run_scene_metrics, RunOptions};
 
@@ -19,7 +19,10 @@ mod grid;
 mod merge;
 mod summary;
 
-pub use grid::{check_grid, combinations, parse_axis, parse_shard, point, Axis, MAX_RUNS};
+pub use grid::{
+    axes, check_grid, combinations, parse_axis, parse_shard, point, Axis, TooManyRuns, Unbalanced,
+    MAX_RUNS,
+};
 pub use merge::merge;
 use summary::publish;
 pub use summary::{read_summary, write_summary, Summary, SweepHeader, SweepRow, MAX_SUMMARY_BYTES};
@@ -84,20 +87,13 @@ fn check_points(
         .map(|a| (a.key.clone(), a.values[0].clone()))
         .collect();
     // A bad value names the grid point it is in.
-    let at = |values: &[(String, String)], e: Error| match e {
-        Error::Scene {
-            file,
-            field,
-            message,
-        } => {
-            let point: Vec<String> = values.iter().map(|(k, v)| format!("{k}={v}")).collect();
-            Error::Scene {
-                file,
-                field,
-                message: format!("{message} (in the grid point {})", point.join(", ")),
-            }
-        }
-        e => e,
+    let at = |values: &[(String, String)], e: tddob_lab::Error| match e {
+        e @ tddob_lab::Error::Scene { .. } => Error::GridPoint {
+            point: values.to_vec(),
+            fixed: options.overrides.len(),
+            error: e,
+        },
+        e => Error::Lab(e),
     };
     let mut files = std::collections::BTreeSet::new();
     let mut build = |values: &[(String, String)]| -> Result<(), Error> {
@@ -134,16 +130,16 @@ fn check_points(
 /// The bytes of an input file (bounded as the loaders bound it).
 fn read_input(file: &Path) -> Result<Vec<u8>, Error> {
     use std::io::Read;
-    if let Some(why) = crate::scene::not_a_file(file) {
-        return Err(Error::io(file, why));
+    if let Some(why) = tddob_model::files::not_a_file(file) {
+        return Err(Error::unread(file, None, why.into()));
     }
     let limit: u64 = 1 << 30;
     let mut bytes = Vec::new();
     std::fs::File::open(file)
         .and_then(|f| f.take(limit + 1).read_to_end(&mut bytes))
-        .map_err(|e| Error::io(file, format!("cannot read input: {e}")))?;
+        .map_err(|e| Error::unread(file, Some("cannot read input"), e.into()))?;
     if bytes.len() as u64 > limit {
-        return Err(Error::io(file, "larger than the limit of 1 GiB"));
+        return Err(Error::bad_input(file, "larger than the limit of 1 GiB"));
     }
     Ok(bytes)
 }
@@ -169,13 +165,18 @@ pub fn run(options: &SweepOptions) -> Result<Vec<SweepRow>, Error> {
     check_grid(&options.grid)?;
     if let Some((i, n)) = options.shard {
         if n == 0 || i >= n || n > MAX_RUNS {
-            return Err(Error::Usage(format!(
-                "--shard {i}/{n}: expected i/n with 0 <= i < n <= {MAX_RUNS}"
-            )));
+            return Err(Error::argument(
+                Argument::Shard,
+                Some(format!("{i}/{n}")),
+                format!("expected i/n with 0 <= i < n <= {MAX_RUNS}"),
+            ));
         }
     }
-    let text = crate::scene::read_file(&options.scene, crate::scene::MAX_SCENE_BYTES)
-        .map_err(|e| Error::io(&options.scene, format!("cannot read scene: {e}")))?;
+    let text = tddob_model::files::read_file(&options.scene, crate::scene::MAX_SCENE_BYTES)
+        .map_err(|source| tddob_lab::Error::Read {
+            file: options.scene.clone(),
+            source,
+        })?;
     let mut runs = combinations(&options.grid);
     if let Some((i, n)) = options.shard {
         runs.retain(|(index, _)| index % n == i);
@@ -199,7 +200,7 @@ pub fn run(options: &SweepOptions) -> Result<Vec<SweepRow>, Error> {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(options.jobs.clamp(1, crate::max_jobs()))
         .build()
-        .map_err(|e| Error::Usage(format!("-j: {e}")))?;
+        .map_err(|e| Error::argument(Argument::Jobs, None, e.to_string()))?;
     // indicatif draws to stderr only when it is a terminal.
     let progress = ProgressBar::new(runs.len() as u64);
     let results: Vec<Result<SweepRow, Error>> = pool.install(|| {

@@ -67,9 +67,10 @@ pub fn write_summary(out: &Path, summary: &Summary) -> Result<(), Error> {
     let rows = &summary.runs;
     let json_path = out.join(crate::output::SUMMARY_JSON);
     let json = serde_json::to_string_pretty(summary).expect("summary serialises");
-    std::fs::write(&json_path, json + "\n").map_err(|e| Error::io(&json_path, e))?;
+    std::fs::write(&json_path, json + "\n").map_err(|e| Error::output_io(&json_path, None, e))?;
     let csv_path = out.join(crate::output::SUMMARY_CSV);
-    let mut writer = csv::Writer::from_path(&csv_path).map_err(|e| Error::io(&csv_path, e))?;
+    let failed = |e: csv::Error| Error::output_io(&csv_path, None, e.into());
+    let mut writer = csv::Writer::from_path(&csv_path).map_err(failed)?;
     let keys: Vec<String> = rows
         .first()
         .map_or(Vec::new(), |r| r.values.keys().cloned().collect());
@@ -77,9 +78,7 @@ pub fn write_summary(out: &Path, summary: &Summary) -> Result<(), Error> {
         .into_iter()
         .chain(keys.iter().cloned())
         .chain(["diverged", "max_abs_error", "rms_error"].map(String::from));
-    writer
-        .write_record(header)
-        .map_err(|e| Error::io(&csv_path, e))?;
+    writer.write_record(header).map_err(failed)?;
     for r in rows {
         let record = [r.run.to_string()]
             .into_iter()
@@ -92,30 +91,31 @@ pub fn write_summary(out: &Path, summary: &Summary) -> Result<(), Error> {
                 r.max_abs_error.map_or_else(String::new, |v| v.to_string()),
                 r.rms_error.map_or_else(String::new, |v| v.to_string()),
             ]);
-        writer
-            .write_record(record)
-            .map_err(|e| Error::io(&csv_path, e))?;
+        writer.write_record(record).map_err(failed)?;
     }
-    writer.flush().map_err(|e| Error::io(&csv_path, e))
+    writer
+        .flush()
+        .map_err(|e| Error::output_io(&csv_path, None, e))
 }
 
 /// Reads a `summary.json` (bounded, a regular file).
 pub fn read_summary(path: &Path) -> Result<Summary, Error> {
-    let text = crate::scene::read_file(path, MAX_SUMMARY_BYTES).map_err(|e| Error::io(path, e))?;
+    let text = tddob_model::files::read_file(path, MAX_SUMMARY_BYTES)
+        .map_err(|e| Error::unread(path, None, e))?;
     let summary: Summary = serde_json::from_str(&text)
-        .map_err(|e| Error::io(path, format!("not a sweep summary: {e}")))?;
+        .map_err(|e| Error::malformed(path, "not a sweep summary", e))?;
     // What `tddob sweep` would have refused to run, it does not read either.
     let grid = &summary.sweep.grid;
     if let Some(key) = super::grid::repeated_key(grid.iter().map(|(k, _)| k.as_str())) {
-        return Err(Error::io(
+        return Err(Error::bad_input(
             path,
             format!("not a sweep summary: the grid names the axis {key} twice"),
         ));
     }
-    let runs = super::grid::runs_of(grid)
-        .map_err(|m| Error::io(path, format!("not a sweep summary: {m}")))?;
+    let runs =
+        super::grid::runs_of(grid).map_err(|m| Error::malformed(path, "not a sweep summary", m))?;
     if summary.runs.len() > runs {
-        return Err(Error::io(
+        return Err(Error::bad_input(
             path,
             format!(
                 "not a sweep summary: it holds {} runs, more than its grid's {runs}",
