@@ -37,26 +37,6 @@ pub const MAX_LINKS: usize = 256;
 /// Bytes a mesh file may have.
 pub const MAX_MESH_BYTES: u64 = 256 << 20;
 
-/// Checks the element counts a COLLADA file declares (`count="N"`) against its size: every
-/// element takes at least one byte of text, so a larger count is a lie the parser would
-/// allocate for.
-pub fn check_declared_counts(bytes: &[u8]) -> Result<(), String> {
-    let text = String::from_utf8_lossy(bytes);
-    for part in text.split("count=\"").skip(1) {
-        let digits: String = part.chars().take_while(char::is_ascii_digit).collect();
-        let Ok(count) = digits.parse::<u64>() else {
-            continue;
-        };
-        if count > bytes.len() as u64 {
-            return Err(format!(
-                "declares count=\"{count}\" in a file of {} bytes",
-                bytes.len()
-            ));
-        }
-    }
-    Ok(())
-}
-
 /// Why a URDF could not be loaded. Each names the file and the element.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum RobotError {

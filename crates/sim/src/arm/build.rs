@@ -75,11 +75,24 @@ struct Hull {
     reduced: Option<String>,
 }
 
+/// Why a collision shape has no collider.
+#[derive(Clone, Debug, thiserror::Error)]
+pub(super) enum HullError {
+    /// Its mesh was not read (shared: a mesh used by many links fails once).
+    #[error(transparent)]
+    Mesh(std::sync::Arc<tddob_model::mesh::MeshError>),
+    #[error("{}: mesh has no convex hull", .0.display())]
+    NoHull(std::path::PathBuf),
+    /// Its mesh file was not found: the loader's reason.
+    #[error("{0}")]
+    Missing(String),
+}
+
 /// Mesh hulls computed during one build, by file and scale: a mesh used by many
 /// links is read and hulled once.
 #[derive(Default)]
 pub(super) struct HullCache {
-    hulls: std::collections::HashMap<(std::path::PathBuf, [u64; 3]), Result<Hull, String>>,
+    hulls: std::collections::HashMap<(std::path::PathBuf, [u64; 3]), Result<Hull, HullError>>,
     /// How many hulls were computed (not taken from the cache).
     pub computed: usize,
 }
@@ -144,8 +157,9 @@ fn mesh_hull(
     path: &std::path::Path,
     scale: &Vector3<f64>,
     hull_vertex_cap: Option<usize>,
-) -> Result<Hull, String> {
-    let mut points: Vec<Vector> = tddob_model::mesh::vertices(path, scale)?
+) -> Result<Hull, HullError> {
+    let mut points: Vec<Vector> = tddob_model::mesh::vertices(path, scale)
+        .map_err(|e| HullError::Mesh(e.into()))?
         .iter()
         .map(|v| Vector::new(v.x, v.y, v.z))
         .collect();
@@ -163,16 +177,15 @@ fn mesh_hull(
             points = kept;
         }
     }
-    let hull = ColliderBuilder::convex_hull(&points)
-        .ok_or_else(|| format!("{}: mesh has no convex hull", path.display()))?;
+    let no_hull = || HullError::NoHull(path.to_path_buf());
+    let hull = ColliderBuilder::convex_hull(&points).ok_or_else(no_hull)?;
     let vertices: Vec<Vector> = hull
         .shape
         .as_convex_polyhedron()
         .map_or_else(Vec::new, |p| p.points().to_vec());
     let collider = match hull_vertex_cap {
         Some(cap) if vertices.len() > cap => {
-            ColliderBuilder::convex_hull(&farthest_points(&vertices, cap))
-                .ok_or_else(|| format!("{}: mesh has no convex hull", path.display()))?
+            ColliderBuilder::convex_hull(&farthest_points(&vertices, cap)).ok_or_else(no_hull)?
         }
         _ => hull,
     };
@@ -186,7 +199,7 @@ impl HullCache {
         path: &std::path::Path,
         scale: &Vector3<f64>,
         hull_vertex_cap: Option<usize>,
-    ) -> Result<Hull, String> {
+    ) -> Result<Hull, HullError> {
         let key = (
             path.to_path_buf(),
             [scale.x.to_bits(), scale.y.to_bits(), scale.z.to_bits()],
@@ -207,7 +220,7 @@ fn collider(
     geometry: &Geometry,
     hull_vertex_cap: Option<usize>,
     cache: &mut HullCache,
-) -> Result<(ColliderBuilder, Option<String>), String> {
+) -> Result<(ColliderBuilder, Option<String>), HullError> {
     Ok(match geometry {
         Geometry::Box { size } => (
             ColliderBuilder::cuboid(size.x / 2.0, size.y / 2.0, size.z / 2.0),
@@ -230,7 +243,7 @@ fn collider(
         }
         Geometry::Mesh {
             missing: Some(why), ..
-        } => return Err(why.clone()),
+        } => return Err(HullError::Missing(why.clone())),
         Geometry::Mesh { path, scale, .. } => {
             let computed = cache.computed;
             let hull = cache.get(path, scale, hull_vertex_cap)?;
@@ -318,20 +331,20 @@ impl Arm {
             if options.colliders {
                 for (k, shape) in link.collisions.iter().enumerate() {
                     let element = format!("link {} collision {k}", link.name);
-                    let (c, warning) =
-                        collider(&shape.geometry, options.hull_vertex_cap, &mut hulls).map_err(
-                            |message| match &shape.geometry {
-                                // A file the loader did not find: the URDF's error.
-                                Geometry::Mesh {
-                                    missing: Some(_), ..
-                                } => SimError::Robot(RobotError::Invalid {
-                                    path: model.source.clone(),
-                                    element: element.clone(),
-                                    message: message.clone(),
-                                }),
-                                _ => parameter(&element, message),
-                            },
-                        )?;
+                    let (c, warning) = collider(
+                        &shape.geometry,
+                        options.hull_vertex_cap,
+                        &mut hulls,
+                    )
+                    .map_err(|e| match e {
+                        // A file the loader did not find: the URDF's error.
+                        HullError::Missing(message) => SimError::Robot(RobotError::Invalid {
+                            path: model.source.clone(),
+                            element: element.clone(),
+                            message,
+                        }),
+                        e => parameter(&element, e.to_string()),
+                    })?;
                     reduced.extend(warning.map(|w| format!("{element}: {w}")));
                     let c = c
                         .position(pose(&shape.origin))
