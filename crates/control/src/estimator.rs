@@ -26,29 +26,27 @@ pub struct MomentumSample {
 }
 
 /// The raw external torque over the period `[t−T, t]` from the momentum balance, with the
-/// torque `torque` held over it: `Δp/T − τ − (β(t−T) + β(t))/2` (trapezoidal in β).
+/// torque `torque` held over it: `Δp/T − τ − (β(t−T) + β(t))/2` (trapezoidal in β), into `out`
+/// (one per joint).
 pub fn momentum_residual(
     before: &MomentumSample,
     after: &MomentumSample,
     torque: &[f64],
     period: f64,
-) -> Vec<f64> {
-    (0..torque.len())
-        .map(|i| {
-            (after.momentum[i] - before.momentum[i]) / period
-                - torque[i]
-                - 0.5 * (before.momentum_rate[i] + after.momentum_rate[i])
-        })
-        .collect()
+    out: &mut [f64],
+) {
+    for (i, r) in out.iter_mut().enumerate().take(torque.len()) {
+        *r = (after.momentum[i] - before.momentum[i]) / period
+            - torque[i]
+            - 0.5 * (before.momentum_rate[i] + after.momentum_rate[i]);
+    }
 }
 
-/// The raw external torque from inverse dynamics: `M(q)q̈ + C(q,q̇)q̇ + g(q) − τ`.
-pub fn inverse_dynamics_residual(inverse_dynamics: &[f64], torque: &[f64]) -> Vec<f64> {
-    inverse_dynamics
-        .iter()
-        .zip(torque)
-        .map(|(id, t)| id - t)
-        .collect()
+/// The raw external torque from inverse dynamics, `M(q)q̈ + C(q,q̇)q̇ + g(q) − τ`, into `out`.
+pub fn inverse_dynamics_residual(inverse_dynamics: &[f64], torque: &[f64], out: &mut [f64]) {
+    for (r, (id, t)) in out.iter_mut().zip(inverse_dynamics.iter().zip(torque)) {
+        *r = id - t;
+    }
 }
 
 /// The Q filter of an external-torque estimator and its collision threshold, per joint.
@@ -97,6 +95,11 @@ impl ExternalTorqueObserver {
             q_filters,
             threshold,
         })
+    }
+
+    /// The number of joints it observes.
+    pub fn joints(&self) -> usize {
+        self.q_filters.len()
     }
 
     /// True when a collision threshold is set.

@@ -20,6 +20,36 @@ pub struct MomentumTerms {
     pub coriolis_transpose: Vec<f64>,
 }
 
+/// The scratch of the rigid-body algorithms, sized once for one model (Pinocchio's `Data`):
+/// with it the `*_into` algorithms allocate nothing, so a real-time loop can call them.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct DynamicsData {
+    /// Joints, every parent link placed before its children.
+    order: Vec<usize>,
+    /// The DOF index of every joint.
+    dof_of: Vec<Option<usize>>,
+    /// Link frames in the root frame at the last q.
+    poses: Vec<Isometry3<f64>>,
+    /// Per link: angular velocity, angular acceleration and origin acceleration (RNEA forward),
+    /// force and moment (RNEA backward).
+    w: Vec<Vector3<f64>>,
+    dw: Vec<Vector3<f64>>,
+    a: Vec<Vector3<f64>>,
+    f: Vec<Vector3<f64>>,
+    m: Vec<Vector3<f64>>,
+    /// Per link: spatial velocity, subtree momentum and subtree gravity wrench.
+    velocity: Vec<Spatial>,
+    momentum: Vec<Spatial>,
+    weight: Vec<Spatial>,
+}
+
+impl DynamicsData {
+    /// The link frames of the last algorithm run.
+    pub(super) fn into_poses(self) -> Vec<Isometry3<f64>> {
+        self.poses
+    }
+}
+
 /// The DOF index of every joint, `None` for a fixed or locked one.
 pub(super) fn dof_indices(model: &RobotModel) -> Vec<Option<usize>> {
     let mut k = 0;
@@ -78,6 +108,39 @@ fn topological(model: &RobotModel) -> Vec<usize> {
 }
 
 impl RobotModel {
+    /// The scratch the `*_into` algorithms need for this model.
+    pub fn data(&self) -> DynamicsData {
+        let n = self.links.len();
+        let zero = (Vector3::zeros(), Vector3::zeros());
+        DynamicsData {
+            order: topological(self),
+            dof_of: dof_indices(self),
+            poses: vec![Isometry3::identity(); n],
+            w: vec![Vector3::zeros(); n],
+            dw: vec![Vector3::zeros(); n],
+            a: vec![Vector3::zeros(); n],
+            f: vec![Vector3::zeros(); n],
+            m: vec![Vector3::zeros(); n],
+            velocity: vec![zero; n],
+            momentum: vec![zero; n],
+            weight: vec![zero; n],
+        }
+    }
+
+    /// Places every link reachable from the root in `data.poses` at the DOF positions `q`
+    /// (locked joints at their lock position, a missing q at 0), parents first.
+    pub(super) fn place_links(&self, data: &mut DynamicsData, q: &[f64]) {
+        data.poses.fill(Isometry3::identity());
+        for &index in &data.order {
+            let j = &self.joints[index];
+            let q = j
+                .locked_at
+                .or_else(|| data.dof_of[index].and_then(|k| q.get(k).copied()))
+                .unwrap_or(0.0);
+            data.poses[j.child] = data.poses[j.parent] * j.transform(q);
+        }
+    }
+
     /// The joint torques `τ = M(q)q̈ + C(q,q̇)q̇ + g(q)` (DOF order, N·m or N) at positions `q`,
     /// velocities `qd` and accelerations `qdd` (DOF order, SI), with `gravity` (m/s²) given in
     /// the root link's frame. Locked joints are rigid at their lock position.
@@ -120,19 +183,57 @@ impl RobotModel {
         gravity: &Vector3<f64>,
         inertial: impl Fn(usize) -> Option<Inertial>,
     ) -> Vec<f64> {
-        let poses = self.forward_kinematics(q);
+        let mut tau = vec![0.0; q.len()];
+        self.rnea(&mut self.data(), q, qd, qdd, gravity, inertial, &mut tau);
+        tau
+    }
+
+    /// [`RobotModel::inverse_dynamics`] into `tau` (one per DOF) with the scratch `data` of
+    /// [`RobotModel::data`]: no allocation.
+    pub fn inverse_dynamics_into(
+        &self,
+        data: &mut DynamicsData,
+        q: &[f64],
+        qd: &[f64],
+        qdd: &[f64],
+        gravity: &Vector3<f64>,
+        tau: &mut [f64],
+    ) {
+        self.rnea(data, q, qd, qdd, gravity, |l| self.links[l].inertial, tau);
+    }
+
+    /// The recursive Newton–Euler algorithm in the root frame.
+    #[allow(clippy::too_many_arguments)]
+    fn rnea(
+        &self,
+        data: &mut DynamicsData,
+        q: &[f64],
+        qd: &[f64],
+        qdd: &[f64],
+        gravity: &Vector3<f64>,
+        inertial: impl Fn(usize) -> Option<Inertial>,
+        tau: &mut [f64],
+    ) {
+        self.place_links(data, q);
+        let DynamicsData {
+            order,
+            dof_of,
+            poses,
+            w,
+            dw,
+            a,
+            f,
+            m,
+            ..
+        } = data;
         let n = self.links.len();
-        let dof_of = dof_indices(self);
         // Forward: angular velocity and acceleration, and the acceleration of each link's
         // origin, with gravity folded in as an upward acceleration of the root.
-        let (mut w, mut dw, mut a) = (
-            vec![Vector3::zeros(); n],
-            vec![Vector3::zeros(); n],
-            vec![Vector3::zeros(); n],
-        );
+        for v in [&mut *w, &mut *dw, &mut *a] {
+            v.fill(Vector3::zeros());
+        }
         a[self.root] = -gravity;
-        let order = topological(self);
-        for &j in &order {
+        for &j in order.iter() {
             let joint = &self.joints[j];
             let (p, c) = (joint.parent, joint.child);
             let r = poses[c].translation.vector - poses[p].translation.vector;
@@ -158,8 +259,8 @@ impl RobotModel {
             }
         }
         // Backward: the force and moment (about the link origin) each link needs, children first.
-        let mut f = vec![Vector3::zeros(); n];
-        let mut m = vec![Vector3::zeros(); n];
+        f.fill(Vector3::zeros());
+        m.fill(Vector3::zeros());
         for l in 0..n {
             let Some(i) = inertial(l) else { continue };
             let rot = poses[l].rotation.to_rotation_matrix();
@@ -170,7 +271,7 @@ impl RobotModel {
             f[l] = force;
             m[l] = inertia * dw[l] + w[l].cross(&(inertia * w[l])) + c.cross(&force);
         }
-        let mut tau = vec![0.0; q.len()];
+        tau.fill(0.0);
         for &j in order.iter().rev() {
             let joint = &self.joints[j];
             let (p, c) = (joint.parent, joint.child);
@@ -186,7 +287,6 @@ impl RobotModel {
             f[p] += fc;
             m[p] += mc + r.cross(&fc);
         }
-        tau
     }
 }
 
@@ -198,20 +298,47 @@ impl RobotModel {
     /// the subtree it carries, `p_j = S_j·h`, `g_j = −S_j·w` and, since turning joint j by `δ`
     /// turns its subtree rigidly, `∂T/∂q_j = −h·(S_j × V_parent)`.
     pub fn momentum_terms(&self, q: &[f64], qd: &[f64], gravity: &Vector3<f64>) -> MomentumTerms {
-        let poses = self.forward_kinematics(q);
-        let order = topological(self);
-        let dof_of = dof_indices(self);
+        let dofs = q.len();
+        let mut out = MomentumTerms {
+            momentum: vec![0.0; dofs],
+            gravity: vec![0.0; dofs],
+            coriolis_transpose: vec![0.0; dofs],
+        };
+        self.momentum_terms_into(&mut self.data(), q, qd, gravity, &mut out);
+        out
+    }
+
+    /// [`RobotModel::momentum_terms`] into `out` (its vectors one per DOF) with the scratch
+    /// `data` of [`RobotModel::data`]: no allocation.
+    pub fn momentum_terms_into(
+        &self,
+        data: &mut DynamicsData,
+        q: &[f64],
+        qd: &[f64],
+        gravity: &Vector3<f64>,
+        out: &mut MomentumTerms,
+    ) {
+        self.place_links(data, q);
+        let DynamicsData {
+            order,
+            dof_of,
+            poses,
+            velocity,
+            momentum,
+            weight,
+            ..
+        } = data;
         let zero = (Vector3::zeros(), Vector3::zeros());
-        let mut velocity = vec![zero; self.links.len()];
-        for &j in &order {
+        for v in [&mut *velocity, &mut *momentum, &mut *weight] {
+            v.fill(zero);
+        }
+        for &j in order.iter() {
             let joint = &self.joints[j];
             let s = motion_axis(joint, &poses[joint.child]);
             let v = dof_of[j].map_or(0.0, |k| qd[k]);
             let parent = velocity[joint.parent];
             velocity[joint.child] = (parent.0 + s.0 * v, parent.1 + s.1 * v);
         }
-        let mut momentum = vec![zero; self.links.len()];
-        let mut weight = vec![zero; self.links.len()];
         for (l, link) in self.links.iter().enumerate() {
             let Some(i) = link.inertial else { continue };
             let rot = poses[l].rotation.to_rotation_matrix();
@@ -224,12 +351,13 @@ impl RobotModel {
             let force = gravity * i.mass;
             weight[l] = (c.cross(&force), force);
         }
-        let dofs = q.len();
-        let mut out = MomentumTerms {
-            momentum: vec![0.0; dofs],
-            gravity: vec![0.0; dofs],
-            coriolis_transpose: vec![0.0; dofs],
-        };
+        for v in [
+            &mut out.momentum,
+            &mut out.gravity,
+            &mut out.coriolis_transpose,
+        ] {
+            v.fill(0.0);
+        }
         // Children first: when joint j is reached its child holds the whole subtree.
         for &j in order.iter().rev() {
             let joint = &self.joints[j];
@@ -244,7 +372,6 @@ impl RobotModel {
             momentum[p] = (momentum[p].0 + h.0, momentum[p].1 + h.1);
             weight[p] = (weight[p].0 + w.0, weight[p].1 + w.1);
         }
-        out
     }
 
     /// The Coriolis matrix `C(q,q̇)` (n×n) of the Christoffel symbols, so `Ṁ − 2C` is

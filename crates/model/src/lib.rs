@@ -20,7 +20,7 @@ pub mod mesh;
 pub mod packages;
 mod xml;
 
-pub use dynamics::MomentumTerms;
+pub use dynamics::{DynamicsData, MomentumTerms};
 pub use inertia::{InertiaPolicy, InertiaRepair};
 use loader::Loader;
 
@@ -289,27 +289,9 @@ impl RobotModel {
     /// Link frames in the root frame at the DOF positions `q` (DOF order); locked joints at
     /// their lock position.
     pub fn forward_kinematics(&self, q: &[f64]) -> Vec<Isometry3<f64>> {
-        let mut poses = vec![Isometry3::identity(); self.links.len()];
-        let mut done = vec![false; self.links.len()];
-        done[self.root] = true;
-        let dof_of = dynamics::dof_indices(self);
-        // Joints may come in any order: sweep until every reachable link is placed.
-        let mut progress = true;
-        while progress {
-            progress = false;
-            for (index, j) in self.joints.iter().enumerate() {
-                if done[j.parent] && !done[j.child] {
-                    let q = j
-                        .locked_at
-                        .or_else(|| dof_of[index].and_then(|k| q.get(k).copied()))
-                        .unwrap_or(0.0);
-                    poses[j.child] = poses[j.parent] * j.transform(q);
-                    done[j.child] = true;
-                    progress = true;
-                }
-            }
-        }
-        poses
+        let mut data = self.data();
+        self.place_links(&mut data, q);
+        data.into_poses()
     }
 }
 

@@ -8,11 +8,12 @@ use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyInt};
 
-use tddob_control::{
-    ControllerState, Discretisation, JointCommand, JointSample, PdGains, QFilter, Reference,
-};
+use tddob_control::{ControllerState, JointCommand, JointSample, QFilter, Reference};
 use tddob_lab::experiment::estimator::{Estimator as LabEstimator, EstimatorState};
-use tddob_lab::experiment::{model_feedforward, reference_at, ArmModel, NominalModel};
+use tddob_lab::experiment::{
+    controller_from_parameters, model_feedforward, reference_at, ArmModel, LawParameterError,
+    LawParameters, NominalModel,
+};
 use tddob_lab::scene::{self, QFilterSpec, ReferenceSpec, Variant};
 use tddob_lab::{Error, Measurement};
 
@@ -40,7 +41,7 @@ pub(crate) fn build_experiment(
 }
 
 fn variant_of(name: &str) -> PyResult<Variant> {
-    serde_json::from_value(serde_json::Value::String(name.to_string())).map_err(|_| {
+    Variant::from_name(name).ok_or_else(|| {
         let names: Vec<String> = Variant::ALL.iter().map(|v| v.name()).collect();
         PyValueError::new_err(format!(
             "variant: unknown `{name}`; expected one of {}",
@@ -66,23 +67,31 @@ fn q_filter_of(value: Option<&Bound<'_, PyAny>>) -> PyResult<QFilter> {
     Ok(tddob_lab::experiment::q_filter(&spec))
 }
 
-/// A Tustin Q's bandwidth ω within the Nyquist rate π/T of the period, as a scene's
-/// `controller.q_filter.bandwidth` must be: the lab's check, the field named by the keyword
-/// argument. An exact Q has no such bound.
-fn below_nyquist(q: QFilter, period: f64) -> PyResult<()> {
-    if let QFilter::LowPass {
-        bandwidth,
-        discretisation: Discretisation::Tustin,
-        ..
-    } = q
-    {
-        tddob_lab::scene::check::within_nyquist(bandwidth, period).map_err(|message| {
-            PyValueError::new_err(format!(
-                "q_filter: bandwidth {message}: a Tustin low-pass there is no low-pass (its estimate vanishes); lower it, or use \"discretisation\": \"exact\""
-            ))
-        })?;
-    }
-    Ok(())
+/// A refused law in the words of the keyword arguments.
+fn law_error(e: LawParameterError, joints: &[String]) -> PyErr {
+    PyValueError::new_err(match e {
+        LawParameterError::Lengths { expected } => {
+            format!("kp, kd, nominal_inertia: expected {expected} values each")
+        }
+        LawParameterError::NeedsModel(variant) => format!(
+            "variant: `{}` needs the URDF model: use tddob.Controller.from_scene",
+            variant.name()
+        ),
+        LawParameterError::BeyondNyquist(message) => format!(
+            "q_filter: bandwidth {message}: a Tustin low-pass there is no low-pass (its estimate vanishes); lower it, or use \"discretisation\": \"exact\""
+        ),
+        LawParameterError::HighGainNeedsIdentity => {
+            "q_filter: the high-gain form is the TD-DOB with Q = 1; use \"identity\"".to_string()
+        }
+        LawParameterError::Joint { joint, error } => {
+            // The law names its parameters as a scene does; here `period` is the keyword.
+            let parameter = match error.parameter {
+                "control_period" => "period",
+                p => p,
+            };
+            format!("{parameter} (joint `{}`): {}", joints[joint], error.message)
+        }
+    })
 }
 
 /// What `from_scene` takes besides the law: the model terms and the scene's reference.
@@ -193,12 +202,6 @@ impl Controller {
         if distinct.len() != n {
             return Err(PyValueError::new_err("joints: two joints share a name"));
         }
-        if variant.is_model_based() {
-            return Err(PyValueError::new_err(format!(
-                "variant: `{}` needs the URDF model: use tddob.Controller.from_scene",
-                variant.name()
-            )));
-        }
         let kp = vector(kp, n, "kp")?;
         let kd = vector(kd, n, "kd")?;
         let m_hat = vector(nominal_inertia, n, "nominal_inertia")?;
@@ -219,43 +222,20 @@ impl Controller {
                 wraps.len()
             )));
         }
-        let q = q_filter_of(q_filter)?;
-        below_nyquist(q, period)?;
-        if variant == Variant::TdHighGain && q != QFilter::Identity {
-            return Err(PyValueError::new_err(
-                "q_filter: the high-gain form is the TD-DOB with Q = 1; use \"identity\"",
-            ));
-        }
-        let mut models = Vec::with_capacity(n);
-        for i in 0..n {
-            let law = tddob_lab::experiment::joint_law(
-                variant,
-                q,
-                PdGains {
-                    kp: kp[i],
-                    kd: kd[i],
-                },
-                m_hat[i],
-                limit[i],
-                (switch_on_time, switch_on_ramp),
-                wraps[i],
-                period,
-            );
-            let model = law.discretise(period).map_err(|e| {
-                // The law names its parameters as a scene does; here `period` is the keyword.
-                let parameter = match e.parameter {
-                    "control_period" => "period",
-                    p => p,
-                };
-                PyValueError::new_err(format!(
-                    "{parameter} (joint `{}`): {}",
-                    joints[i], e.message
-                ))
-            })?;
-            models.push(model);
-        }
+        let parameters = LawParameters {
+            variant,
+            q_filter: q_filter_of(q_filter)?,
+            kp: &kp,
+            kd: &kd,
+            nominal_inertia: &m_hat,
+            torque_limit: &limit,
+            wraps_position: &wraps,
+            switch_on: (switch_on_time, switch_on_ramp),
+            period,
+        };
+        let law = controller_from_parameters(&parameters).map_err(|e| law_error(e, &joints))?;
         Ok(Controller {
-            law: tddob_control::Controller { joints: models },
+            law,
             variant,
             period,
             torque: vec![0.0; n],

@@ -2,7 +2,8 @@
 //! discretised law per joint.
 
 use tddob_control::{
-    AccelerationSource, Compensation, Controller, Discretisation, JointLaw, PdGains, QFilter,
+    AccelerationSource, Compensation, Controller, Discretisation, JointLaw, ParamError, PdGains,
+    QFilter,
 };
 use tddob_sim::Plant;
 
@@ -127,6 +128,94 @@ pub fn joint_law(
         switch_on_ramp,
         wraps_position: wraps,
     }
+}
+
+/// A controller given by its parameters rather than a scene (what `tddob.Controller(...)` and
+/// the C ABI's `tddob_controller_new` take), one value per joint in every slice.
+#[derive(Clone, Copy, Debug)]
+pub struct LawParameters<'a> {
+    pub variant: Variant,
+    pub q_filter: QFilter,
+    /// K_p, 1/s², and K_d, 1/s.
+    pub kp: &'a [f64],
+    pub kd: &'a [f64],
+    /// m̂, kg·m² (kg).
+    pub nominal_inertia: &'a [f64],
+    /// |τ| limits, N·m (N); `f64::INFINITY` for none.
+    pub torque_limit: &'a [f64],
+    /// The joint is continuous: its error wraps to (−π, π].
+    pub wraps_position: &'a [bool],
+    /// Switch-on time and ramp of the compensation, s.
+    pub switch_on: (f64, f64),
+    /// T, s.
+    pub period: f64,
+}
+
+/// Why [`controller_from_parameters`] refused its parameters, for the front end to word.
+#[derive(Clone, Debug, PartialEq)]
+pub enum LawParameterError {
+    /// The slices do not all hold `expected` values (`expected` ≥ 1).
+    Lengths { expected: usize },
+    /// `pd-gravity` and `computed-torque` need the URDF model of a scene.
+    NeedsModel(Variant),
+    /// The high-gain form is the TD-DOB with Q = 1.
+    HighGainNeedsIdentity,
+    /// A Tustin Q's bandwidth past the Nyquist rate π/T: what is wrong.
+    BeyondNyquist(String),
+    /// A parameter of joint `joint` out of range, named as a scene names it (`control_period`
+    /// for the period).
+    Joint { joint: usize, error: ParamError },
+}
+
+/// The law of [`LawParameters`], checked as a scene's `[controller]` is: one
+/// [`joint_law`] per joint, discretised at the period.
+pub fn controller_from_parameters(p: &LawParameters) -> Result<Controller, LawParameterError> {
+    let n = p.kp.len();
+    let lengths = [
+        p.kd.len(),
+        p.nominal_inertia.len(),
+        p.torque_limit.len(),
+        p.wraps_position.len(),
+    ];
+    if n == 0 || lengths.iter().any(|&l| l != n) {
+        return Err(LawParameterError::Lengths { expected: n.max(1) });
+    }
+    if p.variant.is_model_based() {
+        return Err(LawParameterError::NeedsModel(p.variant));
+    }
+    if let QFilter::LowPass {
+        bandwidth,
+        discretisation: Discretisation::Tustin,
+        ..
+    } = p.q_filter
+    {
+        crate::scene::check::within_nyquist(bandwidth, p.period)
+            .map_err(LawParameterError::BeyondNyquist)?;
+    }
+    if p.variant == Variant::TdHighGain && p.q_filter != QFilter::Identity {
+        return Err(LawParameterError::HighGainNeedsIdentity);
+    }
+    let joints = (0..n)
+        .map(|i| {
+            let gains = PdGains {
+                kp: p.kp[i],
+                kd: p.kd[i],
+            };
+            joint_law(
+                p.variant,
+                p.q_filter,
+                gains,
+                p.nominal_inertia[i],
+                p.torque_limit[i],
+                p.switch_on,
+                p.wraps_position[i],
+                p.period,
+            )
+            .discretise(p.period)
+            .map_err(|error| LawParameterError::Joint { joint: i, error })
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok(Controller { joints })
 }
 
 pub(super) fn build_controller(

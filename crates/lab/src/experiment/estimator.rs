@@ -5,8 +5,9 @@
 use tddob_analysis::LinearPlant;
 use tddob_control::{
     inverse_dynamics_residual, momentum_residual, ExternalTorqueObserver, ExternalTorqueState,
-    MomentumSample,
+    JointSample, MomentumSample, ParamError,
 };
+use tddob_model::{DynamicsData, MomentumTerms};
 
 use super::{Measurement, NominalModel};
 use crate::error::Error;
@@ -17,8 +18,8 @@ use crate::scene::{EstimatorKind, LoadedScene};
 enum Model {
     /// The URDF model (no payload, no mass scale).
     Arm,
-    /// `m q̈ + b q̇ + k q`, one joint.
-    Linear(LinearPlant),
+    /// `m q̈ + b q̇ + k q` per joint, the joints uncoupled.
+    Linear(Vec<LinearPlant>),
 }
 
 /// The estimator of a scene (immutable once built).
@@ -28,6 +29,8 @@ pub struct Estimator {
     observer: ExternalTorqueObserver,
     model: Model,
     period: f64,
+    /// The URDF model's scratch, sized at build (`None` for a linear model).
+    data: Option<DynamicsData>,
     /// Add `−τ̂_ext` to the torque.
     pub compensate: bool,
     /// Link index (URDF model) of the contact wrench estimate, with its name.
@@ -76,11 +79,31 @@ impl Identifiability {
     }
 }
 
-/// The estimator's changing part: the observer, and the last measurement with its model terms.
+/// The estimator's changing part: the observer, the last measurement with its model terms,
+/// and the scratch of one update, all sized at [`Estimator::initial_state`] so that
+/// [`Estimator::update`] allocates nothing.
 #[derive(Clone, Debug, Default)]
 pub struct EstimatorState {
     pub observer: ExternalTorqueState,
-    previous: Option<(Measurement, MomentumSample)>,
+    /// A measurement has been fed: `previous` and `before` hold it.
+    primed: bool,
+    previous: Vec<JointSample>,
+    /// The momentum terms at `previous`, and at the measurement being fed.
+    before: MomentumSample,
+    now: MomentumSample,
+    scratch: Scratch,
+}
+
+/// Per joint: the raw measurement, q, q̇, q̈ and the inverse dynamics; the model's terms.
+#[derive(Clone, Debug, Default)]
+struct Scratch {
+    raw: Vec<f64>,
+    q: Vec<f64>,
+    qd: Vec<f64>,
+    qdd: Vec<f64>,
+    inverse_dynamics: Vec<f64>,
+    terms: MomentumTerms,
+    data: Option<DynamicsData>,
 }
 
 pub(super) fn build_estimator(
@@ -98,7 +121,7 @@ pub(super) fn build_estimator(
     let observer = ExternalTorqueObserver::new(&gain, threshold, scene.scene.control_period)
         .map_err(|e| scene.error(format!("estimator.{}", e.parameter), e.message))?;
     let model = match nominal.linear {
-        Some(plant) if joints.len() == 1 => Model::Linear(plant),
+        Some(plant) if joints.len() == 1 => Model::Linear(vec![plant]),
         _ => Model::Arm,
     };
     let contact_link = match (&spec.contact_link, &nominal.arm) {
@@ -119,6 +142,10 @@ pub(super) fn build_estimator(
     Ok(Estimator {
         kind: spec.kind,
         observer,
+        data: match model {
+            Model::Arm => nominal.arm.as_ref().map(|a| a.robot.data()),
+            Model::Linear(_) => None,
+        },
         model,
         period: scene.scene.control_period,
         compensate: spec.compensate,
@@ -129,6 +156,42 @@ pub(super) fn build_estimator(
 }
 
 impl Estimator {
+    /// An estimator given by parameters rather than a scene, on the uncoupled linear model
+    /// `m q̈ + b q̇ + k q = τ` of each joint (`plants`): K per joint (`bandwidth`, rad/s), the
+    /// collision threshold per joint (N·m, N), at the control period `period` (s).
+    pub fn linear(
+        kind: EstimatorKind,
+        plants: &[LinearPlant],
+        bandwidth: &[f64],
+        threshold: Option<Vec<f64>>,
+        period: f64,
+    ) -> Result<Estimator, ParamError> {
+        for p in plants {
+            ParamError::check_positive("mass", p.mass)?;
+            for (name, v) in [("damping", p.damping), ("stiffness", p.stiffness)] {
+                if !v.is_finite() {
+                    return Err(ParamError::new(name, format!("must be finite, got {v}")));
+                }
+            }
+        }
+        if bandwidth.len() != plants.len()
+            || threshold.as_ref().is_some_and(|t| t.len() != plants.len())
+        {
+            return Err(ParamError::new("bandwidth", "one value per joint"));
+        }
+        Ok(Estimator {
+            kind,
+            observer: ExternalTorqueObserver::new(bandwidth, threshold, period)?,
+            model: Model::Linear(plants.to_vec()),
+            period,
+            data: None,
+            compensate: false,
+            contact_link: None,
+            wrench_damping: 0.0,
+            identifiability: None,
+        })
+    }
+
     /// The name used in scene files.
     pub fn kind_name(&self) -> String {
         self.kind.name()
@@ -146,67 +209,109 @@ impl Estimator {
         self.observer.detects_collisions()
     }
 
+    /// The number of joints it observes.
+    pub fn joints(&self) -> usize {
+        self.observer.joints()
+    }
+
+    /// At rest with a zero estimate, before the first measurement, with every buffer an
+    /// update needs.
     pub fn initial_state(&self) -> EstimatorState {
+        let n = self.joints();
+        let sample = || MomentumSample {
+            momentum: vec![0.0; n],
+            momentum_rate: vec![0.0; n],
+        };
         EstimatorState {
             observer: self.observer.initial_state(),
-            previous: None,
+            primed: false,
+            previous: vec![JointSample::default(); n],
+            before: sample(),
+            now: sample(),
+            scratch: Scratch {
+                raw: vec![0.0; n],
+                q: vec![0.0; n],
+                qd: vec![0.0; n],
+                qdd: vec![0.0; n],
+                inverse_dynamics: vec![0.0; n],
+                terms: MomentumTerms {
+                    momentum: vec![0.0; n],
+                    gravity: vec![0.0; n],
+                    coriolis_transpose: vec![0.0; n],
+                },
+                data: self.data.clone(),
+            },
         }
     }
 
-    /// `p = M q̇` and `Cᵀq̇ − g` at the measured state.
-    fn momentum_sample(&self, nominal: &NominalModel, m: &Measurement) -> MomentumSample {
-        let (q, qd) = (m.positions(), m.velocities());
-        match (&self.model, &nominal.arm) {
-            (Model::Linear(p), _) => MomentumSample {
-                momentum: vec![p.mass * qd[0]],
-                momentum_rate: vec![-p.damping * qd[0] - p.stiffness * q[0]],
-            },
-            (Model::Arm, Some(arm)) => {
-                let terms = arm.robot.momentum_terms(&q, &qd, &arm.gravity);
-                let rate = terms
-                    .coriolis_transpose
-                    .iter()
-                    .zip(&terms.gravity)
-                    .map(|(c, g)| c - g)
-                    .collect();
-                MomentumSample {
-                    momentum: terms.momentum,
-                    momentum_rate: rate,
+    /// `p = M q̇` and `Cᵀq̇ − g` at the measured state `m`, into `out`.
+    fn momentum_sample(
+        &self,
+        nominal: &NominalModel,
+        m: &[JointSample],
+        scratch: &mut Scratch,
+        out: &mut MomentumSample,
+    ) {
+        match (&self.model, &nominal.arm, &mut scratch.data) {
+            (Model::Linear(plants), _, _) => {
+                for (i, (p, s)) in plants.iter().zip(m).enumerate() {
+                    out.momentum[i] = p.mass * s.velocity;
+                    out.momentum_rate[i] = -p.damping * s.velocity - p.stiffness * s.position;
                 }
             }
-            (Model::Arm, None) => MomentumSample {
-                momentum: vec![0.0; q.len()],
-                momentum_rate: vec![0.0; q.len()],
-            },
+            (Model::Arm, Some(arm), Some(data)) => {
+                fill_state(m, &mut scratch.q, &mut scratch.qd);
+                let terms = &mut scratch.terms;
+                arm.robot
+                    .momentum_terms_into(data, &scratch.q, &scratch.qd, &arm.gravity, terms);
+                out.momentum.copy_from_slice(&terms.momentum);
+                for (r, (c, g)) in out
+                    .momentum_rate
+                    .iter_mut()
+                    .zip(terms.coriolis_transpose.iter().zip(&terms.gravity))
+                {
+                    *r = c - g;
+                }
+            }
+            (Model::Arm, _, _) => {
+                out.momentum.fill(0.0);
+                out.momentum_rate.fill(0.0);
+            }
         }
     }
 
     /// `M(q)q̈ + C(q,q̇)q̇ + g(q)` at the measurement `before` with the mean acceleration to
-    /// `after`.
+    /// `after`, into `scratch.inverse_dynamics`.
     fn inverse_dynamics(
         &self,
         nominal: &NominalModel,
-        before: &Measurement,
-        after: &Measurement,
-    ) -> Vec<f64> {
-        let (q, qd) = (before.positions(), before.velocities());
-        let qdd: Vec<f64> = before
-            .joints
-            .iter()
-            .zip(&after.joints)
-            .map(|(b, a)| (a.velocity - b.velocity) / self.period)
-            .collect();
-        match (&self.model, &nominal.arm) {
-            (Model::Linear(p), _) => {
-                vec![p.mass * qdd[0] + p.damping * qd[0] + p.stiffness * q[0]]
+        before: &[JointSample],
+        after: &[JointSample],
+        scratch: &mut Scratch,
+    ) {
+        fill_state(before, &mut scratch.q, &mut scratch.qd);
+        for (a, (b, next)) in scratch.qdd.iter_mut().zip(before.iter().zip(after)) {
+            *a = (next.velocity - b.velocity) / self.period;
+        }
+        let (q, qd, qdd) = (&scratch.q, &scratch.qd, &scratch.qdd);
+        let out = &mut scratch.inverse_dynamics;
+        match (&self.model, &nominal.arm, &mut scratch.data) {
+            (Model::Linear(plants), _, _) => {
+                for (i, p) in plants.iter().enumerate() {
+                    out[i] = p.mass * qdd[i] + p.damping * qd[i] + p.stiffness * q[i];
+                }
             }
-            (Model::Arm, Some(arm)) => arm.inverse_dynamics(&q, &qd, &qdd),
-            (Model::Arm, None) => vec![0.0; q.len()],
+            (Model::Arm, Some(arm), Some(data)) => {
+                arm.robot
+                    .inverse_dynamics_into(data, q, qd, qdd, &arm.gravity, out);
+            }
+            (Model::Arm, _, _) => out.fill(0.0),
         }
     }
 
-    /// Feeds the measurement at t with the torque held over the last period; returns true
-    /// when a collision is detected at t. The estimate is `state.observer.estimate`.
+    /// Feeds the measurement at t with the torque held over the last period (one per joint,
+    /// as the measurement); returns true when a collision is detected at t. The estimate is
+    /// `state.observer.estimate`. Allocates nothing.
     pub fn update(
         &self,
         state: &mut EstimatorState,
@@ -214,24 +319,36 @@ impl Estimator {
         measurement: &Measurement,
         torque: &[f64],
     ) -> bool {
-        let now = match self.kind {
-            EstimatorKind::Momentum => self.momentum_sample(nominal, measurement),
-            EstimatorKind::TdDob => MomentumSample::default(),
-        };
-        let started = match &state.previous {
-            None => false,
-            Some((before, model)) => {
-                let raw = match self.kind {
-                    EstimatorKind::Momentum => momentum_residual(model, &now, torque, self.period),
-                    EstimatorKind::TdDob => inverse_dynamics_residual(
-                        &self.inverse_dynamics(nominal, before, measurement),
-                        torque,
-                    ),
-                };
-                self.observer.update(&mut state.observer, &raw)
+        let now = &measurement.joints;
+        if self.kind == EstimatorKind::Momentum {
+            self.momentum_sample(nominal, now, &mut state.scratch, &mut state.now);
+        }
+        let started = state.primed && {
+            let raw = &mut state.scratch.raw;
+            match self.kind {
+                EstimatorKind::Momentum => {
+                    momentum_residual(&state.before, &state.now, torque, self.period, raw)
+                }
+                EstimatorKind::TdDob => {
+                    self.inverse_dynamics(nominal, &state.previous, now, &mut state.scratch);
+                    let s = &mut state.scratch;
+                    inverse_dynamics_residual(&s.inverse_dynamics, torque, &mut s.raw);
+                }
             }
+            self.observer
+                .update(&mut state.observer, &state.scratch.raw)
         };
-        state.previous = Some((measurement.clone(), now));
+        state.previous.copy_from_slice(now);
+        std::mem::swap(&mut state.before, &mut state.now);
+        state.primed = true;
         started
+    }
+}
+
+/// The positions and velocities of a measurement, into `q` and `qd`.
+fn fill_state(m: &[JointSample], q: &mut [f64], qd: &mut [f64]) {
+    for (s, (q, qd)) in m.iter().zip(q.iter_mut().zip(qd)) {
+        *q = s.position;
+        *qd = s.velocity;
     }
 }

@@ -6,7 +6,7 @@
 use std::path::PathBuf;
 
 use nalgebra::{Isometry3, Vector3};
-use tddob_analysis::LinearPlant;
+pub use tddob_analysis::LinearPlant;
 use tddob_control::{Controller, JointSample};
 use tddob_model::Inertial;
 use tddob_model::RobotModel;
@@ -27,7 +27,9 @@ mod twin;
 
 pub use build::build;
 pub use checks::input_files;
-pub use controller::{compensation, joint_law, q_filter};
+pub use controller::{
+    compensation, controller_from_parameters, joint_law, q_filter, LawParameterError, LawParameters,
+};
 pub use reference::reference_at;
 pub use sensors::{SensorState, Sensors};
 pub use step::{model_feedforward, run, step, RunState};

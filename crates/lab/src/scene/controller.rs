@@ -58,6 +58,11 @@ impl Variant {
     pub fn is_model_based(self) -> bool {
         matches!(self, Variant::PdGravity | Variant::ComputedTorque)
     }
+
+    /// The variant a scene calls `name` (e.g. `td-delayed`).
+    pub fn from_name(name: &str) -> Option<Variant> {
+        Variant::ALL.into_iter().find(|v| v.name() == name)
+    }
 }
 
 /// The nominal inertia m̂: numbers as [`PerJoint`], or `"mass-matrix"` for the diagonal of the
