@@ -226,16 +226,20 @@ unsafe fn q_filter(params: &ControllerParams) -> Result<QFilter, Status> {
     let discretisation = match params.q_filter_discretisation.is_null() {
         true => Discretisation::Exact,
         // SAFETY: the caller's contract.
-        false => match unsafe { text(params.q_filter_discretisation, "q_filter_discretisation") }? {
-            "exact" => Discretisation::Exact,
-            "tustin" => Discretisation::Tustin,
-            other => return Err(fail(
-                Status::TddobErrorParameter,
-                format_args!(
+        false => {
+            match unsafe { text(params.q_filter_discretisation, "q_filter_discretisation") }? {
+                "exact" => Discretisation::Exact,
+                "tustin" => Discretisation::Tustin,
+                other => {
+                    return Err(fail(
+                        Status::TddobErrorParameter,
+                        format_args!(
                     "q_filter_discretisation: unknown `{other}`; expected \"exact\" or \"tustin\""
                 ),
-            )),
-        },
+                    ))
+                }
+            }
+        }
     };
     Ok(QFilter::LowPass {
         order: params.q_filter_order,
