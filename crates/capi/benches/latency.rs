@@ -2,9 +2,10 @@
 //! each call timed on its own over 10⁶ calls: median, p99, p99.9, p99.99 and max. Means hide
 //! what a 1 kHz loop feels (a miss is one late sample), so this is not a criterion bench.
 //!
-//! Run: `cargo bench -p tddob-capi --bench latency --profile dev -- [--calls N] [--load K]`
-//! (`--load K` spins K busy threads that stream through 64 MiB while it measures, to load the
-//! other cores and the memory bus as a parallel build does.)
+//! Run: `cargo bench -p tddob-capi --bench latency --profile dev -- [--calls N] [--load K]
+//! [--paced]` (`--load K` spins K busy threads that stream through 64 MiB while it measures, to
+//! load the other cores and the memory bus as a parallel build does; `--paced` sleeps to the
+//! next 1 ms deadline before each call, as a 1 kHz loop does, instead of calling back to back).
 
 use std::hint::black_box;
 use std::path::{Path, PathBuf};
@@ -42,21 +43,33 @@ impl Figures {
         self.0[i]
     }
 
-    fn report(mut self, what: &str, timer: u64) {
+    fn report(mut self, what: &str, timer: u64, preempted: Option<u64>) {
         self.0.sort_unstable();
         let mean = self.0.iter().sum::<u64>() as f64 / self.0.len() as f64;
         println!(
-            "{what:<58} median {:>6} ns  p99 {:>6} ns  p99.9 {:>6} ns  p99.99 {:>7} ns  max {:>8} ns  mean {mean:>7.0} ns  (timer {timer} ns)",
+            "{what:<58} median {:>6} ns  p99 {:>6} ns  p99.9 {:>6} ns  p99.99 {:>8} ns  max {:>8} ns  mean {mean:>6.0} ns  (timer {timer} ns; preempted {} times)",
             self.at(0.5),
             self.at(0.99),
             self.at(0.999),
             self.at(0.9999),
             self.0.last().copied().unwrap_or(0),
+            preempted.map_or("?".to_string(), |p| p.to_string()),
         );
     }
 }
 
+/// This thread's involuntary context switches so far (Linux), the preemptions that make a
+/// latency tail on a loaded machine.
+fn preemptions() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/thread-self/status").ok()?;
+    let line = status
+        .lines()
+        .find(|l| l.starts_with("nonvoluntary_ctxt_switches:"))?;
+    line.split_whitespace().nth(1)?.parse().ok()
+}
+
 /// A measured sinusoidal motion of `n` joints at sample k: q, q̇, q̈ and the reference.
+#[allow(clippy::needless_range_loop)] // one index into several signals
 fn inputs(k: usize, n: usize, out: &mut [Vec<f64>; 6]) {
     let t = k as f64 * 1e-3;
     for j in 0..n {
@@ -83,13 +96,26 @@ fn timer_cost() -> u64 {
     d[d.len() / 2]
 }
 
-fn bench_controller(what: &str, c: *mut Controller, calls: usize, timer: u64) {
+/// Sleeps to the next 1 ms deadline after `start` when pacing.
+fn pace(paced: bool, start: Instant, k: usize) {
+    if paced {
+        let deadline = start + std::time::Duration::from_millis(k as u64 + 1);
+        if let Some(wait) = deadline.checked_duration_since(Instant::now()) {
+            std::thread::sleep(wait);
+        }
+    }
+}
+
+fn bench_controller(what: &str, c: *mut Controller, calls: usize, timer: u64, paced: bool) {
     let n = unsafe { tddob_controller_joints(c) };
     let mut x: [Vec<f64>; 6] = std::array::from_fn(|_| vec![0.0; n]);
     let mut tau = vec![0.0; n];
     let mut times = Vec::with_capacity(calls);
+    let before = preemptions();
+    let began = Instant::now();
     for k in 0..calls {
         inputs(k, n, &mut x);
+        pace(paced, began, k);
         let start = Instant::now();
         let status = unsafe {
             tddob_controller_step(
@@ -108,17 +134,21 @@ fn bench_controller(what: &str, c: *mut Controller, calls: usize, timer: u64) {
         check(status);
         black_box(&tau);
     }
-    Figures(times).report(what, timer);
+    let preempted = before.zip(preemptions()).map(|(b, a)| a - b);
+    Figures(times).report(what, timer, preempted);
     unsafe { tddob_controller_free(c) };
 }
 
-fn bench_estimator(what: &str, e: *mut Estimator, calls: usize, timer: u64) {
+fn bench_estimator(what: &str, e: *mut Estimator, calls: usize, timer: u64, paced: bool) {
     let n = unsafe { tddob_estimator_joints(e) };
     let mut x: [Vec<f64>; 6] = std::array::from_fn(|_| vec![0.0; n]);
     let mut tau_ext = vec![0.0; n];
     let mut times = Vec::with_capacity(calls);
+    let before = preemptions();
+    let began = Instant::now();
     for k in 0..calls {
         inputs(k, n, &mut x);
+        pace(paced, began, k);
         let start = Instant::now();
         let status = unsafe {
             tddob_estimator_update(
@@ -134,7 +164,8 @@ fn bench_estimator(what: &str, e: *mut Estimator, calls: usize, timer: u64) {
         check(status);
         black_box(&tau_ext);
     }
-    Figures(times).report(what, timer);
+    let preempted = before.zip(preemptions()).map(|(b, a)| a - b);
+    Figures(times).report(what, timer, preempted);
     unsafe { tddob_estimator_free(e) };
 }
 
@@ -167,10 +198,18 @@ fn main() {
     let args: Vec<String> = std::env::args().collect();
     let calls = argument(&args, "--calls", 1_000_000);
     let busy = argument(&args, "--load", 0);
+    let paced = args.iter().any(|a| a == "--paced");
     let stop = Arc::new(AtomicBool::new(false));
     let loaders = load(busy, &stop);
     let timer = timer_cost();
-    println!("{calls} calls each, {busy} busy thread(s) beside; figures include the timer");
+    println!(
+        "{calls} calls each, {}, {busy} busy thread(s) beside; figures include the timer",
+        if paced {
+            "one per 1 ms"
+        } else {
+            "back to back"
+        }
+    );
 
     let (kp, kd, m) = ([400.0; 7], [40.0; 7], [0.5; 7]);
     let mut params = tddob_controller_params_default();
@@ -188,6 +227,7 @@ fn main() {
         c,
         calls,
         timer,
+        paced,
     );
 
     let path = scene("scenes/arms/panda-payload.toml");
@@ -198,6 +238,7 @@ fn main() {
         c,
         calls,
         timer,
+        paced,
     );
 
     let path = scene("scenes/arms/panda-collision.toml");
@@ -208,6 +249,7 @@ fn main() {
         e,
         calls,
         timer,
+        paced,
     );
 
     let set = [c"estimator.type=\"td-dob\"".as_ptr()];
@@ -218,6 +260,7 @@ fn main() {
         e,
         calls,
         timer,
+        paced,
     );
 
     stop.store(true, Ordering::Relaxed);

@@ -75,6 +75,7 @@ fn scene(path: &str) -> CString {
 }
 
 /// A motion of `n` joints at sample k: q, q̇, q̈, q_ref, q̇_ref, q̈_ref, τ_ext.
+#[allow(clippy::needless_range_loop)] // one index into several signals
 fn motion(k: usize, n: usize, x: &mut [Vec<f64>; 7]) {
     let t = k as f64 * 1e-3;
     for j in 0..n {

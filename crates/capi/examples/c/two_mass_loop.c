@@ -4,11 +4,12 @@
  * Q) sees only q and qd; the estimator (momentum observer on the nominal masses) reports the
  * external force it infers, spring included.
  *
- *   two_mass_loop [--trace FILE] [--realtime]
+ *   two_mass_loop [--trace FILE] [--realtime] [--steps N]
  *
  * --trace writes the parameters and, per sample, every input and output of the library as
  * hex floats (%a), for tests to recompute bit for bit. --realtime paces the loop at 1 kHz on
- * CLOCK_MONOTONIC and reports late wake-ups. Exit status 0 when both masses settle on their
+ * CLOCK_MONOTONIC and reports late wake-ups. --steps runs N samples (default 3000, at least
+ * 2600: the check is over t >= 2.5 s). Exit status 0 when both masses settle on their
  * references with the disturbances rejected, 1 otherwise. */
 #define _POSIX_C_SOURCE 200809L
 #include <math.h>
@@ -21,7 +22,7 @@
 
 #define N 2
 #define PERIOD 0.001       /* s: the 1 kHz loop */
-#define STEPS 3000         /* 3 s */
+#define STEPS 3000         /* 3 s by default */
 #define SUBSTEPS 10        /* RK4 steps of the plant per period */
 
 /* The plant: m_i qdd_i = tau_i + f_i(t) - b_i qd_i -+ k_c (q_1 - q_2). */
@@ -92,12 +93,14 @@ static void trace_values(FILE *f, const char *name, const double *v, int n) {
 
 int main(int argc, char **argv) {
     const char *trace_path = NULL;
-    int realtime = 0;
+    int realtime = 0, steps = STEPS;
     for (int i = 1; i < argc; i++) {
         if (strcmp(argv[i], "--trace") == 0 && i + 1 < argc) trace_path = argv[++i];
         else if (strcmp(argv[i], "--realtime") == 0) realtime = 1;
+        else if (strcmp(argv[i], "--steps") == 0 && i + 1 < argc && atoi(argv[i + 1]) >= 2600)
+            steps = atoi(argv[++i]);
         else {
-            fprintf(stderr, "usage: two_mass_loop [--trace FILE] [--realtime]\n");
+            fprintf(stderr, "usage: two_mass_loop [--trace FILE] [--realtime] [--steps N >= 2600]\n");
             return 2;
         }
     }
@@ -153,7 +156,7 @@ int main(int argc, char **argv) {
     clock_gettime(CLOCK_MONOTONIC, &next);
     double settled_error = 0.0, settled_estimate_error = 0.0;
 
-    for (int k = 0; k < STEPS; k++) {
+    for (int k = 0; k < steps; k++) {
         double t = k * PERIOD;
         if (realtime) {
             next.tv_nsec += 1000000;
@@ -209,7 +212,7 @@ int main(int argc, char **argv) {
 
     tddob_joint_command last[N];
     if (!check(tddob_controller_last(controller, N, last), "last")) return 1;
-    printf("two_mass_loop: %d samples at %.0f Hz (%s), tddob %s\n", STEPS, 1.0 / PERIOD,
+    printf("two_mass_loop: %d samples at %.0f Hz (%s), tddob %s\n", steps, 1.0 / PERIOD,
            realtime ? "paced on CLOCK_MONOTONIC" : "as fast as it runs", tddob_version());
     printf("  after both force steps: max |e| = %.3e m, max |tau_ext^ - f_ext| = %.3e N\n",
            settled_error, settled_estimate_error);
