@@ -138,7 +138,7 @@ fn plot_of_nothing_is_an_error_not_an_empty_figure() {
 #[test]
 fn a_default_name_from_the_file_stem_is_checked_like_a_written_one() {
     let dir = scratch("r3_hidden_name");
-    let text_of = std::fs::read_to_string(binary::root().join(PLANT2)).unwrap();
+    let text_of = std::fs::read_to_string(crate::support::root().join(PLANT2)).unwrap();
     let unnamed: String = text_of
         .lines()
         .filter(|l| !l.starts_with("name = "))
@@ -150,7 +150,7 @@ fn a_default_name_from_the_file_stem_is_checked_like_a_written_one() {
         &tddob(&["run", scene.to_str().unwrap()]),
         &["name", "default name `.hidden`", "dot"],
     );
-    assert!(!binary::root().join("out/.hidden").exists());
+    assert!(!crate::support::root().join("out/.hidden").exists());
     // A stem that is a name runs under it.
     let plain = dir.join("plain.toml");
     std::fs::write(&plain, &unnamed).unwrap();

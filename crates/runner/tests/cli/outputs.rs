@@ -507,7 +507,7 @@ fn a_full_stdout_is_an_io_error_not_an_internal_one() {
         .arg(env!("CARGO_BIN_EXE_tddob"))
         .arg(PLANT2)
         .arg(dir.join("run"))
-        .current_dir(binary::root())
+        .current_dir(crate::support::root())
         .output()
         .unwrap();
     refused(&o, &["stdout", "No space left"]);
@@ -525,7 +525,7 @@ fn a_full_disk_ends_the_run_with_its_message_naming_the_output_not_the_staging_f
         .arg(env!("CARGO_BIN_EXE_tddob"))
         .arg(PANDA)
         .arg(&out)
-        .current_dir(binary::root())
+        .current_dir(crate::support::root())
         .output()
         .unwrap();
     let (_, stderr) = text(&o);

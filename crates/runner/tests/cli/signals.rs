@@ -148,7 +148,7 @@ fn ctrl_c_in_check_exits_130_after_the_table_of_what_finished() {
             "-j",
             "1",
         ])
-        .current_dir(binary::root())
+        .current_dir(crate::support::root())
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())
         .spawn()

@@ -188,7 +188,7 @@ fn shards_made_after_the_urdf_was_edited_do_not_merge() {
     let dir = scratch("r3_urdf_edit");
     let robot = dir.join("planar_2link");
     std::fs::create_dir_all(&robot).unwrap();
-    let original = binary::root().join("robots/planar_2link/planar_2link.urdf");
+    let original = crate::support::root().join("robots/planar_2link/planar_2link.urdf");
     let urdf = robot.join("planar_2link.urdf");
     std::fs::copy(&original, &urdf).unwrap();
     let set = format!("plant.urdf=\"{}\"", urdf.display());
@@ -382,7 +382,7 @@ fn every_grid_point_is_checked_before_the_first_run() {
         start.elapsed()
     );
     assert!(!out.exists(), "nothing was written");
-    assert!(binary::hidden_entries(&dir).is_empty());
+    assert!(crate::support::hidden_entries(&dir).is_empty());
 }
 
 #[test]
@@ -413,7 +413,7 @@ fn check_runs_each_scene_once_under_one_name() {
     let scenes = dir.join("scenes");
     std::fs::create_dir_all(scenes.join("a")).unwrap();
     std::fs::create_dir_all(scenes.join("b")).unwrap();
-    let text_of = std::fs::read_to_string(binary::root().join(PLANT2)).unwrap();
+    let text_of = std::fs::read_to_string(crate::support::root().join(PLANT2)).unwrap();
     std::fs::write(scenes.join("a/one.toml"), &text_of).unwrap();
     let check = |paths: &[&Path]| {
         let mut a = args(&[
