@@ -94,7 +94,8 @@ pub struct EstimatorState {
     scratch: Scratch,
 }
 
-/// Per joint: the raw measurement, q, q̇, q̈ and the inverse dynamics; the model's terms.
+/// Per joint: the raw measurement, q, q̇, q̈ and the inverse dynamics; the URDF model's momentum
+/// terms and the scratch of its algorithms.
 #[derive(Clone, Debug, Default)]
 struct Scratch {
     raw: Vec<f64>,
