@@ -434,16 +434,20 @@ pub unsafe extern "C" fn tddob_controller_step_ext(
         let qdd_ref = unsafe { optional(qdd_ref, n, "qdd_ref") }?;
         let feedforward = unsafe { optional(feedforward, n, "feedforward") }?;
         pointer(tau_out.cast_const(), "tau_out")?;
-        let needs = |given: bool, name: &str, sensor: &str| match given {
-            true => Ok(()),
-            false => Err(fail(
-                Status::TddobErrorPointer,
-                format_args!("{name}: NULL; `{}` reads {sensor}", c.variant.name()),
-            )),
-        };
+        // The messages are literals: a refusal in the loop allocates nothing either.
         match c.variant {
-            Variant::TdDirect => needs(qdd.is_some(), "qdd", "an accelerometer")?,
-            Variant::TdIdeal => needs(tau_ext.is_some(), "tau_ext", "the external torque")?,
+            Variant::TdDirect if qdd.is_none() => {
+                return Err(fail(
+                    Status::TddobErrorPointer,
+                    format_args!("qdd: NULL; `td-direct` reads an accelerometer"),
+                ))
+            }
+            Variant::TdIdeal if tau_ext.is_none() => {
+                return Err(fail(
+                    Status::TddobErrorPointer,
+                    format_args!("tau_ext: NULL; `td-ideal` reads the external torque"),
+                ))
+            }
             _ => {}
         }
         if q_ref.is_none() && c.references.is_none() {

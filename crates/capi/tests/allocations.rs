@@ -285,4 +285,61 @@ fn refused_inputs_allocate_nothing_either() {
     );
     assert_eq!(last_error(), "tau_out: NULL");
     unsafe { tddob_controller_free(c) };
+    // A sensor the variant reads, missing; a reference missing; a NaN for the estimator.
+    let direct = from_parameters(c"td-direct", 0);
+    let (mass, bandwidth) = ([1.0], [50.0]);
+    let p = EstimatorParams {
+        kind: c"momentum".as_ptr(),
+        joints: 1,
+        mass: mass.as_ptr(),
+        damping: null(),
+        stiffness: null(),
+        bandwidth: bandwidth.as_ptr(),
+        threshold: null(),
+        period: 1e-3,
+    };
+    let mut e = null_mut();
+    ok(unsafe { tddob_estimator_new(&p, &mut e) });
+    let nan = [f64::NAN];
+    let mut statuses = Vec::with_capacity(3);
+    let n = counted(|| unsafe {
+        let (q, qd, tau) = (qd.as_ptr(), qd.as_ptr(), tau.as_mut_ptr());
+        statuses.push(tddob_controller_step(
+            direct,
+            3,
+            q,
+            qd,
+            null(),
+            q,
+            null(),
+            null(),
+            tau,
+        ));
+        statuses.push(tddob_controller_step(
+            direct,
+            3,
+            q,
+            qd,
+            q,
+            null(),
+            null(),
+            null(),
+            tau,
+        ));
+        statuses.push(tddob_estimator_update(e, 1, nan.as_ptr(), q, q, tau));
+    });
+    assert_eq!(n, 0);
+    assert_eq!(
+        statuses,
+        [
+            Status::TddobErrorPointer,
+            Status::TddobErrorPointer,
+            Status::TddobErrorNotFinite
+        ]
+    );
+    assert_eq!(last_error(), "q[0]: must be finite, got NaN");
+    unsafe {
+        tddob_controller_free(direct);
+        tddob_estimator_free(e);
+    }
 }
