@@ -14,13 +14,15 @@ use std::path::{Path, PathBuf};
 use nalgebra::{Isometry3, Matrix3, Translation3, Unit, UnitQuaternion, Vector3};
 
 mod dynamics;
+pub mod files;
 pub mod inertia;
 mod loader;
 pub mod mesh;
 pub mod packages;
 mod xml;
 
-pub use dynamics::MomentumTerms;
+pub use dynamics::{DynamicsData, MomentumTerms};
+pub use files::{read_bytes, read_text, ReadError};
 pub use inertia::{InertiaPolicy, InertiaRepair};
 use loader::Loader;
 
@@ -34,51 +36,6 @@ pub const MAX_LINKS: usize = 256;
 
 /// Bytes a mesh file may have.
 pub const MAX_MESH_BYTES: u64 = 256 << 20;
-
-/// The bytes of the regular file `path`, refused past `limit` bytes (checked on its size
-/// before reading) and for anything but a regular file (a FIFO would block the read).
-pub fn read_bytes(path: &Path, limit: u64) -> Result<Vec<u8>, String> {
-    use std::io::Read;
-    let meta = std::fs::metadata(path).map_err(|e| e.to_string())?;
-    if !meta.is_file() {
-        return Err("not a regular file".to_string());
-    }
-    if meta.len() > limit {
-        return Err(format!(
-            "{} bytes, larger than the limit of {} MiB",
-            meta.len(),
-            limit >> 20
-        ));
-    }
-    let mut bytes = Vec::new();
-    std::fs::File::open(path)
-        .and_then(|f| f.take(limit + 1).read_to_end(&mut bytes))
-        .map_err(|e| e.to_string())?;
-    if bytes.len() as u64 > limit {
-        return Err(format!("larger than the limit of {} MiB", limit >> 20));
-    }
-    Ok(bytes)
-}
-
-/// Checks the element counts a COLLADA file declares (`count="N"`) against its size: every
-/// element takes at least one byte of text, so a larger count is a lie the parser would
-/// allocate for.
-pub fn check_declared_counts(bytes: &[u8]) -> Result<(), String> {
-    let text = String::from_utf8_lossy(bytes);
-    for part in text.split("count=\"").skip(1) {
-        let digits: String = part.chars().take_while(char::is_ascii_digit).collect();
-        let Ok(count) = digits.parse::<u64>() else {
-            continue;
-        };
-        if count > bytes.len() as u64 {
-            return Err(format!(
-                "declares count=\"{count}\" in a file of {} bytes",
-                bytes.len()
-            ));
-        }
-    }
-    Ok(())
-}
 
 /// Why a URDF could not be loaded. Each names the file and the element.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -289,42 +246,19 @@ impl RobotModel {
     /// Link frames in the root frame at the DOF positions `q` (DOF order); locked joints at
     /// their lock position.
     pub fn forward_kinematics(&self, q: &[f64]) -> Vec<Isometry3<f64>> {
-        let mut poses = vec![Isometry3::identity(); self.links.len()];
-        let mut done = vec![false; self.links.len()];
-        done[self.root] = true;
-        let dof_of = dynamics::dof_indices(self);
-        // Joints may come in any order: sweep until every reachable link is placed.
-        let mut progress = true;
-        while progress {
-            progress = false;
-            for (index, j) in self.joints.iter().enumerate() {
-                if done[j.parent] && !done[j.child] {
-                    let q = j
-                        .locked_at
-                        .or_else(|| dof_of[index].and_then(|k| q.get(k).copied()))
-                        .unwrap_or(0.0);
-                    poses[j.child] = poses[j.parent] * j.transform(q);
-                    done[j.child] = true;
-                    progress = true;
-                }
-            }
-        }
-        poses
+        let mut data = self.data();
+        self.place_links(&mut data, q);
+        data.into_poses()
     }
 }
 
 /// Reads and checks a URDF.
 pub fn load(path: &Path, options: &LoadOptions) -> Result<RobotModel, RobotError> {
-    let text = read_text(path, MAX_URDF_BYTES).map_err(|message| RobotError::Io {
+    let text = read_text(path, MAX_URDF_BYTES).map_err(|e| RobotError::Io {
         path: path.to_path_buf(),
-        message,
+        message: e.to_string(),
     })?;
     parse(&text, path, options)
-}
-
-/// Reads a UTF-8 text file of at most `limit` bytes; the error says what went wrong.
-pub fn read_text(path: &Path, limit: u64) -> Result<String, String> {
-    String::from_utf8(read_bytes(path, limit)?).map_err(|_| "not UTF-8 text".to_string())
 }
 
 /// Parses and checks URDF text; `path` names it in errors and anchors relative mesh paths.

@@ -2,11 +2,12 @@
 //! discretised law per joint.
 
 use tddob_control::{
-    AccelerationSource, Compensation, Controller, Discretisation, JointLaw, PdGains, QFilter,
+    AccelerationSource, Compensation, Controller, Discretisation, JointLaw, ParamError, PdGains,
+    QFilter,
 };
 use tddob_sim::Plant;
 
-use crate::error::Error;
+use crate::error::{Error, Kind, Subject};
 use crate::scene::{
     ControllerSpec, DerivedInertia, DiscretisationSpec, LoadedScene, NominalInertia, QFilterSpec,
     Variant,
@@ -34,6 +35,7 @@ pub(super) fn nominal_inertia(
             let (Some(low), Some(high)) = (modes.first(), modes.last()) else {
                 return Err(scene.error(
                     field,
+                    Kind::Inconsistent,
                     "\"mass-matrix\" needs an invertible M(q0); give numbers",
                 ));
             };
@@ -43,6 +45,7 @@ pub(super) fn nominal_inertia(
         (NominalInertia::Derived(_), None) => {
             return Err(scene.error(
                 field,
+                Kind::Inconsistent,
                 "\"mass-matrix\" needs a URDF plant with an invertible M(q0); give numbers",
             ))
         }
@@ -129,6 +132,94 @@ pub fn joint_law(
     }
 }
 
+/// A controller given by its parameters rather than a scene (what `tddob.Controller(...)` and
+/// the C ABI's `tddob_controller_new` take), one value per joint in every slice.
+#[derive(Clone, Copy, Debug)]
+pub struct LawParameters<'a> {
+    pub variant: Variant,
+    pub q_filter: QFilter,
+    /// K_p, 1/s², and K_d, 1/s.
+    pub kp: &'a [f64],
+    pub kd: &'a [f64],
+    /// m̂, kg·m² (kg).
+    pub nominal_inertia: &'a [f64],
+    /// |τ| limits, N·m (N); `f64::INFINITY` for none.
+    pub torque_limit: &'a [f64],
+    /// The joint is continuous: its error wraps to (−π, π].
+    pub wraps_position: &'a [bool],
+    /// Switch-on time and ramp of the compensation, s.
+    pub switch_on: (f64, f64),
+    /// T, s.
+    pub period: f64,
+}
+
+/// Why [`controller_from_parameters`] refused its parameters, for the front end to word.
+#[derive(Clone, Debug, PartialEq)]
+pub enum LawParameterError {
+    /// The slices do not all hold `expected` values (`expected` ≥ 1).
+    Lengths { expected: usize },
+    /// `pd-gravity` and `computed-torque` need the URDF model of a scene.
+    NeedsModel(Variant),
+    /// The high-gain form is the TD-DOB with Q = 1.
+    HighGainNeedsIdentity,
+    /// A Tustin Q's bandwidth past the Nyquist rate π/T.
+    BeyondNyquist(crate::scene::check::PastNyquist),
+    /// A parameter of joint `joint` out of range, named as a scene names it (`control_period`
+    /// for the period).
+    Joint { joint: usize, error: ParamError },
+}
+
+/// The law of [`LawParameters`], checked as a scene's `[controller]` is: one
+/// [`joint_law`] per joint, discretised at the period.
+pub fn controller_from_parameters(p: &LawParameters) -> Result<Controller, LawParameterError> {
+    let n = p.kp.len();
+    let lengths = [
+        p.kd.len(),
+        p.nominal_inertia.len(),
+        p.torque_limit.len(),
+        p.wraps_position.len(),
+    ];
+    if n == 0 || lengths.iter().any(|&l| l != n) {
+        return Err(LawParameterError::Lengths { expected: n.max(1) });
+    }
+    if p.variant.is_model_based() {
+        return Err(LawParameterError::NeedsModel(p.variant));
+    }
+    if let QFilter::LowPass {
+        bandwidth,
+        discretisation: Discretisation::Tustin,
+        ..
+    } = p.q_filter
+    {
+        crate::scene::check::within_nyquist(bandwidth, p.period)
+            .map_err(LawParameterError::BeyondNyquist)?;
+    }
+    if p.variant == Variant::TdHighGain && p.q_filter != QFilter::Identity {
+        return Err(LawParameterError::HighGainNeedsIdentity);
+    }
+    let joints = (0..n)
+        .map(|i| {
+            let gains = PdGains {
+                kp: p.kp[i],
+                kd: p.kd[i],
+            };
+            joint_law(
+                p.variant,
+                p.q_filter,
+                gains,
+                p.nominal_inertia[i],
+                p.torque_limit[i],
+                p.switch_on,
+                p.wraps_position[i],
+                p.period,
+            )
+            .discretise(p.period)
+            .map_err(|error| LawParameterError::Joint { joint: i, error })
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok(Controller { joints })
+}
+
 pub(super) fn build_controller(
     scene: &LoadedScene,
     joints: &[String],
@@ -142,6 +233,7 @@ pub(super) fn build_controller(
     if spec.variant == Variant::TdHighGain && spec.q_filter != QFilterSpec::Identity {
         return Err(scene.error(
             "controller.q_filter",
+            Kind::Inconsistent,
             "the high-gain form is the TD-DOB with Q = 1; use type = \"identity\"",
         ));
     }
@@ -167,7 +259,9 @@ pub(super) fn build_controller(
             } else {
                 format!("controller.{} (joint `{joint}`)", e.parameter)
             };
-            scene.error(field, e.message)
+            scene
+                .error(field, Kind::OutOfRange, e.message)
+                .about(Subject::Joint(joint.to_string()))
         })?;
         models.push(model);
     }
