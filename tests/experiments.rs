@@ -167,6 +167,7 @@ fn arm_recording_has_the_documented_entities() {
         out: dir.clone(),
         recording: true,
         viewer: tddob::recording::Viewer::None,
+        stop: Default::default(),
     };
     let scene = tddob_tests::scene_path("scenes/arms/planar-paper.toml");
     tddob::run_scene(&scene, &options).expect("run");
@@ -332,6 +333,7 @@ fn recording_draws_the_estimated_contact_force_when_the_scene_names_a_link() {
         out: dir.clone(),
         recording: true,
         viewer: tddob::recording::Viewer::None,
+        stop: Default::default(),
     };
     tddob::run_scene(&tddob_tests::scene_path(PANDA_PRESS), &options).expect("run");
     let paths =
@@ -354,6 +356,7 @@ fn recording_blueprint_has_a_tab_per_joint_and_frames_the_arm() {
         out: dir.clone(),
         recording: true,
         viewer: tddob::recording::Viewer::None,
+        stop: Default::default(),
     };
     let scene = tddob_tests::scene_path(PANDA_PRESS);
     tddob::run_scene(&scene, &options).expect("run");
@@ -414,7 +417,14 @@ fn comparison_recording_holds_every_controller_bit_for_bit_and_overlays_them_per
     let _ = std::fs::remove_dir_all(&out);
     let scene = tddob_tests::scene_path("scenes/arms/planar-paper.toml");
     let controllers = ["pd".to_string(), "td-delayed".to_string()];
-    tddob::compare::run(&scene, &controllers, &["duration=0.3".into()], &out, true)
+    tddob::compare::run(
+        &scene,
+        &controllers,
+        &["duration=0.3".into()],
+        &out,
+        true,
+        &Default::default(),
+    )
         .expect("compare");
     let rrd = out.join(tddob::compare::COMPARISON);
     let series = tddob::recording::readback::scalars(&rrd).expect("readable");

@@ -66,6 +66,7 @@ fn run(scene: &str, overrides: &[&str], out: &Path) {
         out: out.to_path_buf(),
         recording: false,
         viewer: tddob::recording::Viewer::None,
+        stop: Default::default(),
     };
     tddob::run_scene(&tddob_tests::scene_path(scene), &options).expect("run");
 }
@@ -135,6 +136,7 @@ fn compare_figure_overlays_every_controller() {
         &["duration=2".into()],
         &dir,
         false,
+        &Default::default(),
     )
     .expect("compare");
     plot(&dir, &PlotOptions::default()).expect("plot");
@@ -160,6 +162,7 @@ fn sweep(dir: &Path, grid: &[&str]) {
         jobs: 2,
         shard: None,
         out: dir.to_path_buf(),
+        stop: Default::default(),
     })
     .expect("sweep");
 }
@@ -220,6 +223,7 @@ fn paper_figure_has_a_panel_per_plant() {
         out: dir.clone(),
         q_bandwidth: 40.0,
         recording: false,
+        stop: Default::default(),
     })
     .expect("paper");
     tddob::plot::paper_figure(&dir, &rows).expect("figure");
@@ -295,6 +299,7 @@ fn encoder_sweep(dir: &Path) -> tddob::sweep::Summary {
         jobs: 2,
         shard: None,
         out: dir.to_path_buf(),
+        stop: Default::default(),
     })
     .expect("sweep");
     tddob::sweep::read_summary(&dir.join("summary.json")).expect("summary")
@@ -515,6 +520,7 @@ fn a_figure_written_into_a_run_folder_leaves_it_tddobs() {
         out: dir.clone(),
         recording: false,
         viewer: tddob::recording::Viewer::None,
+        stop: Default::default(),
     };
     let e = tddob::run_scene(
         &tddob_tests::scene_path("scenes/paper/plant2-damped.toml"),
@@ -542,6 +548,7 @@ fn a_comparison_draws_the_controllers_with_samples_in_the_window_and_names_the_o
         ],
         &dir,
         false,
+        &Default::default(),
     );
     let file = dir.join("late.svg");
     plot(

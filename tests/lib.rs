@@ -16,6 +16,10 @@ pub struct Rows {
 }
 
 impl RowSink for Rows {
+    fn wants(&self, _time: f64) -> experiment::Outputs {
+        experiment::Outputs::ALL
+    }
+
     fn record(&mut self, row: &Row) -> Result<(), tddob_lab::Error> {
         self.t.push(row.time);
         self.joint.push(row.joints[0]);
@@ -86,8 +90,9 @@ fn run_scene_text(path: &Path, text: &str, overrides: &[&str]) -> (Rows, Outcome
     let loaded = scene::parse(path, text, &overrides).expect("scene parses");
     let (experiment, mut plant) = experiment::build(&loaded).expect("scene builds");
     let mut rows = Rows::default();
-    let outcome =
-        experiment::run(&experiment, plant.as_mut(), &mut [&mut rows]).expect("run completes");
+    let twin = None;
+    let outcome = experiment::run(&experiment, plant.as_mut(), twin, &mut [&mut rows], &Default::default())
+        .expect("run completes");
     (rows, outcome, (experiment, plant))
 }
 
@@ -102,9 +107,16 @@ pub fn run_file_with_metrics(
     let loaded = scene::parse(&path, &text, &overrides).expect("scene parses");
     let (experiment, mut plant) = experiment::build(&loaded).expect("scene builds");
     let mut rows = Rows::default();
-    let mut metrics = tddob_lab::metrics::MetricsSink::for_scene(&loaded).expect("twin builds");
-    let outcome = experiment::run(&experiment, plant.as_mut(), &mut [&mut rows, &mut metrics])
-        .expect("run completes");
+    let mut twin = experiment::NoiseTwin::of(&loaded).expect("twin builds");
+    let mut metrics = tddob_lab::metrics::MetricsSink::new(&experiment, twin.is_some());
+    let outcome = experiment::run(
+        &experiment,
+        plant.as_mut(),
+        twin.as_mut(),
+        &mut [&mut rows, &mut metrics],
+        &Default::default(),
+    )
+    .expect("run completes");
     let forecast = tddob_lab::analysis::forecast(&experiment);
     let m = metrics.metrics(&experiment, &forecast, &outcome, &[]);
     (rows, m)

@@ -417,6 +417,7 @@ fn a_paper_scene_ending_before_the_figure_starts_is_refused_before_anything_is_w
         out: out.clone(),
         q_bandwidth: 40.0,
         recording: false,
+        stop: Default::default(),
     })
     .unwrap_err()
     .to_string();

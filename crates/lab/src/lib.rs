@@ -41,7 +41,8 @@
 //! let mut state = RunState::new(&experiment, plant.as_ref());
 //! let mut rows = Vec::new();
 //! while !state.finished(&experiment) {
-//!     rows.push(step(&experiment, &mut state, plant.as_mut()));
+//!     // `step` reuses the state's row: keep a copy of what you need.
+//!     rows.push(step(&experiment, &mut state, plant.as_mut()).clone());
 //! }
 //! assert_eq!(rows.len(), experiment.steps);
 //! // The TD-DOB rejects the 5 N step: the joint settles on its reference.
@@ -60,5 +61,6 @@ pub mod signals;
 
 pub use error::Error;
 pub use experiment::{
-    build, run, step, Experiment, JointRow, Measurement, Outcome, Row, RowSink, RunState,
+    build, run, step, Experiment, JointRow, Measurement, Outcome, Outputs, Row, RowSink, RunState,
+    StopToken,
 };

@@ -1,4 +1,5 @@
-//! `metrics.json`: tracking and estimation figures per joint over named time windows.
+//! `metrics.json`: tracking and estimation figures per joint over named time windows,
+//! accumulated as the rows of a run arrive.
 
 use std::collections::BTreeMap;
 
@@ -7,10 +8,7 @@ use serde::{Deserialize, Serialize};
 use crate::analysis::contraction::Contraction;
 use crate::analysis::{Forecast, Prediction};
 use crate::error::Error;
-use crate::experiment::{
-    Experiment, JointRow, NoiseTwin, Outcome, Row, RowSink, COLLISION_DETECTED, FIRST_CONTACT,
-};
-use crate::scene::LoadedScene;
+use crate::experiment::{Experiment, Outcome, Outputs, Row, RowSink, COLLISION_DETECTED, FIRST_CONTACT};
 
 /// Tracking error over one window.
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
@@ -165,97 +163,242 @@ impl Metrics {
     }
 }
 
-/// Keeps what the metrics need from every row.
-#[derive(Default)]
+/// Sums over the rows of one window and one joint.
+#[derive(Clone, Debug, Default)]
+struct WindowSums {
+    samples: usize,
+    /// Σe², rad² (m²).
+    error_squares: f64,
+    /// max |e|.
+    max_abs_error: Option<f64>,
+    /// Rows the noise-free twin matched, and Σ(τ − τ_twin)², Σ(e − e_twin)².
+    twin_samples: usize,
+    torque_noise_squares: f64,
+    error_noise_squares: f64,
+}
+
+/// Sums over every row of one joint.
+#[derive(Clone, Debug)]
+struct JointSums {
+    rows: usize,
+    peak_torque: f64,
+    saturated: usize,
+    /// Σe and the count over the last 10 % of the run.
+    tail_error_sum: f64,
+    tail_samples: usize,
+    /// Σ(d̂ − d_lumped)² and the count after switch-on.
+    estimation_squares: f64,
+    estimation_samples: usize,
+    /// Σ(τ̂_ext − τ_ext)².
+    external_squares: f64,
+    peak_velocity: f64,
+    over_velocity_limit: usize,
+}
+
+impl Default for JointSums {
+    fn default() -> Self {
+        JointSums {
+            rows: 0,
+            peak_torque: 0.0,
+            saturated: 0,
+            // The sum of no value is −0.0, as `Iterator::sum` has it.
+            tail_error_sum: -0.0,
+            tail_samples: 0,
+            estimation_squares: 0.0,
+            estimation_samples: 0,
+            external_squares: 0.0,
+            peak_velocity: 0.0,
+            over_velocity_limit: 0,
+        }
+    }
+}
+
+/// The sums of the contact force and its estimate over one window.
+#[derive(Clone, Debug, Default)]
+struct WrenchSums {
+    force: nalgebra::Vector3<f64>,
+    estimate: nalgebra::Vector3<f64>,
+    samples: usize,
+}
+
+/// The metrics of a run, accumulated as its rows arrive: memory bounded by the number of
+/// windows (and of events), whatever the run's length.
 pub struct MetricsSink {
-    times: Vec<f64>,
+    /// Window bounds `[start, end)`, s, in the experiment's order.
+    windows: Vec<(f64, f64)>,
+    /// Windows by start time, the next one to open, and those open at the last row.
+    by_start: Vec<usize>,
+    next_window: usize,
+    open: Vec<usize>,
+    /// Per window, per joint.
+    window_sums: Vec<Vec<WindowSums>>,
+    /// Per window.
+    wrench_sums: Vec<WrenchSums>,
+    joints: Vec<JointSums>,
+    velocity_limits: Vec<Option<f64>>,
+    tail_start: f64,
+    switch_on_time: f64,
+    rows: usize,
     peak_contact_force: f64,
-    /// Per joint.
-    rows: Vec<Vec<JointRow>>,
     /// The run has a noise-free twin (`metrics.sensor_noise`).
     measures_noise: bool,
-    /// The twin, stepped once per row recorded; `None` once it has finished or diverged.
-    twin: Option<NoiseTwin>,
-    /// Per joint, (τ − τ_twin, e − e_twin) of each row the twin matched, in row order.
-    noise: Vec<Vec<(f64, f64)>>,
-    /// When and why the twin diverged while the run went on.
+    /// τ and e of the last row per joint, for the twin's differences.
+    last: Vec<(f64, f64)>,
+    /// The twin has ended (diverged) while the run went on.
+    twin_ended: bool,
+    /// When and why the twin diverged.
     twin_divergence: Option<(f64, String)>,
-    /// Per row with a contact force estimate: (true, estimated) contact force, N.
-    forces: Vec<([f64; 3], [f64; 3])>,
     events: Vec<EventRecord>,
+    /// The contact force estimate is scored.
+    scores_wrench: bool,
 }
 
 impl MetricsSink {
-    /// A sink without a noise-free twin.
-    pub fn new() -> Self {
-        MetricsSink::default()
-    }
-
-    /// The sink of a run of `scene`: with its noise-free twin when `metrics.sensor_noise`
-    /// asks for one (built from the scene, so it needs the scene, not the experiment).
-    pub fn for_scene(scene: &LoadedScene) -> Result<Self, Error> {
-        let twin = NoiseTwin::of(scene)?;
-        Ok(MetricsSink {
-            measures_noise: twin.is_some(),
-            twin,
-            ..MetricsSink::default()
-        })
-    }
-
-    /// Steps the twin alongside `row` and keeps the differences.
-    fn record_twin(&mut self, row: &Row) {
-        let Some(twin_row) = self.twin.as_mut().and_then(NoiseTwin::step) else {
-            if let Some(twin) = self.twin.take() {
-                self.twin_divergence = twin.divergence().cloned();
-            }
-            return;
-        };
-        self.noise.resize_with(row.joints.len(), Vec::new);
-        for ((store, a), b) in self.noise.iter_mut().zip(&row.joints).zip(&twin_row.joints) {
-            store.push((a.tau - b.tau, a.e - b.e));
+    /// The sink of a run of `experiment`; `sensor_noise` when a noise-free twin is stepped
+    /// beside it ([`NoiseTwin::of`] of the scene, `metrics.sensor_noise`).
+    pub fn new(experiment: &Experiment, sensor_noise: bool) -> Self {
+        let n = experiment.joints.len();
+        let windows: Vec<(f64, f64)> = experiment
+            .windows
+            .iter()
+            .map(|(_, start, end)| (*start, *end))
+            .collect();
+        let mut by_start: Vec<usize> = (0..windows.len()).collect();
+        by_start.sort_by(|a, b| windows[*a].0.total_cmp(&windows[*b].0));
+        MetricsSink {
+            window_sums: vec![vec![WindowSums::default(); n]; windows.len()],
+            wrench_sums: vec![WrenchSums::default(); windows.len()],
+            open: Vec::with_capacity(windows.len()),
+            windows,
+            by_start,
+            next_window: 0,
+            joints: vec![JointSums::default(); n],
+            velocity_limits: experiment.velocity_limits.clone(),
+            tail_start: 0.9 * experiment.steps as f64 * experiment.period,
+            switch_on_time: experiment.switch_on_time,
+            rows: 0,
+            peak_contact_force: 0.0,
+            measures_noise: sensor_noise,
+            last: vec![(0.0, 0.0); n],
+            twin_ended: false,
+            twin_divergence: None,
+            events: Vec::new(),
+            scores_wrench: experiment.estimator.contact_force_link().is_some(),
         }
     }
 
-    /// The sensor noise metrics of joint `i` over the rows `[first, first + count)`.
-    fn sensor_noise(&self, i: usize, first: usize, count: usize) -> Option<SensorNoiseMetrics> {
-        let d = self.noise.get(i)?.get(first..first + count)?;
-        Some(SensorNoiseMetrics {
-            torque_rms: rms(d.iter().map(|(t, _)| *t))?,
-            error_rms: rms(d.iter().map(|(_, e)| *e))?,
-        })
+    /// Opens the windows that start by `t` and closes those that ended: `open` is then every
+    /// window with `start ≤ t < end`.
+    fn advance_windows(&mut self, t: f64) {
+        while let Some(&w) = self.by_start.get(self.next_window) {
+            if self.windows[w].0 > t {
+                break;
+            }
+            self.open.push(w);
+            self.next_window += 1;
+        }
+        let windows = &self.windows;
+        self.open.retain(|&w| t < windows[w].1);
     }
 }
 
+/// `acc` with `v`, the larger of the two.
+fn max_of(acc: Option<f64>, v: f64) -> Option<f64> {
+    Some(acc.map_or(v, |m| m.max(v)))
+}
+
 impl RowSink for MetricsSink {
+    fn wants(&self, _time: f64) -> Outputs {
+        Outputs {
+            wrench: self.scores_wrench,
+            ..Outputs::default()
+        }
+    }
+
     fn record(&mut self, row: &Row) -> Result<(), Error> {
         for (time, text) in &row.events {
             self.events.push(EventRecord {
                 time: *time,
-                text: text.clone(),
+                text: text.to_string(),
             });
         }
-        self.times.push(row.time);
-        if let Some(contact) = &row.contact {
-            self.peak_contact_force = self.peak_contact_force.max(contact.force_magnitude);
-            if let Some(w) = &contact.wrench {
-                self.forces.push((w.force.into(), w.force_estimate.into()));
+        let t = row.time;
+        self.rows += 1;
+        self.advance_windows(t);
+        let wrench = row.contact.as_ref().and_then(|c| {
+            self.peak_contact_force = self.peak_contact_force.max(c.force_magnitude);
+            c.wrench.as_ref()
+        });
+        for &w in &self.open {
+            for (sums, r) in self.window_sums[w].iter_mut().zip(&row.joints) {
+                sums.samples += 1;
+                sums.error_squares += r.e * r.e;
+                sums.max_abs_error = max_of(sums.max_abs_error, r.e.abs());
+            }
+            if let Some(sample) = wrench {
+                let sums = &mut self.wrench_sums[w];
+                sums.force += sample.force;
+                sums.estimate += sample.force_estimate;
+                sums.samples += 1;
             }
         }
-        self.rows.resize_with(row.joints.len(), Vec::new);
-        for (store, joint) in self.rows.iter_mut().zip(&row.joints) {
-            store.push(*joint);
-        }
-        if self.twin.is_some() {
-            self.record_twin(row);
+        for (((sums, r), limit), last) in self
+            .joints
+            .iter_mut()
+            .zip(&row.joints)
+            .zip(&self.velocity_limits)
+            .zip(&mut self.last)
+        {
+            sums.rows += 1;
+            sums.peak_torque = sums.peak_torque.max(r.tau.abs());
+            sums.saturated += usize::from(r.saturated);
+            if t >= self.tail_start {
+                sums.tail_error_sum += r.e;
+                sums.tail_samples += 1;
+            }
+            if t >= self.switch_on_time {
+                let d = r.d_hat - r.d_lumped;
+                sums.estimation_squares += d * d;
+                sums.estimation_samples += 1;
+            }
+            let x = r.tau_ext_hat - r.tau_ext;
+            sums.external_squares += x * x;
+            sums.peak_velocity = sums.peak_velocity.max(r.qd.abs());
+            sums.over_velocity_limit += usize::from(limit.is_some_and(|l| r.qd.abs() > l));
+            *last = (r.tau, r.e);
         }
         Ok(())
     }
+
+    /// Takes the twin's differences for the windows of the row just recorded; a diverged twin
+    /// row ends them (the windows from there have no `sensor_noise`).
+    fn record_twin(&mut self, twin: &Row) {
+        if self.twin_ended {
+            return;
+        }
+        if let Some(divergence) = &twin.divergence {
+            self.twin_ended = true;
+            self.twin_divergence = Some(divergence.clone());
+            return;
+        }
+        for &w in &self.open {
+            for ((sums, (tau, e)), b) in self.window_sums[w]
+                .iter_mut()
+                .zip(&self.last)
+                .zip(&twin.joints)
+            {
+                let (dt, de) = (tau - b.tau, e - b.e);
+                sums.twin_samples += 1;
+                sums.torque_noise_squares += dt * dt;
+                sums.error_noise_squares += de * de;
+            }
+        }
+    }
 }
 
-/// RMS of the values; `None` for none.
-fn rms(values: impl Iterator<Item = f64>) -> Option<f64> {
-    let (sum, n) = values.fold((0.0, 0usize), |(s, n), v| (s + v * v, n + 1));
-    (n > 0).then(|| (sum / n as f64).sqrt())
+/// RMS of a sum of `count` squares; `None` for none.
+fn rms(squares: f64, count: usize) -> Option<f64> {
+    (count > 0).then(|| (squares / count as f64).sqrt())
 }
 
 impl MetricsSink {
@@ -269,60 +412,50 @@ impl MetricsSink {
         extra_warnings: &[String],
     ) -> Metrics {
         // k·T, as the rows' t and `interrupted_at` are.
-        let run_end = self.times.len() as f64 * experiment.period;
-        let tail_start = 0.9 * experiment.steps as f64 * experiment.period;
+        let run_end = self.rows as f64 * experiment.period;
         let joints = experiment
             .joints
             .iter()
+            .zip(&self.joints)
             .zip(&experiment.velocity_limits)
             .enumerate()
-            .map(|(i, (name, velocity_limit))| {
-                // Every joint, even of a run interrupted before its first row.
-                let rows: &[JointRow] = self.rows.get(i).map_or(&[], Vec::as_slice);
-                let error = |r: &JointRow| r.e;
-                let in_window = |start: f64, end: f64| {
-                    self.times
-                        .iter()
-                        .zip(rows)
-                        .filter(move |(t, _)| **t >= start && **t < end)
-                        .map(|(_, r)| r)
-                };
+            .map(|(i, ((name, sums), velocity_limit))| {
                 let windows = experiment
                     .windows
                     .iter()
-                    .map(|(w, start, end)| {
-                        let e: Vec<f64> = in_window(*start, *end).map(error).collect();
-                        let first = self.times.partition_point(|t| *t < *start);
+                    .zip(&self.window_sums)
+                    .map(|((w, start, end), per_joint)| {
+                        let s = &per_joint[i];
+                        let noise = (s.twin_samples == s.samples).then_some(()).and_then(|()| {
+                            Some(SensorNoiseMetrics {
+                                torque_rms: rms(s.torque_noise_squares, s.twin_samples)?,
+                                error_rms: rms(s.error_noise_squares, s.twin_samples)?,
+                            })
+                        });
                         let m = WindowMetrics {
                             start: *start,
                             end: *end,
-                            samples: e.len(),
-                            rms_error: rms(e.iter().copied()),
-                            max_abs_error: e.iter().map(|v| v.abs()).reduce(f64::max),
-                            sensor_noise: self
-                                .measures_noise
-                                .then(|| self.sensor_noise(i, first, e.len())),
+                            samples: s.samples,
+                            rms_error: rms(s.error_squares, s.samples),
+                            max_abs_error: s.max_abs_error,
+                            sensor_noise: self.measures_noise.then_some(noise),
                         };
                         (w.clone(), m)
                     })
                     .collect();
-                let tail: Vec<f64> = in_window(tail_start, f64::INFINITY).map(error).collect();
+                let rows = sums.rows.max(1) as f64;
                 let metrics = JointMetrics {
                     windows,
-                    steady_state_error: (!tail.is_empty())
-                        .then(|| tail.iter().sum::<f64>() / tail.len() as f64),
-                    peak_torque: rows.iter().fold(0.0, |m, r| m.max(r.tau.abs())),
-                    saturated_fraction: rows.iter().filter(|r| r.saturated).count() as f64
-                        / rows.len().max(1) as f64,
-                    rms_estimation_error: rms(in_window(experiment.switch_on_time, f64::INFINITY)
-                        .map(|r| r.d_hat - r.d_lumped)),
-                    rms_external_torque_error: rms(rows.iter().map(|r| r.tau_ext_hat - r.tau_ext)),
-                    peak_velocity: rows.iter().fold(0.0, |m, r| m.max(r.qd.abs())),
+                    steady_state_error: (sums.tail_samples > 0)
+                        .then(|| sums.tail_error_sum / sums.tail_samples as f64),
+                    peak_torque: sums.peak_torque,
+                    saturated_fraction: sums.saturated as f64 / rows,
+                    rms_estimation_error: rms(sums.estimation_squares, sums.estimation_samples),
+                    rms_external_torque_error: rms(sums.external_squares, sums.rows),
+                    peak_velocity: sums.peak_velocity,
                     velocity_limit: *velocity_limit,
-                    velocity_limit_exceeded_fraction: velocity_limit.map_or(0.0, |l| {
-                        rows.iter().filter(|r| r.qd.abs() > l).count() as f64
-                            / rows.len().max(1) as f64
-                    }),
+                    velocity_limit_exceeded_fraction: velocity_limit
+                        .map_or(0.0, |_| sums.over_velocity_limit as f64 / rows),
                 };
                 (name.clone(), metrics)
             })
@@ -387,7 +520,8 @@ impl MetricsSink {
             windows: experiment
                 .windows
                 .iter()
-                .map(|(w, start, end)| (w.clone(), self.wrench_window(*start, *end)))
+                .enumerate()
+                .map(|(i, (w, _, _))| (w.clone(), self.wrench_window(i)))
                 .collect(),
         });
         EstimatorMetrics {
@@ -397,20 +531,12 @@ impl MetricsSink {
         }
     }
 
-    fn wrench_window(&self, start: f64, end: f64) -> WrenchWindow {
-        let mut force = nalgebra::Vector3::zeros();
-        let mut estimate = nalgebra::Vector3::zeros();
-        let mut n = 0;
-        for (t, (f, e)) in self.times.iter().zip(&self.forces) {
-            if *t >= start && *t < end {
-                force += nalgebra::Vector3::from(*f);
-                estimate += nalgebra::Vector3::from(*e);
-                n += 1;
-            }
-        }
-        if n > 0 {
-            force /= n as f64;
-            estimate /= n as f64;
+    fn wrench_window(&self, window: usize) -> WrenchWindow {
+        let sums = &self.wrench_sums[window];
+        let (mut force, mut estimate) = (sums.force, sums.estimate);
+        if sums.samples > 0 {
+            force /= sums.samples as f64;
+            estimate /= sums.samples as f64;
         }
         WrenchWindow {
             force: force.into(),

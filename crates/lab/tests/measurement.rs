@@ -40,8 +40,8 @@ fn perturbed(variant: &str) -> [(tddob_lab::Row, Vec<f64>); 2] {
     let q: Vec<f64> = arm.positions().iter().map(|q| q + 0.05).collect();
     let qd = arm.velocities();
     arm.set_state(&q, &qd);
-    let ra = step(&ea, &mut sa, pa.as_mut());
-    let rb = step(&eb, &mut sb, pb.as_mut());
+    let ra = step(&ea, &mut sa, pa.as_mut()).clone();
+    let rb = step(&eb, &mut sb, pb.as_mut()).clone();
     [
         (ra, sa.measurement.positions()),
         (rb, sb.measurement.positions()),

@@ -6,6 +6,7 @@
 use std::path::{Path, PathBuf};
 
 use tddob_lab::metrics::{Metrics, MetricsSink, SensorNoiseMetrics};
+use tddob_lab::experiment::NoiseTwin;
 use tddob_lab::{analysis, build, run, scene, Error, Row, RowSink};
 
 fn scene_file(relative: &str) -> PathBuf {
@@ -31,9 +32,17 @@ fn measured(relative: &str, overrides: &[&str]) -> (Metrics, Rows) {
     let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
     let loaded = scene::load(&scene_file(relative), &overrides).unwrap_or_else(|e| panic!("{e}"));
     let (experiment, mut plant) = build(&loaded).unwrap_or_else(|e| panic!("{e}"));
-    let mut metrics = MetricsSink::for_scene(&loaded).unwrap_or_else(|e| panic!("{e}"));
+    let mut twin = NoiseTwin::of(&loaded).unwrap_or_else(|e| panic!("{e}"));
+    let mut metrics = MetricsSink::new(&experiment, twin.is_some());
     let mut rows = Rows::default();
-    let outcome = run(&experiment, plant.as_mut(), &mut [&mut metrics, &mut rows]).unwrap();
+    let outcome = run(
+        &experiment,
+        plant.as_mut(),
+        twin.as_mut(),
+        &mut [&mut metrics, &mut rows],
+        &Default::default(),
+    )
+    .unwrap();
     assert!(outcome.divergence.is_none(), "{outcome:?}");
     let forecast = analysis::forecast(&experiment);
     (metrics.metrics(&experiment, &forecast, &outcome, &[]), rows)

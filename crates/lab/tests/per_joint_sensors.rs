@@ -35,7 +35,7 @@ fn rows(relative: &str, overrides: &[String]) -> Vec<Row> {
             "{overrides:?}: {:?}",
             row.divergence
         );
-        out.push(row);
+        out.push(row.clone());
     }
     out
 }

@@ -1,8 +1,23 @@
 //! The sensor model: white noise of the given spread, reproducible from its seed, and an
 //! actuation delay of a whole number of samples.
 
-use tddob_lab::experiment::Sensors;
+use tddob_lab::experiment::{SensorState, Sensors};
+use tddob_lab::Measurement;
 use tddob_sim::JointState;
+
+/// What `sensors` report of `truth` now.
+fn measure(sensors: &Sensors, state: &mut SensorState, truth: &[JointState]) -> Measurement {
+    let mut out = Measurement::default();
+    sensors.measure(state, truth, &mut out);
+    out
+}
+
+/// The torque the actuators apply now, given the command `commanded`.
+fn actuate(sensors: &Sensors, state: &mut SensorState, commanded: &[f64]) -> Vec<f64> {
+    let mut applied = vec![0.0; commanded.len()];
+    sensors.actuate(state, commanded, &mut applied);
+    applied
+}
 
 #[test]
 fn delayed_torque_arrives_the_given_number_of_samples_late() {
@@ -12,12 +27,12 @@ fn delayed_torque_arrives_the_given_number_of_samples_late() {
     };
     let mut state = sensors.initial_state(1);
     let applied: Vec<f64> = (1..=5)
-        .map(|k| sensors.actuate(&mut state, &[f64::from(k)])[0])
+        .map(|k| actuate(&sensors, &mut state, &[f64::from(k)])[0])
         .collect();
     assert_eq!(applied, [0.0, 0.0, 1.0, 2.0, 3.0]);
     let now = Sensors::default();
     let mut state = now.initial_state(1);
-    assert_eq!(now.actuate(&mut state, &[7.0]), [7.0]);
+    assert_eq!(actuate(&now, &mut state, &[7.0]), [7.0]);
 }
 
 #[test]
@@ -36,7 +51,7 @@ fn noise_has_the_given_spread_and_repeats_with_the_seed() {
             external_torque: 4.0,
         }];
         (0..4000)
-            .map(|_| sensors.measure(&mut state, &truth).joints[0])
+            .map(|_| measure(&sensors, &mut state, &truth).joints[0])
             .collect::<Vec<_>>()
     };
     let a = run(7);
@@ -97,7 +112,7 @@ fn the_difference_velocity_is_the_encoders_backward_difference_exactly() {
     let mut previous: Option<f64> = None;
     for k in 0..1000 {
         let t = k as f64 * period;
-        let m = sensors.measure(&mut state, &at((3.0 * t).sin(), 0.0));
+        let m = measure(&sensors, &mut state, &at((3.0 * t).sin(), 0.0));
         let s = m.joints[0];
         let expected = previous.map_or(0.0, |p| (s.position - p) / period);
         assert_eq!(s.velocity.to_bits(), expected.to_bits(), "sample {k}");
@@ -123,7 +138,7 @@ fn the_filtered_differentiator_follows_its_transfer_function() {
     let out: Vec<(f64, f64)> = (0..5000)
         .map(|k| {
             let t = k as f64 * period;
-            let m = sensors.measure(&mut state, &at((omega * t).sin(), 0.0));
+            let m = measure(&sensors, &mut state, &at((omega * t).sin(), 0.0));
             (t, m.joints[0].velocity)
         })
         .collect();
@@ -160,7 +175,7 @@ fn a_measurement_delay_shows_each_sample_that_many_samples_late() {
     };
     let mut state = sensors.initial_state(1);
     let seen: Vec<f64> = (0..8)
-        .map(|k| sensors.measure(&mut state, &at(f64::from(k), 0.0)).joints[0].position)
+        .map(|k| measure(&sensors, &mut state, &at(f64::from(k), 0.0)).joints[0].position)
         .collect();
     assert_eq!(seen, [0.0, 0.0, 0.0, 0.0, 1.0, 2.0, 3.0, 4.0]);
 }

@@ -11,7 +11,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
 use tddob_lab::analysis::{self, Forecast};
-use tddob_lab::experiment::Outcome;
+use tddob_lab::experiment::{NoiseTwin, Outcome};
 use tddob_lab::metrics::MetricsSink;
 use tddob_lab::signals::csv_signals;
 use tddob_lab::{scene, Error, Row, RowSink, RunState};
@@ -29,6 +29,8 @@ struct Inner {
     /// Every row stepped so far.
     trajectory: Trajectory,
     metrics: MetricsSink,
+    /// The noise-free twin of `metrics.sensor_noise`, stepped beside the run.
+    twin: Option<NoiseTwin>,
 }
 
 impl Inner {
@@ -36,7 +38,8 @@ impl Inner {
         let loaded = scene::load(path, overrides)?;
         let (experiment, plant) = tddob_lab::build(&loaded)?;
         let forecast = analysis::forecast(&experiment);
-        let metrics = MetricsSink::for_scene(&loaded)?;
+        let twin = NoiseTwin::of(&loaded)?;
+        let metrics = MetricsSink::new(&experiment, twin.is_some());
         let state = RunState::new(&experiment, plant.as_ref());
         let trajectory = Trajectory::new(tddob::trajectory::header(&experiment.joints));
         Ok(Inner {
@@ -46,14 +49,20 @@ impl Inner {
             forecast,
             trajectory,
             metrics,
+            twin,
         })
     }
 
-    fn step(&mut self) -> Row {
+    /// One period: the row into the trajectory and the metrics, the twin beside it.
+    fn step(&mut self) -> &Row {
+        self.state.outputs = self.metrics.wants(self.state.time(&self.experiment));
         let row = tddob_lab::step(&self.experiment, &mut self.state, self.plant.as_mut());
         // In-memory sinks: they never fail.
-        let _ = self.trajectory.record(&row);
-        let _ = self.metrics.record(&row);
+        let _ = self.trajectory.record(row);
+        let _ = self.metrics.record(row);
+        if let Some(twin_row) = self.twin.as_mut().and_then(NoiseTwin::step) {
+            self.metrics.record_twin(twin_row);
+        }
         row
     }
 }
@@ -97,7 +106,8 @@ fn row_dict<'py>(py: Python<'py>, row: &Row) -> PyResult<Bound<'py, PyDict>> {
     )?;
     let saturated: Vec<bool> = row.joints.iter().map(|j| j.saturated).collect();
     d.set_item("saturated", PyArray1::from_vec(py, saturated))?;
-    d.set_item("events", row.events.clone())?;
+    let events: Vec<(f64, &str)> = row.events.iter().map(|(t, text)| (*t, &**text)).collect();
+    d.set_item("events", events)?;
     d.set_item(
         "divergence",
         row.divergence.as_ref().map(|(_, m)| m.clone()),
@@ -130,7 +140,7 @@ impl Experiment {
         if inner.state.finished(&inner.experiment) {
             return Err(PyRuntimeError::new_err(finished_text(&inner)));
         }
-        let row = guarded(|| Ok(inner.step()))?;
+        let row = guarded(|| Ok(inner.step().clone()))?;
         row_dict(py, &row)
     }
 
@@ -157,11 +167,11 @@ impl Experiment {
                 let mut count = 0;
                 while !inner.state.finished(&inner.experiment)
                     && n.is_none_or(|n| count < n)
-                    && !stop.load(std::sync::atomic::Ordering::Relaxed)
+                    && !stop.is_stopped()
                 {
                     let row = inner.step();
-                    let _ = rows.record(&row);
-                    divergence = row.divergence;
+                    let _ = rows.record(row);
+                    divergence.clone_from(&row.divergence);
                     count += 1;
                 }
                 (rows, divergence)

@@ -11,7 +11,7 @@
 //! `Experiment.step` holds the GIL for its one control period (short: `run(n)` releases it).
 
 use std::panic::AssertUnwindSafe;
-use std::sync::atomic::{AtomicBool, Ordering};
+use tddob_lab::StopToken;
 use std::time::Duration;
 
 use pyo3::exceptions::{PyKeyboardInterrupt, PyOSError, PyRuntimeError, PyValueError};
@@ -109,18 +109,18 @@ pub(crate) fn guarded<T>(f: impl FnOnce() -> PyResult<T>) -> PyResult<T> {
     }
 }
 
-/// Runs `work` on a worker thread with the GIL released. `work` gets a stop flag that is set,
-/// together with the lab's global `INTERRUPT` (which the runner's loops read), when a Python
-/// signal handler raises (Ctrl-C: `KeyboardInterrupt`); `INTERRUPT` is cleared again once the
-/// work has returned. Then that exception is raised, whatever the work returned. A panic in
-/// the work is `InternalError`. `INTERRUPT` being global, every other thread's run, compare or
-/// sweep, which read it, stops meanwhile too and raises `KeyboardInterrupt` in its thread.
+/// Runs `work` on a worker thread with the GIL released. `work` gets a stop token of its own,
+/// which is stopped when a Python signal handler raises (Ctrl-C: `KeyboardInterrupt`) while
+/// this call waits; then that exception is raised, whatever the work returned. A panic in the
+/// work is `InternalError`. The token is this call's alone: another thread's run, compare or
+/// sweep goes on (Python runs signal handlers in the main thread, so the main thread's call is
+/// the one Ctrl-C stops).
 pub(crate) fn detached<T, F>(py: Python<'_>, work: F) -> PyResult<T>
 where
     T: Send,
-    F: FnOnce(&AtomicBool) -> T + Send,
+    F: FnOnce(&StopToken) -> T + Send,
 {
-    let stop = AtomicBool::new(false);
+    let stop = StopToken::new();
     let (result, signal) = py.detach(|| {
         std::thread::scope(|scope| {
             let (done, finished) = std::sync::mpsc::channel::<()>();
@@ -150,8 +150,7 @@ where
                 if signal.is_none() {
                     if let Err(e) = Python::attach(|py| py.check_signals()) {
                         signal = Some(e);
-                        stop.store(true, Ordering::SeqCst);
-                        tddob_lab::experiment::INTERRUPT.store(true, Ordering::SeqCst);
+                        stop.stop();
                     }
                 }
             }
@@ -159,9 +158,6 @@ where
                 Ok(Ok(value)) => Ok(value),
                 Ok(Err(payload)) | Err(payload) => Err(internal(payload.as_ref())),
             };
-            if signal.is_some() {
-                tddob_lab::experiment::INTERRUPT.store(false, Ordering::SeqCst);
-            }
             (result, signal)
         })
     });

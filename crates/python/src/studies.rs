@@ -10,9 +10,9 @@ use pyo3::types::{PyDict, PyList, PyMapping, PyString};
 
 use tddob::recording::Viewer;
 use tddob::RunOptions;
-use tddob_lab::experiment::Outcome;
+use tddob_lab::experiment::{NoiseTwin, Outcome};
 use tddob_lab::metrics::{Metrics, MetricsSink};
-use tddob_lab::{analysis, scene, Error};
+use tddob_lab::{analysis, scene, Error, StopToken};
 
 use crate::convert::{array, count, grid_values, overrides, to_py, Trajectory};
 use crate::{detached, error, usage, DivergedError};
@@ -62,16 +62,19 @@ fn written_header(path: &Path) -> Result<Vec<String>, Error> {
     Ok(header.iter().map(str::to_string).collect())
 }
 
-fn run_in_memory(path: &Path, overrides: &[String]) -> Result<Finished, Error> {
+fn run_in_memory(path: &Path, overrides: &[String], stop: &StopToken) -> Result<Finished, Error> {
     let loaded = scene::load(path, overrides)?;
     let (experiment, mut plant) = tddob_lab::build(&loaded)?;
     let forecast = analysis::forecast(&experiment);
     let mut trajectory = Trajectory::new(tddob::trajectory::header(&experiment.joints));
-    let mut metrics = MetricsSink::for_scene(&loaded)?;
+    let mut twin = NoiseTwin::of(&loaded)?;
+    let mut metrics = MetricsSink::new(&experiment, twin.is_some());
     let outcome = tddob_lab::run(
         &experiment,
         plant.as_mut(),
+        twin.as_mut(),
         &mut [&mut trajectory, &mut metrics],
+        stop,
     )?;
     let metrics = metrics.metrics(&experiment, &forecast, &outcome, &[]);
     Ok(Finished {
@@ -87,12 +90,14 @@ fn run_to_folder(
     overrides: Vec<String>,
     out: PathBuf,
     recording: bool,
+    stop: &StopToken,
 ) -> Result<Finished, Error> {
     let options = RunOptions {
         overrides,
         out: out.clone(),
         recording,
         viewer: Viewer::None,
+        stop: stop.clone(),
     };
     let mut trajectory = Trajectory::default();
     let (metrics, outcome) = tddob::run_scene_with_sink(path, &options, &mut trajectory)?;
@@ -155,9 +160,9 @@ pub fn run_scene<'py>(
         ));
     }
     let path = scene.clone();
-    let finished = detached(py, move |_| match out {
-        None => run_in_memory(&path, &overrides),
-        Some(out) => run_to_folder(&path, overrides, out, recording),
+    let finished = detached(py, move |stop| match out {
+        None => run_in_memory(&path, &overrides, stop),
+        Some(out) => run_to_folder(&path, overrides, out, recording, stop),
     })?
     .map_err(|e| error(&e))?;
     let Finished {
@@ -212,7 +217,7 @@ pub fn compare<'py>(
     } else {
         controllers.extract()?
     };
-    let entries = detached(py, move |_| -> Result<_, Error> {
+    let entries = detached(py, move |stop| -> Result<_, Error> {
         let temp;
         let folder = match &out {
             Some(o) => o.clone(),
@@ -221,7 +226,7 @@ pub fn compare<'py>(
                 temp.path().join("compare")
             }
         };
-        tddob::compare::run(&scene, &controllers, &overrides, &folder, recording)
+        tddob::compare::run(&scene, &controllers, &overrides, &folder, recording, stop)
     })?
     .map_err(|e| error(&e))?;
     let result = PyDict::new(py);
@@ -279,7 +284,7 @@ pub fn sweep<'py>(
         None => tddob::max_jobs(),
     };
     let set_overrides = overrides.clone();
-    let rows = detached(py, move |_| -> Result<_, Error> {
+    let rows = detached(py, move |stop| -> Result<_, Error> {
         let temp;
         let folder = match &out {
             Some(o) => o.clone(),
@@ -295,6 +300,7 @@ pub fn sweep<'py>(
             jobs,
             shard,
             out: folder,
+            stop: stop.clone(),
         })
     })?
     .map_err(|e| error(&from_grid(e, &set_overrides)))?;
@@ -366,11 +372,11 @@ pub fn analyze<'py>(
         Some(s) => count(s, "samples", (0, 1000), usage)?,
         None => 20,
     };
-    let report = detached(py, move |_| -> Result<_, Error> {
+    let report = detached(py, move |stop| -> Result<_, Error> {
         let loaded = scene::load(&scene, &overrides)?;
         let (experiment, _plant) = tddob_lab::build(&loaded)?;
         // On a thread of its own, so that Ctrl-C raises at once, as it ends the CLI's.
-        tddob::analyze::interruptible(&experiment, samples.max(1))
+        tddob::analyze::interruptible(&experiment, samples.max(1), stop)
             .ok_or(Error::InterruptedEarly { scene })
     })?
     .map_err(|e| error(&e))?;

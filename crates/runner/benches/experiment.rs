@@ -133,6 +133,7 @@ fn default_command(c: &mut Criterion) {
                 out: out.join(name),
                 recording,
                 viewer: Viewer::None,
+                stop: Default::default(),
             };
             let label = if recording {
                 "with_recording"
@@ -158,6 +159,7 @@ fn default_command(c: &mut Criterion) {
             jobs,
             shard: None,
             out: out.join(format!("sweep{jobs}")),
+            stop: Default::default(),
         };
         group.bench_function(format!("jobs_{jobs}"), |b| {
             b.iter(|| tddob::sweep::run(&options).expect("sweep"))

@@ -16,10 +16,13 @@ fn range(r: Option<[f64; 2]>) -> String {
     )
 }
 
-/// The analysis of `experiment` on a thread of its own, so that Ctrl-C (or SIGTERM) ends it:
-/// `None` when interrupted. A panic in the analysis is a panic here.
-pub fn interruptible(experiment: &tddob_lab::Experiment, samples: usize) -> Option<Report> {
-    use std::sync::atomic::Ordering;
+/// The analysis of `experiment` on a thread of its own, so that Ctrl-C (or SIGTERM), through
+/// `stop`, ends it: `None` when interrupted. A panic in the analysis is a panic here.
+pub fn interruptible(
+    experiment: &tddob_lab::Experiment,
+    samples: usize,
+    stop: &crate::StopToken,
+) -> Option<Report> {
     use std::sync::mpsc::RecvTimeoutError;
     let (sender, answer) = std::sync::mpsc::channel();
     let copy = experiment.clone();
@@ -41,7 +44,7 @@ pub fn interruptible(experiment: &tddob_lab::Experiment, samples: usize) -> Opti
                 return None;
             }
             Err(RecvTimeoutError::Timeout) => {
-                if tddob_lab::experiment::INTERRUPT.load(Ordering::Relaxed) {
+                if stop.is_stopped() {
                     return None;
                 }
             }

@@ -107,6 +107,8 @@ pub struct CheckOptions {
     pub bless: bool,
     /// Output folder of the runs (one subfolder per scene).
     pub out: PathBuf,
+    /// Stops the check: no further scene starts, the running ones stop at their next sample.
+    pub stop: crate::StopToken,
 }
 
 /// The scene files under `paths` (files, or folders searched recursively for `*.toml`),
@@ -248,12 +250,13 @@ fn read_baseline(path: &Path) -> Result<Option<Baseline>, Error> {
 }
 
 /// Runs one scene headless and returns its metrics (also when it diverged).
-fn metrics_of(scene: &Path, out: &Path) -> Result<Metrics, Error> {
+fn metrics_of(scene: &Path, out: &Path, stop: &crate::StopToken) -> Result<Metrics, Error> {
     let options = RunOptions {
         overrides: Vec::new(),
         out: out.to_path_buf(),
         recording: false,
         viewer: Viewer::None,
+        stop: stop.clone(),
     };
     run_scene_metrics(scene, &options)
 }
@@ -273,7 +276,7 @@ fn check_one(scene_path: &Path, options: &CheckOptions) -> Result<Outcome, Error
     };
     let name = loaded.name();
     let result = (|| {
-        let metrics = metrics_of(scene_path, &options.out.join(&name))?;
+        let metrics = metrics_of(scene_path, &options.out.join(&name), &options.stop)?;
         let current = flatten(&metrics);
         let path = options.baselines.join(format!("{name}.json"));
         let stored = read_baseline(&path)?;
@@ -357,7 +360,7 @@ pub fn run(options: &CheckOptions) -> Result<(Vec<Outcome>, Option<Error>), Erro
         scenes
             .par_iter()
             .map(|s| {
-                if crate::experiment::INTERRUPT.load(std::sync::atomic::Ordering::Relaxed) {
+                if options.stop.is_stopped() {
                     return None;
                 }
                 Some(check_one(s, options))

@@ -63,6 +63,7 @@ pub fn run(
     overrides: &[String],
     out: &Path,
     recording: bool,
+    stop: &crate::StopToken,
 ) -> Result<Vec<Entry>, Error> {
     if controllers.is_empty() {
         return Err(Error::Usage(
@@ -85,7 +86,7 @@ pub fn run(
         crate::experiment::build(&loaded)?;
     }
     let staged = crate::output::Staged::new(out)?;
-    let result = run_staged(scene, controllers, overrides, staged.path(), recording);
+    let result = run_staged(scene, controllers, overrides, staged.path(), recording, stop);
     match result {
         Ok(entries) => {
             staged.commit()?;
@@ -105,6 +106,7 @@ fn run_staged(
     overrides: &[String],
     out: &Path,
     recording: bool,
+    stop: &crate::StopToken,
 ) -> Result<Vec<Entry>, Error> {
     let comparison = out.join(COMPARISON);
     let shared = recording
@@ -120,6 +122,7 @@ fn run_staged(
             out: out.join(controller),
             recording,
             viewer: Viewer::None,
+            stop: stop.clone(),
         };
         let metrics = match &shared {
             Some(stream) => run_scene_shared(

@@ -21,7 +21,7 @@ pub mod trajectory;
 
 use std::path::{Path, PathBuf};
 
-pub use tddob_lab::{analysis, error, experiment, metrics, scene, signals, Error};
+pub use tddob_lab::{analysis, error, experiment, metrics, scene, signals, Error, StopToken};
 
 use experiment::RowSink;
 use metrics::{Metrics, MetricsSink};
@@ -38,6 +38,8 @@ pub struct RunOptions {
     /// Write `recording.rrd` (and stream to `viewer`).
     pub recording: bool,
     pub viewer: Viewer,
+    /// Stops the run at its next sample, outputs written (Ctrl-C, SIGTERM).
+    pub stop: StopToken,
 }
 
 /// What a finished run wrote.
@@ -134,10 +136,12 @@ pub fn one_line(text: &str) -> String {
 }
 
 /// The pre-run analysis of `experiment`, on a thread of its own so that Ctrl-C (or SIGTERM)
-/// during it is not ignored: an interrupt skips the forecast (the run then stops at its first
+/// during it is not ignored: `stop` skips the forecast (the run then stops at its first
 /// sample, with its outputs written). A panic in the analysis is a panic here.
-fn interruptible_forecast(experiment: &experiment::Experiment) -> analysis::Forecast {
-    use std::sync::atomic::Ordering;
+fn interruptible_forecast(
+    experiment: &experiment::Experiment,
+    stop: &StopToken,
+) -> analysis::Forecast {
     use std::sync::mpsc::RecvTimeoutError;
     let (sender, answer) = std::sync::mpsc::channel();
     let copy = experiment.clone();
@@ -159,7 +163,7 @@ fn interruptible_forecast(experiment: &experiment::Experiment) -> analysis::Fore
                 return analysis::Forecast::default();
             }
             Err(RecvTimeoutError::Timeout) => {
-                if experiment::INTERRUPT.load(Ordering::Relaxed) {
+                if stop.is_stopped() {
                     // Left to end with the process; its result is not needed.
                     return analysis::Forecast::default();
                 }
@@ -180,23 +184,25 @@ fn run_and_write(
 ) -> Result<(Metrics, experiment::Outcome), Error> {
     let scene = scene::load(path, &options.overrides)?;
     let (experiment, mut plant) = experiment::build(&scene)?;
-    let metrics = MetricsSink::for_scene(&scene)?;
+    let twin = experiment::NoiseTwin::of(&scene)?;
+    let metrics = MetricsSink::new(&experiment, twin.is_some());
     let mut warnings = Vec::new();
     let viewer = if options.recording {
         recording::reachable_viewer(&options.viewer, &mut warnings)?
     } else {
         Viewer::None
     };
-    let forecast = interruptible_forecast(&experiment);
+    let forecast = interruptible_forecast(&experiment, &options.stop);
     let staged = output::Staged::new(&options.out)?;
     write_staged(
         &staged,
         &experiment,
         plant.as_mut(),
+        twin,
         &forecast,
         metrics,
         &viewer,
-        options.recording,
+        options,
         shared,
         extra,
         warnings,
@@ -213,10 +219,11 @@ fn write_staged(
     staged: &output::Staged,
     experiment: &experiment::Experiment,
     plant: &mut dyn tddob_sim::Plant,
+    mut twin: Option<experiment::NoiseTwin>,
     forecast: &analysis::Forecast,
     mut metrics: MetricsSink,
     viewer: &Viewer,
-    recording: bool,
+    options: &RunOptions,
     shared: Option<&SharedRecording>,
     extra: &mut [&mut dyn RowSink],
     mut warnings: Vec<String>,
@@ -225,7 +232,7 @@ fn write_staged(
     let mut csv = CsvSink::create(&dir.join(output::TRAJECTORY), &experiment.joints)?;
     let layout = recording::Layout::of(experiment);
     let arm = plant.arm();
-    let mut rerun = if recording {
+    let mut rerun = if options.recording {
         Some(RerunSink::create(
             &dir.join(output::RECORDING),
             &experiment.name,
@@ -250,7 +257,7 @@ fn write_staged(
         for sink in extra.iter_mut() {
             sinks.push(&mut **sink);
         }
-        experiment::run(experiment, plant, &mut sinks)
+        experiment::run(experiment, plant, twin.as_mut(), &mut sinks, &options.stop)
     };
     // Flush what was recorded even when the run failed part-way.
     let csv_done = csv.finish();

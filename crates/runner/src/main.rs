@@ -7,7 +7,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 use tddob::paper::{self, PaperOptions};
 use tddob::recording::Viewer;
-use tddob::{check, compare, inspect, run_scene, scene, sweep, Error, RunOptions};
+use tddob::{check, compare, inspect, run_scene, scene, sweep, Error, RunOptions, StopToken};
 
 #[derive(Parser)]
 #[command(
@@ -249,7 +249,7 @@ enum Done {
     Regressions,
 }
 
-fn run(cli: Cli) -> Result<Done, Error> {
+fn run(cli: Cli, stop: &StopToken) -> Result<Done, Error> {
     // These never look at the interrupt: a signal ends them at once.
     if matches!(
         cli.command,
@@ -281,6 +281,7 @@ fn run(cli: Cli) -> Result<Done, Error> {
                 jobs,
                 bless,
                 out,
+                stop: stop.clone(),
             })?;
             out_text(&check::table(&outcomes))?;
             if let Some(path) = junit {
@@ -329,6 +330,7 @@ fn run(cli: Cli) -> Result<Done, Error> {
                     out,
                     recording: !no_recording,
                     viewer,
+                    stop: stop.clone(),
                 },
             )?;
             for w in &report.metrics.warnings {
@@ -373,6 +375,7 @@ fn run(cli: Cli) -> Result<Done, Error> {
                 jobs,
                 shard,
                 out: out.clone(),
+                stop: stop.clone(),
             })?;
             out_text(&format!(
                 "{}wrote {}\n",
@@ -397,7 +400,7 @@ fn run(cli: Cli) -> Result<Done, Error> {
                 Some(out) => out,
                 None => compare::default_out(&scene::load(&path, &overrides)?.name()),
             };
-            let entries = compare::run(&path, &controllers, &overrides, &out, !no_recording)?;
+            let entries = compare::run(&path, &controllers, &overrides, &out, !no_recording, stop)?;
             out_text(&compare::table(&entries))?;
             Ok(Done::Ok)
         }
@@ -445,7 +448,7 @@ fn run(cli: Cli) -> Result<Done, Error> {
             }
             let scene = scene::load(&path, &overrides)?;
             let (experiment, _plant) = tddob::experiment::build(&scene)?;
-            let report = tddob::analyze::interruptible(&experiment, samples.max(1)).ok_or(
+            let report = tddob::analyze::interruptible(&experiment, samples.max(1), stop).ok_or(
                 Error::InterruptedEarly {
                     scene: path.clone(),
                 },
@@ -505,6 +508,7 @@ fn run(cli: Cli) -> Result<Done, Error> {
                 out: out.clone(),
                 q_bandwidth,
                 recording: !no_recording,
+                stop: stop.clone(),
             })?;
             out_text(&paper::table(&rows))?;
             for file in tddob::plot::paper_figure(&out, &rows)? {
@@ -522,7 +526,8 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     // Ctrl-C and SIGTERM end the run at the next sample; the outputs are then flushed as at
     // the end.
-    if let Err(e) = tddob::signal::install() {
+    let stop = StopToken::new();
+    if let Err(e) = tddob::signal::install(&stop) {
         warn(&format!(
             "no signal handler ({e}); an interrupt will lose unflushed output"
         ));
@@ -530,7 +535,7 @@ fn main() -> ExitCode {
     // A panic is a bug, but the user still gets one line and exit code 2, never a backtrace
     // dump; the default hook would print "panicked at" first.
     std::panic::set_hook(Box::new(|_| {}));
-    match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| run(cli))) {
+    match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| run(cli, &stop))) {
         Ok(Ok(Done::Ok)) => ExitCode::SUCCESS,
         Ok(Ok(Done::Regressions)) => ExitCode::from(1),
         Ok(Err(e)) => {

@@ -104,6 +104,8 @@ pub struct PaperOptions {
     /// ω of the second-order binomial Q used by the `+Q` rows, rad/s.
     pub q_bandwidth: f64,
     pub recording: bool,
+    /// Stops the runs at their next sample.
+    pub stop: crate::StopToken,
 }
 
 fn scene_files(dir: &Path) -> Result<Vec<PathBuf>, Error> {
@@ -188,6 +190,7 @@ fn run_staged(
                 out: out.join(&plant).join(variant.label),
                 recording: options.recording,
                 viewer: Viewer::None,
+                stop: options.stop.clone(),
             };
             let metrics = match run_scene(file, &run) {
                 Ok(report) => report.metrics,

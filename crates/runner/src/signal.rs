@@ -1,12 +1,15 @@
 //! Signals: Ctrl-C (SIGINT) and SIGTERM (what Slurm and Kubernetes send) both end a run at
-//! the next sample with its outputs written, as [`crate::experiment::INTERRUPT`] asks. The
-//! exit code says which: 130 for SIGINT, 143 for SIGTERM.
+//! the next sample with its outputs written, through the [`StopToken`] the command was given
+//! ([`install`] takes it). The exit code says which: 130 for SIGINT, 143 for SIGTERM.
 //!
 //! Waits on the disk or a viewer ([`wait`]) are bounded, and a signal that arrives while one
 //! waits cuts it short: a stalled disk never keeps a run from ending.
 
 use std::sync::atomic::{AtomicBool, AtomicI32, AtomicU64, Ordering};
+use std::sync::OnceLock;
 use std::time::{Duration, Instant};
+
+use tddob_lab::StopToken;
 
 /// SIGINT's number.
 pub const SIGINT: i32 = 2;
@@ -20,12 +23,17 @@ static COUNT: AtomicU64 = AtomicU64::new(0);
 static AT_ONCE: AtomicBool = AtomicBool::new(false);
 /// The last signal received, 0 for none.
 static LAST: AtomicI32 = AtomicI32::new(0);
+/// The token a signal stops: the one the process's command was given.
+static TOKEN: OnceLock<StopToken> = OnceLock::new();
 
-/// Records `signal` and asks every run to stop at its next sample.
+/// Records `signal` and asks the command's runs to stop at their next sample.
 pub fn raise(signal: i32) {
     LAST.store(signal, Ordering::SeqCst);
     COUNT.fetch_add(1, Ordering::SeqCst);
-    crate::experiment::INTERRUPT.store(true, Ordering::SeqCst);
+    // `get` and `stop` are atomic loads and stores: async-signal-safe.
+    if let Some(token) = TOKEN.get() {
+        token.stop();
+    }
 }
 
 /// Makes a signal end the process at once (exit 128 + the signal), for commands that write
@@ -99,8 +107,10 @@ mod unix {
     }
 }
 
-/// Installs the handlers of SIGINT and SIGTERM (Ctrl-C and Ctrl-Break elsewhere).
-pub fn install() -> Result<(), String> {
+/// Installs the handlers of SIGINT and SIGTERM (Ctrl-C and Ctrl-Break elsewhere), which stop
+/// `token`.
+pub fn install(token: &StopToken) -> Result<(), String> {
+    let _ = TOKEN.set(token.clone());
     #[cfg(unix)]
     {
         unix::install()

@@ -102,7 +102,7 @@ pub fn build(scene: &LoadedScene) -> Result<(Experiment, Box<dyn Plant>), Error>
     if s.controller.variant.has_observer() {
         events.push((
             switch_on_time,
-            format!("DOB on ({})", s.controller.variant.name()),
+            format!("DOB on ({})", s.controller.variant.name()).into(),
         ));
     }
     events.sort_by(|a, b| a.0.total_cmp(&b.0));
@@ -229,12 +229,12 @@ fn windows_and_events(s: &Scene) -> (Vec<Window>, Vec<Event>) {
         windows.push((format!("payload{i}_after"), detach, s.duration));
         events.push((
             attach,
-            format!("payload {i} ({} kg) attached to {}", p.mass, p.link),
+            format!("payload {i} ({} kg) attached to {}", p.mass, p.link).into(),
         ));
         if detach < s.duration {
             events.push((
                 detach,
-                format!("payload {i} ({} kg) detached from {}", p.mass, p.link),
+                format!("payload {i} ({} kg) detached from {}", p.mass, p.link).into(),
             ));
         }
     }

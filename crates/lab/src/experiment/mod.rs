@@ -4,6 +4,8 @@
 //! returns the [`Row`] every output reads. [`run`] is a loop over it.
 
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 
 use nalgebra::{Isometry3, Vector3};
 use tddob_analysis::LinearPlant;
@@ -45,8 +47,8 @@ pub const DIVERGENCE_VELOCITY: f64 = 1e4;
 /// A metric window `(name, start, end)`, s.
 pub type Window = (String, f64, f64);
 
-/// An event `(time, text)`, s.
-pub type Event = (f64, String);
+/// An event `(time, text)`, s. The text is shared, so a row carries it without copying.
+pub type Event = (f64, Arc<str>);
 
 /// What a controller and an estimator know of the plant: the URDF model (never the simulated
 /// arm, its mass scale or its payloads) and the paper plant's m, b, k.
@@ -234,9 +236,10 @@ pub struct ContactSample {
     pub external: bool,
     /// Sum of the contact force magnitudes (normal and friction), N.
     pub force_magnitude: f64,
-    /// Every contact: point and force, world frame.
+    /// Every contact: point and force, world frame (empty unless [`Outputs::contacts`]).
     pub contacts: Vec<Contact>,
-    /// The estimate at `estimator.contact_link`, beside the true total force.
+    /// The estimate at `estimator.contact_link`, beside the true total force (only with
+    /// [`Outputs::wrench`]).
     pub wrench: Option<WrenchSample>,
 }
 
@@ -271,7 +274,7 @@ pub struct Row {
     pub events: Vec<Event>,
     /// Contacts over [t, t + T) (arms only).
     pub contact: Option<ContactSample>,
-    /// Link poses and payloads at t (arms only).
+    /// Link poses and payloads at t (arms only, with [`Outputs::world`]).
     pub world: Option<WorldSample>,
     /// Time and reason, when the plant left its bounds during this period.
     pub divergence: Option<(f64, String)>,
@@ -287,10 +290,81 @@ pub struct Outcome {
     pub interrupted: Option<f64>,
 }
 
-/// Set by a signal handler; [`run`] stops at the next sample, so outputs stay valid.
-pub static INTERRUPT: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+/// What [`step`] computes beyond the joints, the events and the contact force: the outputs
+/// only some sinks read. Each is computed at a row only when asked for (a run asks its
+/// sinks, [`RowSink::wants`]); by default none is.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Outputs {
+    /// Link poses and payload positions ([`Row::world`]).
+    pub world: bool,
+    /// Every contact point and its force ([`ContactSample::contacts`]).
+    pub contacts: bool,
+    /// The contact force estimate at `estimator.contact_link` beside the true force
+    /// ([`ContactSample::wrench`]).
+    pub wrench: bool,
+}
+
+impl Outputs {
+    /// Everything.
+    pub const ALL: Outputs = Outputs {
+        world: true,
+        contacts: true,
+        wrench: true,
+    };
+}
+
+impl std::ops::BitOr for Outputs {
+    type Output = Outputs;
+    fn bitor(self, other: Outputs) -> Outputs {
+        Outputs {
+            world: self.world || other.world,
+            contacts: self.contacts || other.contacts,
+            wrench: self.wrench || other.wrench,
+        }
+    }
+}
+
+/// How the caller asks a run to stop (Ctrl-C, SIGTERM, a Python call's own interrupt): [`run`]
+/// stops at the next sample, so its outputs stay valid. Clones share the request; a token
+/// reaches only the runs it is passed to. Two tokens are equal when they share it.
+#[derive(Clone, Debug, Default)]
+pub struct StopToken(Arc<AtomicBool>);
+
+impl PartialEq for StopToken {
+    fn eq(&self, other: &StopToken) -> bool {
+        Arc::ptr_eq(&self.0, &other.0)
+    }
+}
+
+impl StopToken {
+    /// A token no one has asked to stop yet.
+    pub fn new() -> StopToken {
+        StopToken::default()
+    }
+
+    /// Asks every run holding this token (or a clone) to stop.
+    pub fn stop(&self) {
+        self.0.store(true, Ordering::SeqCst);
+    }
+
+    /// True once [`StopToken::stop`] was called.
+    pub fn is_stopped(&self) -> bool {
+        self.0.load(Ordering::Relaxed)
+    }
+}
 
 /// Receives every row of a run, in order.
 pub trait RowSink {
+    /// What this sink reads of the row at `time` (s) beyond its joints, events and contact
+    /// force; nothing by default.
+    fn wants(&self, _time: f64) -> Outputs {
+        Outputs::default()
+    }
+
     fn record(&mut self, row: &Row) -> Result<(), Error>;
+
+    /// The noise-free twin's row of the same sample (`metrics.sensor_noise`), after
+    /// [`RowSink::record`] of the run's own, for as long as the twin runs (its last row is
+    /// the one it diverged in, if it does). Ignored by default.
+    fn record_twin(&mut self, _twin: &Row) {}
 }

@@ -81,6 +81,8 @@ pub struct SensorState {
     differentiators: Option<Vec<[DifferentiatorState; 2]>>,
     /// Measurements taken but not yet seen, oldest first.
     latency: VecDeque<Measurement>,
+    /// The buffer the next reading is taken into.
+    reading: Measurement,
 }
 
 impl JointSensors {
@@ -304,29 +306,40 @@ impl Sensors {
             queue: VecDeque::from(vec![vec![0.0; joints]; self.actuation_delay]),
             differentiators: None,
             latency: VecDeque::with_capacity(self.measurement_delay + 1),
+            reading: Measurement {
+                joints: Vec::with_capacity(joints),
+            },
         }
     }
 
     /// This sample's readings of the true state `truth`, as the controller sees them
-    /// (`measurement_delay` samples late; before that many samples, the first reading). Joint
-    /// by joint, each with its own settings, in this order: q through the encoder plus its
-    /// noise; q̇ from the velocity sensor plus its noise, or differentiated; q̈ from the
-    /// accelerometer plus its noise and bias, or differentiated. The external torque is passed
-    /// as it is, for the ideal TD-DOB only (a sensor no real joint has).
-    pub fn measure(&self, state: &mut SensorState, truth: &[JointState]) -> Measurement {
-        let mut joints = Vec::with_capacity(truth.len());
+    /// (`measurement_delay` samples late; before that many samples, the first reading), into
+    /// `out`. Joint by joint, each with its own settings, in this order: q through the encoder
+    /// plus its noise; q̇ from the velocity sensor plus its noise, or differentiated; q̈ from
+    /// the accelerometer plus its noise and bias, or differentiated. The external torque is
+    /// passed as it is, for the ideal TD-DOB only (a sensor no real joint has). Buffers are
+    /// reused: after the first sample nothing is allocated.
+    pub fn measure(&self, state: &mut SensorState, truth: &[JointState], out: &mut Measurement) {
+        let mut now = std::mem::take(&mut state.reading);
+        now.joints.clear();
         for (i, s) in truth.iter().enumerate() {
-            joints.push(self.joint(i).read(&mut state.rng, s));
+            now.joints.push(self.joint(i).read(&mut state.rng, s));
         }
-        self.differentiate(state, &mut joints);
-        let now = Measurement { joints };
-        if state.latency.is_empty() {
-            state
-                .latency
-                .extend(std::iter::repeat_n(now.clone(), self.measurement_delay));
+        self.differentiate(state, &mut now.joints);
+        if self.measurement_delay == 0 {
+            std::mem::swap(out, &mut now);
+        } else {
+            if state.latency.is_empty() {
+                state
+                    .latency
+                    .extend(std::iter::repeat_n(now.clone(), self.measurement_delay));
+            }
+            // The oldest reading goes out; the new one takes its place in the queue.
+            let oldest = state.latency.pop_front().unwrap_or_default();
+            state.latency.push_back(now);
+            now = std::mem::replace(out, oldest);
         }
-        state.latency.push_back(now);
-        state.latency.pop_front().unwrap_or_default()
+        state.reading = now;
     }
 
     /// Replaces the differentiated channels of `joints` (q̇ from q, q̈ from q̇).
@@ -363,10 +376,16 @@ impl Sensors {
         }
     }
 
-    /// The torque the actuators apply now, given what the law `commanded` now: the command of
-    /// `actuation_delay` samples ago.
-    pub fn actuate(&self, state: &mut SensorState, commanded: &[f64]) -> Vec<f64> {
-        state.queue.push_back(commanded.to_vec());
-        state.queue.pop_front().unwrap_or_default()
+    /// The torque the actuators apply now, given what the law `commanded` now, into `applied`:
+    /// the command of `actuation_delay` samples ago.
+    pub fn actuate(&self, state: &mut SensorState, commanded: &[f64], applied: &mut [f64]) {
+        match state.queue.pop_front() {
+            None => applied.copy_from_slice(commanded),
+            Some(mut oldest) => {
+                applied.copy_from_slice(&oldest);
+                oldest.copy_from_slice(commanded);
+                state.queue.push_back(oldest);
+            }
+        }
     }
 }

@@ -1,17 +1,25 @@
 //! [`RunState`], the data of a run, and [`step`], the one function that moves it.
 
+use std::sync::{Arc, LazyLock};
+
 use tddob_control::{Controller, ControllerState, JointCommand, JointSample, Reference};
 use tddob_sim::{Arm, JointState, Plant};
 
 use super::estimator::EstimatorState;
 use super::sensors::SensorState;
+use super::twin::NoiseTwin;
 use super::{
-    reference_at, ArmModel, ContactSample, Experiment, JointRow, Measurement, Outcome, Row,
-    RowSink, WorldSample, WrenchSample, COLLISION_DETECTED, DIVERGENCE_VELOCITY, FIRST_CONTACT,
-    INTERRUPT,
+    reference_at, ArmModel, ContactSample, Experiment, JointRow, Measurement, Outcome, Outputs,
+    Row, RowSink, StopToken, WorldSample, WrenchSample, COLLISION_DETECTED, DIVERGENCE_VELOCITY,
+    FIRST_CONTACT,
 };
 use crate::error::Error;
 use crate::scene::Variant;
+
+/// The texts of the events a step finds, shared so that a row carries them without
+/// allocating.
+static COLLISION_DETECTED_TEXT: LazyLock<Arc<str>> = LazyLock::new(|| COLLISION_DETECTED.into());
+static FIRST_CONTACT_TEXT: LazyLock<Arc<str>> = LazyLock::new(|| FIRST_CONTACT.into());
 
 /// Everything that changes while an experiment runs, as plain data: the data of
 /// `mj_step(m, d)`. The plant's own state lives in the plant.
@@ -34,6 +42,29 @@ pub struct RunState {
     pub touching: bool,
     /// Time and reason, once the plant has left its bounds.
     pub divergence: Option<(f64, String)>,
+    /// What [`step`] computes beyond the joints (none unless asked: [`run`] asks its sinks).
+    pub outputs: Outputs,
+    /// The row of the last [`step`].
+    pub row: Row,
+    /// The working memory of [`step`], sized by [`RunState::new`].
+    scratch: Scratch,
+}
+
+/// Buffers [`step`] fills and reuses, so that a step allocates nothing.
+#[derive(Clone, Debug, Default)]
+struct Scratch {
+    references: Vec<Reference>,
+    feedforward: Vec<f64>,
+    commands: Vec<JointCommand>,
+    commanded: Vec<f64>,
+    applied: Vec<f64>,
+    next: Vec<JointState>,
+    next_measurement: Measurement,
+    /// q and τ̂_ext as measured, for the contact force estimate.
+    measured_q: Vec<f64>,
+    tau_ext_hat: Vec<f64>,
+    /// The row's world sample while a row does not carry one.
+    world: WorldSample,
 }
 
 impl RunState {
@@ -44,12 +75,14 @@ impl RunState {
         plant.read(&mut truth);
         let sensors = &experiment.sensors;
         let mut sensor_state = sensors.initial_state(n);
-        let measurement = sensors.measure(&mut sensor_state, &truth);
+        let mut measurement = Measurement::default();
+        sensors.measure(&mut sensor_state, &truth, &mut measurement);
         let controller = &experiment.controller;
         let control = match &experiment.hold_torque {
             Some(torque) => controller.initial_state_holding(&measurement.joints, torque),
             None => controller.initial_state(&measurement.joints),
         };
+        let links = plant.arm().map_or(0, |arm| arm.model.links.len());
         RunState {
             k: 0,
             truth,
@@ -61,6 +94,29 @@ impl RunState {
             next_event: 0,
             touching: false,
             divergence: None,
+            outputs: Outputs::default(),
+            row: Row {
+                joints: vec![JointRow::default(); n],
+                events: Vec::with_capacity(experiment.events.len() + 2),
+                ..Row::default()
+            },
+            scratch: Scratch {
+                references: Vec::with_capacity(n),
+                feedforward: vec![0.0; n],
+                commands: vec![JointCommand::default(); n],
+                commanded: vec![0.0; n],
+                applied: vec![0.0; n],
+                next: vec![JointState::default(); n],
+                next_measurement: Measurement {
+                    joints: Vec::with_capacity(n),
+                },
+                measured_q: vec![0.0; n],
+                tau_ext_hat: vec![0.0; n],
+                world: WorldSample {
+                    link_poses: Vec::with_capacity(links),
+                    payloads: Vec::with_capacity(links),
+                },
+            },
         }
     }
 
@@ -128,164 +184,205 @@ fn divergence(states: &[JointState], joints: &[String]) -> Option<String> {
     })
 }
 
-fn world_sample(arm: &Arm) -> WorldSample {
-    WorldSample {
-        link_poses: arm.link_poses(),
-        payloads: (0..arm.model.links.len())
-            .filter_map(|l| arm.payload_position(l))
-            .collect(),
-    }
+/// The link poses and payload positions of `arm` into `world`.
+fn world_sample(arm: &Arm, world: &mut WorldSample) {
+    arm.link_poses_into(&mut world.link_poses);
+    world.payloads.clear();
+    world.payloads.extend(
+        (0..arm.model.links.len()).filter_map(|l| arm.payload_position_at(l, &world.link_poses)),
+    );
 }
 
-/// The contacts of the period just simulated, and the contact force estimate from the row's
-/// measured q and τ̂_ext (what a robot would compute it from).
-fn contact_sample(experiment: &Experiment, arm: &Arm, rows: &[JointRow]) -> ContactSample {
-    let wrench = experiment
+/// The contacts of the period just simulated into `sample` (the contact points only with
+/// [`Outputs::contacts`]), and with [`Outputs::wrench`] the contact force estimate from the
+/// row's measured q and τ̂_ext (what a robot would compute it from).
+fn contact_sample(
+    experiment: &Experiment,
+    arm: &Arm,
+    outputs: Outputs,
+    scratch: &mut Scratch,
+    rows: &[JointRow],
+    sample: &mut ContactSample,
+) {
+    sample.external = arm.external_force_acted();
+    sample.force_magnitude = arm.contact_force();
+    sample.contacts.clear();
+    if outputs.contacts {
+        sample.contacts.extend_from_slice(arm.contacts());
+    }
+    let link = experiment
         .estimator
         .contact_force_link()
         .zip(experiment.nominal.arm.as_ref())
-        .map(|((link, damping), model)| {
-            let q: Vec<f64> = rows.iter().map(|r| r.q_meas).collect();
-            let tau: Vec<f64> = rows.iter().map(|r| r.tau_ext_hat).collect();
-            let (force_estimate, origin) = model.estimate_force(&q, link, &tau, damping);
-            let (force, _) = arm.external_wrench(&origin);
-            WrenchSample {
-                force,
-                force_estimate,
-                origin,
-            }
-        });
-    ContactSample {
-        external: arm.external_force_acted(),
-        force_magnitude: arm.contact_force(),
-        contacts: arm.contacts().to_vec(),
-        wrench,
-    }
+        .filter(|_| outputs.wrench);
+    sample.wrench = link.map(|((link, damping), model)| {
+        for ((q, tau), r) in scratch
+            .measured_q
+            .iter_mut()
+            .zip(scratch.tau_ext_hat.iter_mut())
+            .zip(rows)
+        {
+            (*q, *tau) = (r.q_meas, r.tau_ext_hat);
+        }
+        let (force_estimate, origin) =
+            model.estimate_force(&scratch.measured_q, link, &scratch.tau_ext_hat, damping);
+        let (force, _) = arm.external_wrench(&origin);
+        WrenchSample {
+            force,
+            force_estimate,
+            origin,
+        }
+    });
 }
 
 /// One control period at `t = k·T`: the estimator and the controller read the measurement,
 /// the torque is held on `plant` for T, and the next measurement is taken. Returns the row
-/// of t. Controllers and estimators see only `state.measurement` and the nominal model.
-pub fn step(experiment: &Experiment, state: &mut RunState, plant: &mut dyn Plant) -> Row {
+/// of t (`state.row`). Controllers and estimators see only `state.measurement` and the
+/// nominal model. After the first few samples it allocates nothing of its own (its buffers
+/// live in the state).
+pub fn step<'s>(experiment: &Experiment, state: &'s mut RunState, plant: &mut dyn Plant) -> &'s Row {
     let e = experiment;
-    let n = e.joints.len();
     let t = state.time(e);
-    let mut events = Vec::new();
+    let RunState {
+        row, scratch: s, ..
+    } = state;
+    row.time = t;
+    row.events.clear();
     while let Some((_, text)) = e.events.get(state.next_event).filter(|(at, _)| *at <= t) {
-        events.push((t, text.clone()));
+        row.events.push((t, text.clone()));
         state.next_event += 1;
     }
-    let world = plant.arm().map(world_sample);
-    let references: Vec<Reference> = e
-        .references
-        .iter()
-        .map(|r| reference_at(r, t, e.period))
-        .collect();
+    if let Some(world) = row.world.take() {
+        s.world = world;
+    }
+    if let Some(arm) = plant.arm().filter(|_| state.outputs.world) {
+        world_sample(arm, &mut s.world);
+        row.world = Some(std::mem::take(&mut s.world));
+    }
+    s.references.clear();
+    s.references
+        .extend(e.references.iter().map(|r| reference_at(r, t, e.period)));
     let measured = &state.measurement;
     // `state.torque` still holds what was commanded over the last period.
     let detected = e
         .estimator
         .update(&mut state.estimator, &e.nominal, measured, &state.torque);
     if detected {
-        events.push((t, COLLISION_DETECTED.to_string()));
+        row.events.push((t, COLLISION_DETECTED_TEXT.clone()));
     }
-    let tau_ext_hat = state.estimator.observer.estimate.clone();
-    let mut feedforward = model_feedforward(
-        e.variant,
-        &e.controller,
-        e.nominal.arm.as_ref(),
-        &references,
-        &measured.joints,
-    );
+    let tau_ext_hat = &state.estimator.observer.estimate;
+    if e.variant.is_model_based() {
+        let model = model_feedforward(
+            e.variant,
+            &e.controller,
+            e.nominal.arm.as_ref(),
+            &s.references,
+            &measured.joints,
+        );
+        s.feedforward.copy_from_slice(&model);
+    } else {
+        s.feedforward.fill(0.0);
+    }
     if e.estimator.compensate {
-        for (f, estimate) in feedforward.iter_mut().zip(&tau_ext_hat) {
+        for (f, estimate) in s.feedforward.iter_mut().zip(tau_ext_hat) {
             *f -= estimate;
         }
     }
-    let mut commands = vec![JointCommand::default(); n];
     e.controller.step(
         &mut state.control,
         t,
-        &references,
+        &s.references,
         &measured.joints,
-        &feedforward,
-        &mut commands,
+        &s.feedforward,
+        &mut s.commands,
     );
-    let commanded: Vec<f64> = commands.iter().map(|c| c.torque).collect();
-    let applied = e.sensors.actuate(&mut state.sensors, &commanded);
-    let stepped = plant.step(&applied, e.period);
-    let mut next = vec![JointState::default(); n];
-    plant.read(&mut next);
-    let next_measured = e.sensors.measure(&mut state.sensors, &next);
-    let joints: Vec<JointRow> = (0..n)
-        .map(|i| {
-            let (seen, truth, c) = (&measured.joints[i], &state.truth[i], &commands[i]);
-            let qdd = (next[i].velocity - truth.velocity) / e.period;
-            JointRow {
-                q: truth.position,
-                qd: truth.velocity,
-                qdd,
-                q_meas: seen.position,
-                qd_meas: seen.velocity,
-                qdd_meas: seen.acceleration,
-                q_ref: references[i].position,
-                e: e.controller.joints[i].position_error(references[i].position, truth.position),
-                tau: c.torque,
-                tau_commanded: c.commanded_torque,
-                saturated: c.saturated,
-                d_hat: c.disturbance_estimate,
-                d_lumped: c.torque - e.nominal_inertia[i] * qdd,
-                tau_ext: truth.external_torque,
-                tau_ext_hat: tau_ext_hat[i],
+    for (c, command) in s.commanded.iter_mut().zip(&s.commands) {
+        *c = command.torque;
+    }
+    e.sensors
+        .actuate(&mut state.sensors, &s.commanded, &mut s.applied);
+    let stepped = plant.step(&s.applied, e.period);
+    plant.read(&mut s.next);
+    e.sensors
+        .measure(&mut state.sensors, &s.next, &mut s.next_measurement);
+    for (i, joint) in row.joints.iter_mut().enumerate() {
+        let (seen, truth, c) = (&measured.joints[i], &state.truth[i], &s.commands[i]);
+        let qdd = (s.next[i].velocity - truth.velocity) / e.period;
+        *joint = JointRow {
+            q: truth.position,
+            qd: truth.velocity,
+            qdd,
+            q_meas: seen.position,
+            qd_meas: seen.velocity,
+            qdd_meas: seen.acceleration,
+            q_ref: s.references[i].position,
+            e: e.controller.joints[i].position_error(s.references[i].position, truth.position),
+            tau: c.torque,
+            tau_commanded: c.commanded_torque,
+            saturated: c.saturated,
+            d_hat: c.disturbance_estimate,
+            d_lumped: c.torque - e.nominal_inertia[i] * qdd,
+            tau_ext: truth.external_torque,
+            tau_ext_hat: tau_ext_hat[i],
+        };
+    }
+    match plant.arm() {
+        Some(arm) => {
+            let contact = row.contact.get_or_insert_with(ContactSample::default);
+            contact_sample(e, arm, state.outputs, s, &row.joints, contact);
+            if contact.external && !state.touching {
+                row.events.push((t + e.period, FIRST_CONTACT_TEXT.clone()));
             }
-        })
-        .collect();
-    let contact = plant.arm().map(|arm| contact_sample(e, arm, &joints));
-    if let Some(c) = &contact {
-        if c.external && !state.touching {
-            events.push((t + e.period, FIRST_CONTACT.to_string()));
+            state.touching |= contact.external;
         }
-        state.touching |= c.external;
+        None => row.contact = None,
     }
     let failure = match stepped {
         Err(err) => Some(err.to_string()),
-        Ok(()) => divergence(&next, &e.joints),
+        Ok(()) => divergence(&s.next, &e.joints),
     };
     state.divergence = failure.map(|message| (t + e.period, message));
     state.k += 1;
-    state.truth = next;
-    state.measurement = next_measured;
-    state.torque = commanded;
-    Row {
-        time: t,
-        joints,
-        events,
-        contact,
-        world,
-        divergence: state.divergence.clone(),
-    }
+    std::mem::swap(&mut state.truth, &mut s.next);
+    std::mem::swap(&mut state.measurement, &mut s.next_measurement);
+    state.torque.copy_from_slice(&s.commanded);
+    row.divergence.clone_from(&state.divergence);
+    row
 }
 
-/// Runs `experiment` on `plant` from its initial state, streaming every row to `sinks`. A
+/// Runs `experiment` on `plant` from its initial state, streaming every row to `sinks`, and
+/// with `twin` (`metrics.sensor_noise`) its noise-free twin in lockstep, each twin row to the
+/// sinks after the run's own. Each row computes what its sinks want ([`RowSink::wants`]). A
 /// divergence ends the run early and is reported in the outcome, after the rows before it
-/// were streamed; so does [`INTERRUPT`].
+/// were streamed; so does `stop`.
 pub fn run(
     experiment: &Experiment,
     plant: &mut dyn Plant,
+    mut twin: Option<&mut NoiseTwin>,
     sinks: &mut [&mut dyn RowSink],
+    stop: &StopToken,
 ) -> Result<Outcome, Error> {
     let mut state = RunState::new(experiment, plant);
     while !state.finished(experiment) {
-        if INTERRUPT.load(std::sync::atomic::Ordering::Relaxed) {
+        if stop.is_stopped() {
             return Ok(Outcome {
                 rows: state.k,
                 divergence: None,
                 interrupted: Some(state.time(experiment)),
             });
         }
+        let t = state.time(experiment);
+        state.outputs = sinks
+            .iter()
+            .fold(Outputs::default(), |o, sink| o | sink.wants(t));
         let row = step(experiment, &mut state, plant);
         for sink in sinks.iter_mut() {
-            sink.record(&row)?;
+            sink.record(row)?;
+        }
+        if let Some(twin_row) = twin.as_deref_mut().and_then(NoiseTwin::step) {
+            for sink in sinks.iter_mut() {
+                sink.record_twin(twin_row);
+            }
         }
     }
     Ok(Outcome {

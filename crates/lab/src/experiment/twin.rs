@@ -1,6 +1,6 @@
 //! The noise-free twin of an experiment (`metrics.sensor_noise`): the same scene built a second
 //! time, whose sensors keep their differentiators, latency and bias but lose their noise and
-//! quantization, stepped in lockstep with the run. What the two runs' torques and errors differ
+//! quantization, stepped in lockstep with the run by the driver ([`super::run`]). What the two runs' torques and errors differ
 //! by is what the sensor noise causes: the measured counterpart of the analysis's `noise`.
 
 use tddob_sim::Plant;
@@ -32,17 +32,12 @@ impl NoiseTwin {
         }))
     }
 
-    /// When and why the twin left its bounds, if it did.
-    pub fn divergence(&self) -> Option<&(f64, String)> {
-        self.state.divergence.as_ref()
-    }
-
-    /// The twin's next row, `None` once it has finished or diverged.
-    pub fn step(&mut self) -> Option<Row> {
+    /// The twin's next row (the last is the one it diverged in, if it does), `None` once it
+    /// has finished or diverged.
+    pub fn step(&mut self) -> Option<&Row> {
         if self.state.finished(&self.experiment) {
             return None;
         }
-        let row = step(&self.experiment, &mut self.state, self.plant.as_mut());
-        row.divergence.is_none().then_some(row)
+        Some(step(&self.experiment, &mut self.state, self.plant.as_mut()))
     }
 }

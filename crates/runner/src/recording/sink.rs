@@ -16,7 +16,7 @@ use super::stream::{flush, open, Stream, StreamState};
 use super::viewer::Viewer;
 use super::{blueprint, world};
 use crate::error::Error;
-use crate::experiment::{Row, RowSink};
+use crate::experiment::{Outputs, Row, RowSink};
 
 /// Rows per `send_columns` block (1 s of a 1 kHz loop).
 const BLOCK: usize = 1000;
@@ -218,6 +218,15 @@ impl RerunSink {
 }
 
 impl RowSink for RerunSink {
+    /// The arm's poses, contacts and contact estimate at each 3D frame (display rate).
+    fn wants(&self, time: f64) -> Outputs {
+        if self.frames.is_some() && time >= self.next_frame {
+            Outputs::ALL
+        } else {
+            Outputs::default()
+        }
+    }
+
     fn record(&mut self, row: &Row) -> Result<(), Error> {
         let time = row.time;
         // An event after the row (the first contact at t + T) is logged after it.

@@ -34,6 +34,8 @@ pub struct SweepOptions {
     pub jobs: usize,
     pub shard: Option<(usize, usize)>,
     pub out: PathBuf,
+    /// Stops the sweep: no further run starts, the running ones stop at their next sample.
+    pub stop: crate::StopToken,
 }
 
 fn run_one(
@@ -49,6 +51,7 @@ fn run_one(
         out: dir.join(format!("run{run:05}")),
         recording: false,
         viewer: Viewer::None,
+        stop: options.stop.clone(),
     };
     let metrics = run_scene_metrics(&options.scene, &run_options)?;
     Ok(SweepRow {
@@ -116,7 +119,7 @@ fn check_points(
         }
     }
     for (_, values) in runs {
-        if crate::experiment::INTERRUPT.load(std::sync::atomic::Ordering::Relaxed) {
+        if options.stop.is_stopped() {
             return Err(Error::InterruptedEarly {
                 scene: options.scene.clone(),
             });
@@ -205,7 +208,7 @@ pub fn run(options: &SweepOptions) -> Result<Vec<SweepRow>, Error> {
     let results: Vec<Result<SweepRow, Error>> = pool.install(|| {
         runs.par_iter()
             .map(|(run, values)| {
-                if crate::experiment::INTERRUPT.load(std::sync::atomic::Ordering::Relaxed) {
+                if options.stop.is_stopped() {
                     return Err(Error::Interrupted {
                         scene: options.scene.clone(),
                         time: 0.0,

@@ -166,8 +166,18 @@ impl Arm {
 
     /// World centre of mass of a model link's payload, if it carries one.
     pub fn payload_position(&self, link: usize) -> Option<Vector3<f64>> {
+        self.payloads[link]?;
+        self.payload_position_at(link, &self.link_poses())
+    }
+
+    /// [`Arm::payload_position`] with the world pose of every link, `link_poses` (model order).
+    pub fn payload_position_at(
+        &self,
+        link: usize,
+        link_poses: &[Isometry3<f64>],
+    ) -> Option<Vector3<f64>> {
         let p = self.payloads[link]?;
-        Some(self.link_poses()[link] * nalgebra::Point3::from(p.com)).map(|p| p.coords)
+        Some((link_poses[link] * nalgebra::Point3::from(p.com)).coords)
     }
 
     /// Adds an external torque profile on a DOF (see [`Arm::dof_index`]).

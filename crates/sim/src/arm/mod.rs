@@ -350,10 +350,19 @@ impl Arm {
 
     /// World pose of every link, model order.
     pub fn link_poses(&self) -> Vec<Isometry3<f64>> {
-        self.bodies
-            .iter()
-            .map(|h| isometry(self.world.bodies[*h].position()))
-            .collect()
+        let mut poses = Vec::with_capacity(self.bodies.len());
+        self.link_poses_into(&mut poses);
+        poses
+    }
+
+    /// [`Arm::link_poses`] into `poses` (its buffer reused).
+    pub fn link_poses_into(&self, poses: &mut Vec<Isometry3<f64>>) {
+        poses.clear();
+        poses.extend(
+            self.bodies
+                .iter()
+                .map(|h| isometry(self.world.bodies[*h].position())),
+        );
     }
 }
 
