@@ -425,7 +425,7 @@ fn comparison_recording_holds_every_controller_bit_for_bit_and_overlays_them_per
         true,
         &Default::default(),
     )
-        .expect("compare");
+    .expect("compare");
     let rrd = out.join(tddob::compare::COMPARISON);
     let series = tddob::recording::readback::scalars(&rrd).expect("readable");
     for controller in &controllers {

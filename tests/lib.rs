@@ -91,8 +91,14 @@ fn run_scene_text(path: &Path, text: &str, overrides: &[&str]) -> (Rows, Outcome
     let (experiment, mut plant) = experiment::build(&loaded).expect("scene builds");
     let mut rows = Rows::default();
     let twin = None;
-    let outcome = experiment::run(&experiment, plant.as_mut(), twin, &mut [&mut rows], &Default::default())
-        .expect("run completes");
+    let outcome = experiment::run(
+        &experiment,
+        plant.as_mut(),
+        twin,
+        &mut [&mut rows],
+        &Default::default(),
+    )
+    .expect("run completes");
     (rows, outcome, (experiment, plant))
 }
 

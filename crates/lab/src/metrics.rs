@@ -8,7 +8,9 @@ use serde::{Deserialize, Serialize};
 use crate::analysis::contraction::Contraction;
 use crate::analysis::{Forecast, Prediction};
 use crate::error::Error;
-use crate::experiment::{Experiment, Outcome, Outputs, Row, RowSink, COLLISION_DETECTED, FIRST_CONTACT};
+use crate::experiment::{
+    Experiment, Outcome, Outputs, Row, RowSink, COLLISION_DETECTED, FIRST_CONTACT,
+};
 
 /// Tracking error over one window.
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]

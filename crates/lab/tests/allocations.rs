@@ -22,7 +22,11 @@ fn count() {
     if TRACE.with(|t| t.replace(false)) {
         let bt = std::backtrace::Backtrace::force_capture();
         let text = format!("{bt}");
-        let frames: Vec<&str> = text.lines().filter(|l| l.contains("rapier") || l.contains("parry") || l.contains("tddob")).take(6).collect();
+        let frames: Vec<&str> = text
+            .lines()
+            .filter(|l| l.contains("rapier") || l.contains("parry") || l.contains("tddob"))
+            .take(6)
+            .collect();
         eprintln!("ALLOC:\n{}", frames.join("\n"));
         TRACE.with(|t| t.set(true));
     }
@@ -56,7 +60,9 @@ fn allocations() -> u64 {
 /// Allocations per step of `scene` (relative to the workspace root) after `warm_up` steps,
 /// as (step index, allocations) for every step that allocated.
 fn allocating_steps(scene_file: &str, overrides: &[&str], warm_up: usize) -> Vec<(usize, u64)> {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").join(scene_file);
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../..")
+        .join(scene_file);
     let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
     let loaded = scene::load(&path, &overrides).expect("scene loads");
     let (experiment, mut plant) = tddob_lab::build(&loaded).expect("experiment builds");
@@ -76,16 +82,27 @@ fn allocating_steps(scene_file: &str, overrides: &[&str], warm_up: usize) -> Vec
 
 #[test]
 fn measure() {
-    for s in ["scenes/arms/panda-payload.toml", "scenes/arms/panda-press.toml", "scenes/arms/panda-collision.toml"] {
+    for s in [
+        "scenes/arms/panda-payload.toml",
+        "scenes/arms/panda-press.toml",
+        "scenes/arms/panda-collision.toml",
+    ] {
         let a = allocating_steps(s, &[], 10);
         let total: u64 = a.iter().map(|x| x.1).sum();
-        println!("{s}: {} steps allocate, {total} allocations, first {:?}", a.len(), &a[..a.len().min(5)]);
+        println!(
+            "{s}: {} steps allocate, {total} allocations, first {:?}",
+            a.len(),
+            &a[..a.len().min(5)]
+        );
     }
 }
 
 #[test]
 fn measure_rapier() {
-    for s in ["scenes/arms/panda-payload.toml", "scenes/arms/panda-press.toml"] {
+    for s in [
+        "scenes/arms/panda-payload.toml",
+        "scenes/arms/panda-press.toml",
+    ] {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").join(s);
         let loaded = scene::load(&path, &[]).expect("scene loads");
         let (_e, mut plant) = tddob_lab::build(&loaded).expect("experiment builds");
@@ -93,7 +110,9 @@ fn measure_rapier() {
         let mut per = Vec::new();
         for k in 0..4000 {
             let before = allocations();
-            if k == 3995 { TRACE.with(|t| t.set(true)); }
+            if k == 3995 {
+                TRACE.with(|t| t.set(true));
+            }
             arm.bare_step();
             TRACE.with(|t| t.set(false));
             per.push(allocations() - before);

@@ -25,8 +25,14 @@ fn torques(relative: &str, overrides: &[String]) -> Vec<Vec<f64>> {
     let loaded = scene::load(&scene_file(relative), overrides).unwrap_or_else(|e| panic!("{e}"));
     let (experiment, mut plant) = build(&loaded).unwrap_or_else(|e| panic!("{e}"));
     let mut sink = Torques(Vec::new());
-    let outcome = run(&experiment, plant.as_mut(), None, &mut [&mut sink], &Default::default())
-        .unwrap();
+    let outcome = run(
+        &experiment,
+        plant.as_mut(),
+        None,
+        &mut [&mut sink],
+        &Default::default(),
+    )
+    .unwrap();
     assert!(outcome.divergence.is_none(), "{overrides:?}: {outcome:?}");
     sink.0
 }

@@ -5,8 +5,8 @@
 
 use std::path::{Path, PathBuf};
 
-use tddob_lab::metrics::{Metrics, MetricsSink, SensorNoiseMetrics};
 use tddob_lab::experiment::NoiseTwin;
+use tddob_lab::metrics::{Metrics, MetricsSink, SensorNoiseMetrics};
 use tddob_lab::{analysis, build, run, scene, Error, Row, RowSink};
 
 fn scene_file(relative: &str) -> PathBuf {

@@ -11,8 +11,8 @@
 //! `Experiment.step` holds the GIL for its one control period (short: `run(n)` releases it).
 
 use std::panic::AssertUnwindSafe;
-use tddob_lab::StopToken;
 use std::time::Duration;
+use tddob_lab::StopToken;
 
 use pyo3::exceptions::{PyKeyboardInterrupt, PyOSError, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;

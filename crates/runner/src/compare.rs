@@ -86,7 +86,14 @@ pub fn run(
         crate::experiment::build(&loaded)?;
     }
     let staged = crate::output::Staged::new(out)?;
-    let result = run_staged(scene, controllers, overrides, staged.path(), recording, stop);
+    let result = run_staged(
+        scene,
+        controllers,
+        overrides,
+        staged.path(),
+        recording,
+        stop,
+    );
     match result {
         Ok(entries) => {
             staged.commit()?;

@@ -240,7 +240,11 @@ fn contact_sample(
 /// of t (`state.row`). Controllers and estimators see only `state.measurement` and the
 /// nominal model. After the first few samples it allocates nothing of its own (its buffers
 /// live in the state).
-pub fn step<'s>(experiment: &Experiment, state: &'s mut RunState, plant: &mut dyn Plant) -> &'s Row {
+pub fn step<'s>(
+    experiment: &Experiment,
+    state: &'s mut RunState,
+    plant: &mut dyn Plant,
+) -> &'s Row {
     let e = experiment;
     let t = state.time(e);
     let RunState {

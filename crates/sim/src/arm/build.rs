@@ -404,6 +404,7 @@ impl Arm {
             contact_torque: vec![0.0; n],
             contact_force: 0.0,
             contacts: Vec::new(),
+            scratch: std::cell::RefCell::new(super::Scratch::new(n)),
         };
         arm.set_joint_dynamics();
         Ok(arm)

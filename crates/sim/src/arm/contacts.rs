@@ -1,10 +1,10 @@
 //! The true external joint torque: contacts mapped to joint space, payload gravity, wrenches
 //! and injected profiles.
 
-use nalgebra::{DVector, Vector3};
+use nalgebra::Vector3;
 use rapier3d_f64::utils::OrthonormalBasis;
 
-use super::{Arm, Contact};
+use super::{Arm, Contact, Scratch};
 use crate::profile::total_torque;
 
 impl Arm {
@@ -12,21 +12,45 @@ impl Arm {
     /// the payloads (their gravity and inertial reaction), wrench pulses and the contacts of
     /// the last physics step.
     pub fn external_torque(&self) -> Vec<f64> {
-        let mut tau = DVector::from_vec(self.contact_torque.clone());
+        let mut scratch = self.scratch.borrow_mut();
+        self.external_torque_into(&mut scratch);
+        scratch.external.clone()
+    }
+
+    /// [`Arm::external_torque`] into `scratch.external`, allocating nothing.
+    pub(super) fn external_torque_into(&self, scratch: &mut Scratch) {
+        let Scratch {
+            jv,
+            jw,
+            transposed,
+            a,
+            b,
+            tau,
+            external,
+            ..
+        } = scratch;
+        tau.as_mut_slice().copy_from_slice(&self.contact_torque);
         for (i, profile) in self.profiles.iter().enumerate() {
             tau[i] += total_torque(profile, self.time);
         }
-        for (t, p) in tau.iter_mut().zip(self.payload_torque()) {
-            *t += p;
+        if self.payloads.iter().any(Option::is_some) {
+            for (t, p) in tau.iter_mut().zip(self.payload_torque()) {
+                *t += p;
+            }
         }
         for w in self.active_wrenches() {
             let Some(id) = self.link_ids[w.link] else {
                 continue;
             };
-            let (jv, jw) = self.dof_columns(self.multibody().body_jacobian(id));
-            tau += jv.transpose() * w.force + jw.transpose() * w.torque;
+            self.dof_columns_into(self.multibody().body_jacobian(id), jv, jw);
+            transposed.tr_copy_from(jv);
+            transposed.mul_to(&w.force, a);
+            transposed.tr_copy_from(jw);
+            transposed.mul_to(&w.torque, b);
+            *a += &*b;
+            *tau += &*a;
         }
-        tau.as_slice().to_vec()
+        external.copy_from_slice(tau.as_slice());
     }
 
     /// What the carried payloads do to the arm, DOF order, N·m (N): the opposite of the torque
@@ -64,9 +88,9 @@ impl Arm {
         &self.contacts
     }
 
-    /// Reads the contacts of the last physics step from the solver.
-    fn read_contacts(&self) -> Vec<Contact> {
-        let mut out = Vec::new();
+    /// Reads the contacts of the last physics step from the solver into `out`.
+    fn read_contacts(&self, out: &mut Vec<Contact>) {
+        out.clear();
         let dt = self.options.dt;
         for pair in self.world.contact_pairs() {
             for m in pair.manifolds() {
@@ -103,21 +127,33 @@ impl Arm {
                 }
             }
         }
-        out
     }
 
     /// Maps the last step's contacts to joint space, `Σ J(p)ᵀ F`.
     pub(super) fn update_contact_torque(&mut self) {
-        let mut tau = DVector::zeros(self.dofs.len());
+        let mut contacts = std::mem::take(&mut self.contacts);
+        self.read_contacts(&mut contacts);
+        let mut scratch = self.scratch.borrow_mut();
         let mut total = 0.0;
-        self.contacts = self.read_contacts();
-        for c in &self.contacts {
+        scratch.tau.fill(0.0);
+        for c in &contacts {
             total += c.force.norm();
-            if let Some(j) = self.point_jacobian(c.link, &c.point) {
-                tau += j.transpose() * c.force;
+            if self.point_jacobian_into(c.link, &c.point, &mut scratch) {
+                let Scratch {
+                    point,
+                    transposed,
+                    a,
+                    tau,
+                    ..
+                } = &mut *scratch;
+                transposed.tr_copy_from(point);
+                transposed.mul_to(&c.force, a);
+                *tau += &*a;
             }
         }
-        self.contact_torque = tau.as_slice().to_vec();
+        self.contact_torque.copy_from_slice(scratch.tau.as_slice());
+        drop(scratch);
+        self.contacts = contacts;
         self.contact_force = total;
     }
 }

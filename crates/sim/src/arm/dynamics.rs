@@ -3,7 +3,7 @@
 
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 
-use super::Arm;
+use super::{Arm, Scratch};
 use tddob_model::Inertial;
 
 /// Inertial of two bodies rigidly joined, about their common centre of mass.
@@ -37,13 +37,39 @@ fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
 impl Arm {
     /// Linear Jacobian (3×n, DOF columns) of a world point fixed to model link `link`.
     pub fn point_jacobian(&self, link: usize, point: &Vector3<f64>) -> Option<DMatrix<f64>> {
-        let id = self.link_ids[link]?;
-        let mb = self.multibody();
-        let (jv, jw) = self.dof_columns(mb.body_jacobian(id));
+        let mut scratch = Scratch::new(self.dofs.len());
+        self.point_jacobian_into(link, point, &mut scratch)
+            .then_some(scratch.point)
+    }
+
+    /// [`Arm::point_jacobian`] into `scratch.point` (with `jv`, `jw`, `rotated`); false for
+    /// a link outside the multibody.
+    pub(super) fn point_jacobian_into(
+        &self,
+        link: usize,
+        point: &Vector3<f64>,
+        scratch: &mut Scratch,
+    ) -> bool {
+        let Some(id) = self.link_ids[link] else {
+            return false;
+        };
+        let Scratch {
+            jv,
+            jw,
+            rotated,
+            point: out,
+            ..
+        } = scratch;
+        self.dof_columns_into(self.multibody().body_jacobian(id), jv, jw);
         let c = self.world.bodies[self.bodies[link]].center_of_mass();
         let r = point - Vector3::new(c.x, c.y, c.z);
-        let rotate = DMatrix::from_column_slice(3, 3, skew(&r).as_slice());
-        Some(jv - rotate * jw)
+        // A dynamic 3×3, as the product always had: the same kernel, the same round-off.
+        let rotate = nalgebra::Matrix3::from(skew(&r));
+        let rotate = nalgebra::DMatrixView::from_slice(rotate.as_slice(), 3, 3);
+        rotate.mul_to(jw, rotated);
+        out.copy_from(jv);
+        *out -= &*rotated;
+        true
     }
 
     /// A link's mass properties as simulated: the URDF inertial times `mass_scale`, plus the
@@ -213,13 +239,23 @@ impl Arm {
         let n = self.dofs.len();
         let mut jv = DMatrix::zeros(3, n);
         let mut jw = DMatrix::zeros(3, n);
+        self.dof_columns_into(jac, &mut jv, &mut jw);
+        (jv, jw)
+    }
+
+    /// [`Arm::dof_columns`] into `jv` and `jw` (3×n each).
+    pub(super) fn dof_columns_into(
+        &self,
+        jac: &nalgebra::OMatrix<f64, nalgebra::U6, nalgebra::Dyn>,
+        jv: &mut DMatrix<f64>,
+        jw: &mut DMatrix<f64>,
+    ) {
         for (c, d) in self.dofs.iter().enumerate() {
             for r in 0..3 {
                 jv[(r, c)] = jac[(r, d.index)];
                 jw[(r, c)] = jac[(r + 3, d.index)];
             }
         }
-        (jv, jw)
     }
 
     /// Rapier's free acceleration of the last substep (before constraints), DOF order. It is

@@ -7,7 +7,9 @@
 //! every ancestor DOF, so it is exactly τ on its own DOF. User forces persist in Rapier, so
 //! they are reset and re-applied every physics step.
 
-use nalgebra::{Isometry3, Vector3};
+use std::cell::RefCell;
+
+use nalgebra::{DMatrix, DVector, Isometry3, Vector3};
 use rapier3d_f64::prelude::*;
 
 mod build;
@@ -116,6 +118,44 @@ pub struct Arm {
     contact_force: f64,
     /// The contacts of the last physics step, read once from the solver.
     contacts: Vec<Contact>,
+    /// The working memory of the joint-space layer, so that a step allocates nothing of its
+    /// own (a cell: reading the state, `&self`, fills it too).
+    scratch: RefCell<Scratch>,
+}
+
+/// Buffers of the joint-space layer, sized for the arm's DOFs.
+#[derive(Clone, Debug)]
+pub(super) struct Scratch {
+    /// Linear and angular Jacobian rows of one link at its DOF columns (3×n each).
+    pub(super) jv: DMatrix<f64>,
+    pub(super) jw: DMatrix<f64>,
+    /// `skew(r)·J_ω` and the point Jacobian `J_v − skew(r)·J_ω` (3×n).
+    pub(super) rotated: DMatrix<f64>,
+    pub(super) point: DMatrix<f64>,
+    /// A transposed Jacobian (n×3).
+    pub(super) transposed: DMatrix<f64>,
+    /// Joint-space vectors (n).
+    pub(super) a: DVector<f64>,
+    pub(super) b: DVector<f64>,
+    pub(super) tau: DVector<f64>,
+    /// The true external torque, DOF order.
+    pub(super) external: Vec<f64>,
+}
+
+impl Scratch {
+    pub(super) fn new(n: usize) -> Scratch {
+        Scratch {
+            jv: DMatrix::zeros(3, n),
+            jw: DMatrix::zeros(3, n),
+            rotated: DMatrix::zeros(3, n),
+            point: DMatrix::zeros(3, n),
+            transposed: DMatrix::zeros(n, 3),
+            a: DVector::zeros(n),
+            b: DVector::zeros(n),
+            tau: DVector::zeros(n),
+            external: vec![0.0; n],
+        }
+    }
 }
 
 /// A payload carried by a link over a time window.
@@ -193,6 +233,14 @@ fn pose(iso: &Isometry3<f64>) -> Pose {
     )
 }
 
+/// World axis of a DOF: its column of the child's body Jacobian (angular rows for a revolute
+/// DOF, linear rows for a prismatic one).
+fn world_axis(mb: &Multibody, d: &Dof) -> Vector {
+    let j = mb.body_jacobian(d.link_id);
+    let r = if d.prismatic { 0 } else { 3 };
+    Vector::new(j[(r, d.index)], j[(r + 1, d.index)], j[(r + 2, d.index)])
+}
+
 fn isometry(p: &Pose) -> Isometry3<f64> {
     let t = p.translation;
     let r = p.rotation;
@@ -264,50 +312,45 @@ impl Arm {
         self.previous_velocity = qd.to_vec();
     }
 
-    /// World axis of a DOF: its column of the child's body Jacobian (angular rows for a
-    /// revolute DOF, linear rows for a prismatic one).
-    fn world_axis(&self, mb: &Multibody, d: &Dof) -> Vector {
-        let j = mb.body_jacobian(d.link_id);
-        let r = if d.prismatic { 0 } else { 3 };
-        Vector::new(j[(r, d.index)], j[(r + 1, d.index)], j[(r + 2, d.index)])
+    /// Joint velocities, rad/s (m/s), in DOF order, into `out`.
+    fn velocities_into(&self, out: &mut [f64]) {
+        let v = self.multibody().generalized_velocity();
+        for (o, d) in out.iter_mut().zip(&self.dofs) {
+            *o = v[d.index];
+        }
     }
 
-    /// Resets user forces and applies every DOF's torque (held plus external profiles).
+    /// Resets user forces and applies the active wrench pulses, then every DOF's torque (held
+    /// plus external profiles).
     fn apply_torques(&mut self) {
+        let world = &mut self.world;
         for h in &self.bodies {
-            let b = &mut self.world.bodies[*h];
+            let b = &mut world.bodies[*h];
             b.reset_forces(false);
             b.reset_torques(false);
         }
-        let mb = self
-            .world
+        let t = self.time;
+        for w in self.wrenches.iter().filter(|w| t >= w.start && t < w.end) {
+            let body = &mut world.bodies[self.bodies[w.link]];
+            body.add_force(vector(&w.force), true);
+            body.add_torque(vector(&w.torque), true);
+        }
+        let mb = world
             .multibody_joints
             .get(self.handle)
             .expect("live multibody")
             .0;
-        let pairs: Vec<(Dof, Vector, f64)> = self
-            .dofs
-            .iter()
-            .enumerate()
-            .map(|(i, d)| {
-                let tau = self.torques[i] + total_torque(&self.profiles[i], self.time);
-                (d.clone(), self.world_axis(mb, d), tau)
-            })
-            .collect();
-        let wrenches: Vec<WrenchPulse> = self.active_wrenches().cloned().collect();
-        for w in wrenches {
-            let body = &mut self.world.bodies[self.bodies[w.link]];
-            body.add_force(vector(&w.force), true);
-            body.add_torque(vector(&w.torque), true);
-        }
-        for (d, axis, tau) in pairs {
+        for (i, d) in self.dofs.iter().enumerate() {
+            let tau = self.torques[i] + total_torque(&self.profiles[i], t);
+            let axis = world_axis(mb, d);
+            let bodies = &mut world.bodies;
             if d.prismatic {
-                let point = self.world.bodies[d.child].center_of_mass();
-                self.world.bodies[d.child].add_force_at_point(axis * tau, point, true);
-                self.world.bodies[d.parent].add_force_at_point(-axis * tau, point, true);
+                let point = bodies[d.child].center_of_mass();
+                bodies[d.child].add_force_at_point(axis * tau, point, true);
+                bodies[d.parent].add_force_at_point(-axis * tau, point, true);
             } else {
-                self.world.bodies[d.child].add_torque(axis * tau, true);
-                self.world.bodies[d.parent].add_torque(-axis * tau, true);
+                bodies[d.child].add_torque(axis * tau, true);
+                bodies[d.parent].add_torque(-axis * tau, true);
             }
         }
     }
@@ -319,7 +362,9 @@ impl Arm {
 
     /// One physics step of `options.dt` with the held torques.
     pub fn physics_step(&mut self) {
-        self.previous_velocity = self.velocities();
+        let mut previous = std::mem::take(&mut self.previous_velocity);
+        self.velocities_into(&mut previous);
+        self.previous_velocity = previous;
         self.apply_torques();
         self.world.step();
         self.time = crate::on_grid(self.time + self.options.dt, self.options.dt);
@@ -375,15 +420,18 @@ impl Plant for Arm {
     }
 
     fn read(&self, out: &mut [JointState]) {
-        let q = self.positions();
-        let v = self.velocities();
-        let external = self.external_torque();
-        for (i, s) in out.iter_mut().enumerate() {
+        let mut scratch = self.scratch.borrow_mut();
+        self.external_torque_into(&mut scratch);
+        let mb = self.multibody();
+        let v = mb.generalized_velocity();
+        for (i, (s, d)) in out.iter_mut().zip(&self.dofs).enumerate() {
+            let coords = mb.link(d.link_id).expect("live link").joint().coords();
+            let v = v[d.index];
             *s = JointState {
-                position: q[i],
-                velocity: v[i],
-                acceleration: (v[i] - self.previous_velocity[i]) / self.options.dt,
-                external_torque: external[i],
+                position: coords[if d.prismatic { 0 } else { 3 }],
+                velocity: v,
+                acceleration: (v - self.previous_velocity[i]) / self.options.dt,
+                external_torque: scratch.external[i],
             };
         }
     }
