@@ -1,156 +1,183 @@
-//! The whole experiment loop on the Panda free-space TD-DOB scene (dt = T = 1 ms, 5 s), against
-//! bare Rapier stepping, with the CSV, and with full-rate Rerun logging; and the one-off cost of
-//! a recording (blueprint and the Panda's 10 MB of meshes, flush and footer).
-//! Also exactly the default command (`tddob run`) on the Panda scenes, with and without the
-//! recording, and an 8-run sweep on one and two threads.
-//! Run: `cargo bench -p tddob --bench experiment`.
+//! What a control step costs, against its parts, on the Panda scenes: Rapier's own step
+//! (timed inside the run, as MuJoCo's `mjData.timer` times its stages), the lab's `step()`
+//! with no sink, with the CSV and metrics sinks of the default command, and the whole
+//! `tddob run` process; then the recording, and a sweep on one and two threads.
+//!
+//! Run: `cargo bench -p tddob --bench experiment --profile dev` (the profile `cargo run`
+//! builds; `--profile dev` avoids a second, release build of every dependency). Every figure
+//! is the median of the repetitions, the variants interleaved so that a slower spell of the
+//! machine falls on all of them; the range is beside it.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::{Duration, Instant};
 
-use criterion::{criterion_group, criterion_main, Criterion};
-use tddob::experiment::{self, RowSink};
+use tddob::experiment::{self, NoiseTwin, RowSink};
 use tddob::metrics::MetricsSink;
-use tddob::recording::{RerunSink, Viewer};
+use tddob::recording::{Layout, RerunSink, Viewer};
 use tddob::scene;
 use tddob::trajectory::CsvSink;
 
-const STEPS: usize = 5000;
+/// Repetitions of every measurement.
+const REPEAT: usize = 5;
 
-fn scene_file() -> std::path::PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes/arms/panda-payload.toml")
+fn scene_path(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../../scenes/arms/{name}.toml"))
 }
 
-fn loaded() -> scene::LoadedScene {
-    // Free space: no payload; 5 s of simulated time.
-    scene::load(&scene_file(), &["payload=[]".into(), "duration=5".into()]).expect("scene")
-}
+/// Seconds per control step of each repetition.
+#[derive(Default)]
+struct Samples(Vec<f64>);
 
-fn loops(c: &mut Criterion) {
-    let mut group = c.benchmark_group("panda_5000_steps");
-    group.sample_size(10);
-    let scene = loaded();
-    group.bench_function("bare_rapier", |b| {
-        b.iter_with_setup(
-            || experiment::build(&scene).expect("build").1,
-            |mut plant| {
-                // The same arm, stepped by Rapier alone.
-                let arm = plant.arm_mut().expect("arm");
-                for _ in 0..STEPS {
-                    arm.bare_step();
-                }
-                plant
-            },
-        )
-    });
-    group.bench_function("experiment_loop", |b| {
-        b.iter_with_setup(
-            || experiment::build(&scene).expect("build"),
-            |(experiment, mut plant)| {
-                let mut metrics = MetricsSink::new();
-                experiment::run(
-                    &experiment,
-                    plant.as_mut(),
-                    &mut [&mut metrics as &mut dyn RowSink],
-                )
-                .expect("run");
-            },
-        )
-    });
-    let dir = std::env::temp_dir().join("tddob-bench");
-    std::fs::create_dir_all(&dir).expect("temp dir");
-    group.bench_function("experiment_loop_with_csv", |b| {
-        b.iter_with_setup(
-            || experiment::build(&scene).expect("build"),
-            |(experiment, mut plant)| {
-                let mut metrics = MetricsSink::new();
-                let mut csv =
-                    CsvSink::create(&dir.join("bench.csv"), &experiment.joints).expect("csv");
-                experiment::run(
-                    &experiment,
-                    plant.as_mut(),
-                    &mut [&mut metrics as &mut dyn RowSink, &mut csv],
-                )
-                .expect("run");
-                csv.finish().expect("flush");
-            },
-        )
-    });
-    group.bench_function("recording_setup_and_flush_only", |b| {
-        b.iter_with_setup(
-            || experiment::build(&scene).expect("build"),
-            |(experiment, plant)| {
-                let rerun = RerunSink::create(
-                    &dir.join("setup.rrd"),
-                    "bench",
-                    plant.arm(),
-                    &Viewer::None,
-                    &tddob::recording::Layout::of(&experiment),
-                )
-                .expect("recording");
-                rerun.finish().expect("flush");
-            },
-        )
-    });
-    group.bench_function("experiment_loop_with_rerun", |b| {
-        b.iter_with_setup(
-            || experiment::build(&scene).expect("build"),
-            |(experiment, mut plant)| {
-                let mut metrics = MetricsSink::new();
-                let mut rerun = RerunSink::create(
-                    &dir.join("bench.rrd"),
-                    "bench",
-                    plant.arm(),
-                    &Viewer::None,
-                    &tddob::recording::Layout::of(&experiment),
-                )
-                .expect("recording");
-                experiment::run(
-                    &experiment,
-                    plant.as_mut(),
-                    &mut [&mut metrics as &mut dyn RowSink, &mut rerun],
-                )
-                .expect("run");
-                rerun.finish().expect("flush");
-            },
-        )
-    });
-    group.finish();
-}
-
-/// Exactly the default command's work, `tddob run SCENE` (load, check, build, run, write the
-/// CSV, metrics and optionally the recording, staged and renamed into place), on the shipped
-/// scenes; and a sweep of 8 Panda runs on one and on two threads.
-fn default_command(c: &mut Criterion) {
-    let mut group = c.benchmark_group("tddob_run");
-    group.sample_size(10);
-    let out = std::env::temp_dir().join("tddob-bench-run");
-    for name in ["panda-payload", "panda-press"] {
-        let path =
-            Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../../scenes/arms/{name}.toml"));
-        for recording in [false, true] {
-            let options = tddob::RunOptions {
-                overrides: Vec::new(),
-                out: out.join(name),
-                recording,
-                viewer: Viewer::None,
-                stop: Default::default(),
-            };
-            let label = if recording {
-                "with_recording"
-            } else {
-                "csv_and_metrics"
-            };
-            group.bench_function(format!("{name}/{label}"), |b| {
-                b.iter(|| tddob::run_scene(&path, &options).expect("run"))
-            });
-        }
+impl Samples {
+    fn push(&mut self, total: Duration, steps: usize) {
+        self.0.push(total.as_secs_f64() / steps as f64);
     }
-    group.finish();
-    let mut group = c.benchmark_group("sweep_8_panda_runs");
-    group.sample_size(10);
+
+    fn median(&self) -> f64 {
+        let mut v = self.0.clone();
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    }
+
+    /// `median (min–max)` in µs.
+    fn micros(&self) -> String {
+        let (lo, hi) = self.0.iter().fold((f64::INFINITY, 0.0_f64), |(lo, hi), v| {
+            (lo.min(*v), hi.max(*v))
+        });
+        format!(
+            "{:.2} µs ({:.2}–{:.2})",
+            self.median() * 1e6,
+            lo * 1e6,
+            hi * 1e6
+        )
+    }
+}
+
+/// The run's steps with `sinks`, and the time inside Rapier's step among them.
+fn lab_run(loaded: &scene::LoadedScene, sinks: &mut [&mut dyn RowSink]) -> (Duration, Duration) {
+    let (e, mut plant) = experiment::build(loaded).expect("build");
+    let start = Instant::now();
+    experiment::run(&e, plant.as_mut(), None, sinks, &Default::default()).expect("run");
+    let total = start.elapsed();
+    let rapier = plant.arm().expect("an arm").physics_time();
+    (total, rapier)
+}
+
+/// The run with the default command's sinks: the CSV (on its writer thread) and the metrics.
+fn lab_run_with_outputs(loaded: &scene::LoadedScene, dir: &Path) -> Duration {
+    let (e, mut plant) = experiment::build(loaded).expect("build");
+    let twin = NoiseTwin::of(loaded).expect("twin");
+    assert!(twin.is_none(), "the benchmark scenes have no noise twin");
+    let start = Instant::now();
+    let mut metrics = MetricsSink::new(&e, false);
+    let mut csv = CsvSink::create(&dir.join("bench.csv"), &e.joints).expect("csv");
+    experiment::run(
+        &e,
+        plant.as_mut(),
+        None,
+        &mut [&mut metrics, &mut csv],
+        &Default::default(),
+    )
+    .expect("run");
+    csv.finish().expect("flush");
+    start.elapsed()
+}
+
+/// `tddob run SCENE --no-recording`, the whole process.
+fn process(scene: &Path, out: &Path) -> Duration {
+    let start = Instant::now();
+    let status = Command::new(env!("CARGO_BIN_EXE_tddob"))
+        .arg("run")
+        .arg(scene)
+        .args(["--no-recording", "--out"])
+        .arg(out)
+        .output()
+        .expect("tddob starts");
+    let elapsed = start.elapsed();
+    assert!(
+        status.status.success(),
+        "{}",
+        String::from_utf8_lossy(&status.stderr)
+    );
+    elapsed
+}
+
+/// The per-step table of one scene.
+fn control_step(name: &str, dir: &Path) {
+    let path = scene_path(name);
+    let loaded = scene::load(&path, &[]).expect("scene");
+    let steps = experiment::build(&loaded).expect("build").0.steps;
+    let (mut rapier, mut bare, mut outputs, mut whole) = (
+        Samples::default(),
+        Samples::default(),
+        Samples::default(),
+        Samples::default(),
+    );
+    for _ in 0..REPEAT {
+        let (total, in_rapier) = lab_run(&loaded, &mut []);
+        bare.push(total, steps);
+        rapier.push(in_rapier, steps);
+        outputs.push(lab_run_with_outputs(&loaded, dir), steps);
+        whole.push(process(&path, &dir.join(name)), steps);
+    }
+    let share = (bare.median() - rapier.median()) / rapier.median();
+    println!(
+        "| {name} ({steps} steps) | Rapier's step (inside the run) | {} |",
+        rapier.micros()
+    );
+    println!("| | `step()`, no sink | {} |", bare.micros());
+    println!(
+        "| | the lab's own work (`step()` − Rapier) | {:.2} µs, {:.1} % of Rapier's step |",
+        (bare.median() - rapier.median()) * 1e6,
+        share * 100.0
+    );
+    println!("| | `step()` + CSV + metrics | {} |", outputs.micros());
+    println!(
+        "| | `tddob run --no-recording`, whole process | {} |",
+        whole.micros()
+    );
+}
+
+/// The recording's cost: a run with it beside the same run without.
+fn recording(dir: &Path) {
+    let loaded = scene::load(&scene_path("panda-payload"), &[]).expect("scene");
+    let steps = experiment::build(&loaded).expect("build").0.steps;
+    let mut with = Samples::default();
+    for _ in 0..REPEAT {
+        let (e, mut plant) = experiment::build(&loaded).expect("build");
+        let start = Instant::now();
+        let mut metrics = MetricsSink::new(&e, false);
+        let mut rerun = RerunSink::create(
+            &dir.join("bench.rrd"),
+            "bench",
+            plant.arm(),
+            &Viewer::None,
+            &Layout::of(&e),
+        )
+        .expect("recording");
+        experiment::run(
+            &e,
+            plant.as_mut(),
+            None,
+            &mut [&mut metrics, &mut rerun],
+            &Default::default(),
+        )
+        .expect("run");
+        rerun.finish().expect("flush");
+        with.push(start.elapsed(), steps);
+    }
+    println!(
+        "| panda-payload | `step()` + metrics + full-rate recording (blueprint, meshes, flush) | {} |",
+        with.micros()
+    );
+}
+
+/// A sweep of 8 Panda runs on one and on two threads: runs per second.
+fn sweep(dir: &Path) {
     for jobs in [1, 2] {
         let options = tddob::sweep::SweepOptions {
-            scene: scene_file(),
+            scene: scene_path("panda-payload"),
             grid: vec![
                 tddob::sweep::parse_axis("controller.kp=390,392,394,396,398,400,402,404")
                     .expect("axis"),
@@ -158,15 +185,33 @@ fn default_command(c: &mut Criterion) {
             overrides: Vec::new(),
             jobs,
             shard: None,
-            out: out.join(format!("sweep{jobs}")),
+            out: dir.join(format!("sweep{jobs}")),
             stop: Default::default(),
         };
-        group.bench_function(format!("jobs_{jobs}"), |b| {
-            b.iter(|| tddob::sweep::run(&options).expect("sweep"))
-        });
+        let mut times = Vec::new();
+        for _ in 0..3 {
+            let start = Instant::now();
+            tddob::sweep::run(&options).expect("sweep");
+            times.push(start.elapsed().as_secs_f64());
+        }
+        times.sort_by(f64::total_cmp);
+        println!(
+            "| sweep of 8 panda-payload runs | -j {jobs} | {:.3} s, {:.2} runs/s |",
+            times[1],
+            8.0 / times[1]
+        );
     }
-    group.finish();
 }
 
-criterion_group!(benches, loops, default_command);
-criterion_main!(benches);
+fn main() {
+    // `cargo bench` passes `--bench`; a filter is not supported (everything runs, ~1 min).
+    let dir = std::env::temp_dir().join(format!("tddob-bench-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    println!("| scene | what | per control step |");
+    println!("|---|---|---:|");
+    control_step("panda-payload", &dir);
+    control_step("panda-press", &dir);
+    recording(&dir);
+    sweep(&dir);
+    let _ = std::fs::remove_dir_all(&dir);
+}

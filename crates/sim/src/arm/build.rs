@@ -405,6 +405,7 @@ impl Arm {
             contact_force: 0.0,
             contacts: Vec::new(),
             scratch: std::cell::RefCell::new(super::Scratch::new(n)),
+            physics_time: std::time::Duration::ZERO,
         };
         arm.set_joint_dynamics();
         Ok(arm)

@@ -121,6 +121,9 @@ pub struct Arm {
     /// The working memory of the joint-space layer, so that a step allocates nothing of its
     /// own (a cell: reading the state, `&self`, fills it too).
     scratch: RefCell<Scratch>,
+    /// Wall time spent in Rapier's own step so far, as MuJoCo's `mjData.timer` keeps it: what
+    /// the rest of a control step costs is measured against it.
+    physics_time: std::time::Duration,
 }
 
 /// Buffers of the joint-space layer, sized for the arm's DOFs.
@@ -360,13 +363,20 @@ impl Arm {
         self.world.step();
     }
 
+    /// Wall time spent in Rapier's own `PhysicsWorld::step` since the arm was built.
+    pub fn physics_time(&self) -> std::time::Duration {
+        self.physics_time
+    }
+
     /// One physics step of `options.dt` with the held torques.
     pub fn physics_step(&mut self) {
         let mut previous = std::mem::take(&mut self.previous_velocity);
         self.velocities_into(&mut previous);
         self.previous_velocity = previous;
         self.apply_torques();
+        let start = std::time::Instant::now();
         self.world.step();
+        self.physics_time += start.elapsed();
         self.time = crate::on_grid(self.time + self.options.dt, self.options.dt);
         self.update_contact_torque();
         // Payloads due at the new time are attached now, so the state read at t carries what
