@@ -29,7 +29,7 @@ fn lab_rows(path: &Path, set: &[&str]) -> Vec<Row> {
     let mut state = RunState::new(&experiment, plant.as_ref());
     let mut rows = Vec::new();
     while !state.finished(&experiment) {
-        rows.push(step(&experiment, &mut state, plant.as_mut()));
+        rows.push(step(&experiment, &mut state, plant.as_mut()).clone());
     }
     rows
 }
@@ -100,7 +100,7 @@ fn replay(scene_path: &str, set: &[&str]) -> (usize, usize) {
             "{scene_path} tau_ext^ at t = {t}"
         );
         let detected = unsafe { tddob_estimator_detected(e) };
-        let lab_detected = row.events.iter().any(|(_, e)| e == "collision detected");
+        let lab_detected = row.events.iter().any(|(_, e)| &**e == "collision detected");
         assert_eq!(
             detected, lab_detected,
             "{scene_path}: detection at sample {k}"

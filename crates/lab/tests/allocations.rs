@@ -71,7 +71,9 @@ fn allocating_steps(scene_file: &str, overrides: &[&str], warm_up: usize) -> Vec
     while !state.finished(&experiment) {
         let k = state.k;
         let before = allocations();
+        if k == 100 && std::env::var("TRACE_ALLOC").is_ok() { TRACE.with(|t| t.set(true)); }
         step(&experiment, &mut state, plant.as_mut());
+        TRACE.with(|t| t.set(false));
         let used = allocations() - before;
         if k >= warm_up && used > 0 {
             allocating.push((k, used));

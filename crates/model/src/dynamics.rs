@@ -202,9 +202,11 @@ impl RobotModel {
         self.rnea(data, q, qd, qdd, gravity, |l| self.links[l].inertial, tau);
     }
 
-    /// The recursive Newton–Euler algorithm in the root frame.
+    /// The recursive Newton–Euler algorithm in the root frame: [`RobotModel::inverse_dynamics`]
+    /// with the link inertials `inertial(link)` (e.g. a payload's alone), into `tau` (one per
+    /// DOF), with the scratch `data` of [`RobotModel::data`]: no allocation.
     #[allow(clippy::too_many_arguments)]
-    fn rnea(
+    pub fn rnea(
         &self,
         data: &mut DynamicsData,
         q: &[f64],
@@ -428,8 +430,21 @@ impl RobotModel {
         tau: &[f64],
         damping: f64,
     ) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
-        let poses = self.forward_kinematics(q);
-        let dof_of = dof_indices(self);
+        self.estimate_wrench_into(&mut self.data(), q, link, tau, damping)
+    }
+
+    /// [`RobotModel::estimate_wrench`] with the scratch `data` of [`RobotModel::data`]: no
+    /// allocation.
+    pub fn estimate_wrench_into(
+        &self,
+        data: &mut DynamicsData,
+        q: &[f64],
+        link: usize,
+        tau: &[f64],
+        damping: f64,
+    ) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
+        self.place_links(data, q);
+        let (poses, dof_of) = (&data.poses, &data.dof_of);
         // Jᵀ W = τ with the columns S_j (about the root origin) of the joints between the root
         // and `link`: the normal equations (Σ S_j S_jᵀ + λ²I) W = Σ S_j τ_j, 6×6 and SPD.
         let mut normal = nalgebra::Matrix6::identity() * (damping * damping);

@@ -12,7 +12,7 @@ use tddob_control::{ControllerState, JointCommand, JointSample, QFilter, Referen
 use tddob_lab::experiment::estimator::{Estimator as LabEstimator, EstimatorState};
 use tddob_lab::experiment::{
     controller_from_parameters, model_feedforward, reference_at, ArmModel, LawParameterError,
-    LawParameters, NominalModel,
+    LawParameters, ModelScratch, NominalModel,
 };
 use tddob_lab::scene::{self, QFilterSpec, ReferenceSpec, Variant};
 use tddob_lab::{Error, Measurement};
@@ -97,8 +97,8 @@ fn law_error(e: LawParameterError, joints: &[String]) -> PyErr {
 /// What `from_scene` takes besides the law: the model terms and the scene's reference.
 #[derive(Clone)]
 struct SceneParts {
-    /// The URDF model, for `pd-gravity` and `computed-torque`.
-    model: Option<ArmModel>,
+    /// The URDF model, for `pd-gravity` and `computed-torque`, with its working memory.
+    model: Option<(ArmModel, ModelScratch)>,
     /// `[estimator]` with `compensate = true`: τ̂_ext is taken off the torque.
     compensation: Option<(LabEstimator, NominalModel)>,
     references: Vec<ReferenceSpec>,
@@ -271,7 +271,15 @@ impl Controller {
             nominal_inertia: e.nominal_inertia.clone(),
             hold_torque: e.hold_torque.clone(),
             scene: Some(SceneParts {
-                model: e.nominal.arm.clone().filter(|_| e.variant.is_model_based()),
+                model: e
+                    .nominal
+                    .arm
+                    .clone()
+                    .filter(|_| e.variant.is_model_based())
+                    .map(|arm| {
+                        let scratch = ModelScratch::new(&arm);
+                        (arm, scratch)
+                    }),
                 compensation: e
                     .estimator
                     .compensate
@@ -365,9 +373,20 @@ impl Controller {
                     None => self.law.initial_state(&samples),
                 });
             }
-            let model = self.scene.as_ref().and_then(|s| s.model.as_ref());
-            let mut feedforward =
-                model_feedforward(self.variant, &self.law, model, &references, &samples);
+            let model = self
+                .scene
+                .as_mut()
+                .and_then(|s| s.model.as_mut())
+                .map(|(arm, scratch)| (&*arm, scratch));
+            let mut feedforward = vec![0.0; n];
+            model_feedforward(
+                self.variant,
+                &self.law,
+                model,
+                &references,
+                &samples,
+                &mut feedforward,
+            );
             if let Some(extra) = &extra {
                 for (f, x) in feedforward.iter_mut().zip(extra) {
                     *f += x;

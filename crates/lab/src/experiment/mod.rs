@@ -11,7 +11,7 @@ use nalgebra::{Isometry3, Vector3};
 pub use tddob_analysis::LinearPlant;
 use tddob_control::{Controller, JointSample};
 use tddob_model::Inertial;
-use tddob_model::RobotModel;
+use tddob_model::{DynamicsData, RobotModel};
 use tddob_sim::Contact;
 
 use crate::error::Error;
@@ -80,17 +80,46 @@ impl ArmModel {
     }
 
     /// The contact force `F̂` (world frame, N) at the origin of `link` (world, m) that explains
-    /// the joint torques `tau` at positions `q` (see [`RobotModel::estimate_wrench`]).
+    /// the joint torques `tau` at positions `q` (see [`RobotModel::estimate_wrench`]), with the
+    /// scratch `data` of the model: no allocation.
     pub fn estimate_force(
         &self,
+        data: &mut DynamicsData,
         q: &[f64],
         link: usize,
         tau: &[f64],
         damping: f64,
     ) -> (Vector3<f64>, Vector3<f64>) {
-        let (force, _, at) = self.robot.estimate_wrench(q, link, tau, damping);
+        let (force, _, at) = self.robot.estimate_wrench_into(data, q, link, tau, damping);
         let origin = (self.base_pose * nalgebra::Point3::from(at)).coords;
         (self.base_pose.rotation * force, origin)
+    }
+}
+
+/// The working memory of the terms a step takes from the nominal URDF model (the reference
+/// controllers' feed-forward, the contact force estimate), sized once for the model.
+#[derive(Clone, Debug)]
+pub struct ModelScratch {
+    pub(crate) dynamics: DynamicsData,
+    q: Vec<f64>,
+    qd: Vec<f64>,
+    ubar: Vec<f64>,
+    zero: Vec<f64>,
+    tau: Vec<f64>,
+}
+
+impl ModelScratch {
+    /// Buffers for `model`'s degrees of freedom.
+    pub fn new(model: &ArmModel) -> ModelScratch {
+        let n = model.robot.dofs().count();
+        ModelScratch {
+            dynamics: model.robot.data(),
+            q: vec![0.0; n],
+            qd: vec![0.0; n],
+            ubar: vec![0.0; n],
+            zero: vec![0.0; n],
+            tau: vec![0.0; n],
+        }
     }
 }
 

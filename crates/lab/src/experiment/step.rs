@@ -9,9 +9,9 @@ use super::estimator::EstimatorState;
 use super::sensors::SensorState;
 use super::twin::NoiseTwin;
 use super::{
-    reference_at, ArmModel, ContactSample, Experiment, JointRow, Measurement, Outcome, Outputs,
-    Row, RowSink, StopToken, WorldSample, WrenchSample, COLLISION_DETECTED, DIVERGENCE_VELOCITY,
-    FIRST_CONTACT,
+    reference_at, ArmModel, ContactSample, Experiment, JointRow, Measurement, ModelScratch,
+    Outcome, Outputs, Row, RowSink, StopToken, WorldSample, WrenchSample, COLLISION_DETECTED,
+    DIVERGENCE_VELOCITY, FIRST_CONTACT,
 };
 use crate::error::Error;
 use crate::scene::Variant;
@@ -65,6 +65,8 @@ struct Scratch {
     tau_ext_hat: Vec<f64>,
     /// The row's world sample while a row does not carry one.
     world: WorldSample,
+    /// The nominal URDF model's terms, for an arm.
+    model: Option<ModelScratch>,
 }
 
 impl RunState {
@@ -116,6 +118,7 @@ impl RunState {
                     link_poses: Vec::with_capacity(links),
                     payloads: Vec::with_capacity(links),
                 },
+                model: experiment.nominal.arm.as_ref().map(ModelScratch::new),
             },
         }
     }
@@ -134,35 +137,57 @@ impl RunState {
 /// The model-based torque of the reference controllers (zero for every other variant), from
 /// the nominal URDF model `model` at the measured state by the recursive Newton–Euler
 /// algorithm: `g(q)` for PD + gravity, the full computed torque `M(q)·ū + C(q,q̇)·q̇ + g(q) − m̂·ū`
-/// (the law adds m̂·ū). What [`step`] adds to the law's torque, for any caller of the law.
+/// (the law adds m̂·ū), into `out` (one per joint). What [`step`] adds to the law's torque, for
+/// any caller of the law; `scratch` is the model's ([`ModelScratch::new`]), and with it nothing
+/// is allocated.
 pub fn model_feedforward(
     variant: Variant,
     controller: &Controller,
-    model: Option<&ArmModel>,
+    model: Option<(&ArmModel, &mut ModelScratch)>,
     references: &[Reference],
     measured: &[JointSample],
-) -> Vec<f64> {
-    let n = measured.len();
-    let Some(arm) = model.filter(|_| variant.is_model_based()) else {
-        return vec![0.0; n];
+    out: &mut [f64],
+) {
+    let Some((arm, s)) = model.filter(|_| variant.is_model_based()) else {
+        out.fill(0.0);
+        return;
     };
-    let q: Vec<f64> = measured.iter().map(|s| s.position).collect();
-    let zero = vec![0.0; n];
-    if variant != Variant::ComputedTorque {
-        return arm.inverse_dynamics(&q, &zero, &zero);
+    for (q, m) in s.q.iter_mut().zip(measured) {
+        *q = m.position;
     }
-    let ubar: Vec<f64> = controller
-        .joints
-        .iter()
+    let (robot, gravity) = (&arm.robot, &arm.gravity);
+    if variant != Variant::ComputedTorque {
+        let inertial = |l: usize| robot.links[l].inertial;
+        robot.rnea(
+            &mut s.dynamics,
+            &s.q,
+            &s.zero,
+            &s.zero,
+            gravity,
+            inertial,
+            out,
+        );
+        return;
+    }
+    for ((u, j), (r, m)) in s
+        .ubar
+        .iter_mut()
+        .zip(&controller.joints)
         .zip(references.iter().zip(measured))
-        .map(|(j, (r, s))| j.outer_loop(r, s))
-        .collect();
-    let qd: Vec<f64> = measured.iter().map(|s| s.velocity).collect();
-    let full = arm.inverse_dynamics(&q, &qd, &ubar);
-    full.iter()
-        .zip(ubar.iter().zip(&controller.joints))
-        .map(|(t, (u, j))| t - j.law.nominal_inertia * u)
-        .collect()
+    {
+        *u = j.outer_loop(r, m);
+    }
+    for (qd, m) in s.qd.iter_mut().zip(measured) {
+        *qd = m.velocity;
+    }
+    robot.inverse_dynamics_into(&mut s.dynamics, &s.q, &s.qd, &s.ubar, gravity, &mut s.tau);
+    for ((o, t), (u, j)) in out
+        .iter_mut()
+        .zip(&s.tau)
+        .zip(s.ubar.iter().zip(&controller.joints))
+    {
+        *o = t - j.law.nominal_inertia * u;
+    }
 }
 
 /// Why a state is out of bounds, if it is.
@@ -224,8 +249,14 @@ fn contact_sample(
         {
             (*q, *tau) = (r.q_meas, r.tau_ext_hat);
         }
-        let (force_estimate, origin) =
-            model.estimate_force(&scratch.measured_q, link, &scratch.tau_ext_hat, damping);
+        let data = &mut scratch.model.as_mut().expect("an arm's scratch").dynamics;
+        let (force_estimate, origin) = model.estimate_force(
+            data,
+            &scratch.measured_q,
+            link,
+            &scratch.tau_ext_hat,
+            damping,
+        );
         let (force, _) = arm.external_wrench(&origin);
         WrenchSample {
             force,
@@ -275,18 +306,14 @@ pub fn step<'s>(
         row.events.push((t, COLLISION_DETECTED_TEXT.clone()));
     }
     let tau_ext_hat = &state.estimator.observer.estimate;
-    if e.variant.is_model_based() {
-        let model = model_feedforward(
-            e.variant,
-            &e.controller,
-            e.nominal.arm.as_ref(),
-            &s.references,
-            &measured.joints,
-        );
-        s.feedforward.copy_from_slice(&model);
-    } else {
-        s.feedforward.fill(0.0);
-    }
+    model_feedforward(
+        e.variant,
+        &e.controller,
+        e.nominal.arm.as_ref().zip(s.model.as_mut()),
+        &s.references,
+        &measured.joints,
+        &mut s.feedforward,
+    );
     if e.estimator.compensate {
         for (f, estimate) in s.feedforward.iter_mut().zip(tau_ext_hat) {
             *f -= estimate;

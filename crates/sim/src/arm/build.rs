@@ -385,6 +385,7 @@ impl Arm {
             mb.set_self_contacts_enabled(false);
         }
         let links = model.links.len();
+        let scratch = std::cell::RefCell::new(super::Scratch::new(&model, n));
         let mut arm = Arm {
             model,
             options,
@@ -404,7 +405,7 @@ impl Arm {
             contact_torque: vec![0.0; n],
             contact_force: 0.0,
             contacts: Vec::new(),
-            scratch: std::cell::RefCell::new(super::Scratch::new(n)),
+            scratch,
             physics_time: std::time::Duration::ZERO,
         };
         arm.set_joint_dynamics();

@@ -19,6 +19,27 @@ impl Arm {
 
     /// [`Arm::external_torque`] into `scratch.external`, allocating nothing.
     pub(super) fn external_torque_into(&self, scratch: &mut Scratch) {
+        scratch
+            .tau
+            .as_mut_slice()
+            .copy_from_slice(&self.contact_torque);
+        for (i, profile) in self.profiles.iter().enumerate() {
+            scratch.tau[i] += total_torque(profile, self.time);
+        }
+        if self.payloads.iter().any(Option::is_some) {
+            let Scratch {
+                q,
+                qd,
+                qdd,
+                payload,
+                dynamics,
+                ..
+            } = &mut *scratch;
+            self.payload_torque_into(q, qd, qdd, dynamics, payload);
+            for (t, p) in scratch.tau.iter_mut().zip(&scratch.payload) {
+                *t += p;
+            }
+        }
         let Scratch {
             jv,
             jw,
@@ -29,15 +50,6 @@ impl Arm {
             external,
             ..
         } = scratch;
-        tau.as_mut_slice().copy_from_slice(&self.contact_torque);
-        for (i, profile) in self.profiles.iter().enumerate() {
-            tau[i] += total_torque(profile, self.time);
-        }
-        if self.payloads.iter().any(Option::is_some) {
-            for (t, p) in tau.iter_mut().zip(self.payload_torque()) {
-                *t += p;
-            }
-        }
         for w in self.active_wrenches() {
             let Some(id) = self.link_ids[w.link] else {
                 continue;
@@ -60,21 +72,40 @@ impl Arm {
     /// step (the acceleration a sensor reads at the sample).
     pub fn payload_torque(&self) -> Vec<f64> {
         let n = self.dofs.len();
+        let (mut q, mut qd, mut qdd, mut tau) =
+            (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        self.payload_torque_into(&mut q, &mut qd, &mut qdd, &mut self.model.data(), &mut tau);
+        tau
+    }
+
+    /// [`Arm::payload_torque`] into `tau`, with buffers for q, q̇, q̈ and the model's scratch:
+    /// no allocation.
+    fn payload_torque_into(
+        &self,
+        q: &mut [f64],
+        qd: &mut [f64],
+        qdd: &mut [f64],
+        dynamics: &mut tddob_model::DynamicsData,
+        tau: &mut [f64],
+    ) {
         if self.payloads.iter().all(Option::is_none) {
-            return vec![0.0; n];
+            tau.fill(0.0);
+            return;
         }
-        let q = self.positions();
-        let qd = self.velocities();
-        let qdd: Vec<f64> = qd
-            .iter()
-            .zip(&self.previous_velocity)
-            .map(|(v, before)| (v - before) / self.options.dt)
-            .collect();
+        let mb = self.multibody();
+        let v = mb.generalized_velocity();
+        for (i, d) in self.dofs.iter().enumerate() {
+            let coords = mb.link(d.link_id).expect("live link").joint().coords();
+            q[i] = coords[if d.prismatic { 0 } else { 3 }];
+            qd[i] = v[d.index];
+            qdd[i] = (qd[i] - self.previous_velocity[i]) / self.options.dt;
+        }
         let gravity = self.root_gravity();
-        let moved = self
-            .model
-            .inverse_dynamics_with(&q, &qd, &qdd, &gravity, |l| self.payloads[l]);
-        moved.iter().map(|t| -t).collect()
+        self.model
+            .rnea(dynamics, q, qd, qdd, &gravity, |l| self.payloads[l], tau);
+        for t in tau.iter_mut() {
+            *t = -*t;
+        }
     }
 
     /// Sum of the contact force magnitudes (normal and friction) of the last physics step, N.

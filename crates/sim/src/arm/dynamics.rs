@@ -37,7 +37,7 @@ fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
 impl Arm {
     /// Linear Jacobian (3×n, DOF columns) of a world point fixed to model link `link`.
     pub fn point_jacobian(&self, link: usize, point: &Vector3<f64>) -> Option<DMatrix<f64>> {
-        let mut scratch = Scratch::new(self.dofs.len());
+        let mut scratch = Scratch::new(&self.model, self.dofs.len());
         self.point_jacobian_into(link, point, &mut scratch)
             .then_some(scratch.point)
     }

@@ -143,11 +143,23 @@ pub(super) struct Scratch {
     pub(super) tau: DVector<f64>,
     /// The true external torque, DOF order.
     pub(super) external: Vec<f64>,
+    /// q, q̇ and the mean q̈ of the last physics step, and the payloads' torque (DOF order).
+    pub(super) q: Vec<f64>,
+    pub(super) qd: Vec<f64>,
+    pub(super) qdd: Vec<f64>,
+    pub(super) payload: Vec<f64>,
+    /// The model's rigid-body scratch, for the payloads' torque.
+    pub(super) dynamics: tddob_model::DynamicsData,
 }
 
 impl Scratch {
-    pub(super) fn new(n: usize) -> Scratch {
+    pub(super) fn new(model: &RobotModel, n: usize) -> Scratch {
         Scratch {
+            q: vec![0.0; n],
+            qd: vec![0.0; n],
+            qdd: vec![0.0; n],
+            payload: vec![0.0; n],
+            dynamics: model.data(),
             jv: DMatrix::zeros(3, n),
             jw: DMatrix::zeros(3, n),
             rotated: DMatrix::zeros(3, n),
