@@ -15,7 +15,7 @@ pub struct Rows {
     pub all: Vec<Vec<JointRow>>,
 }
 
-impl RowSink for Rows {
+impl RowSink<tddob_lab::Error> for Rows {
     fn wants(&self, _time: f64) -> experiment::Outputs {
         experiment::Outputs::ALL
     }

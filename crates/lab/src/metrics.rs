@@ -7,7 +7,6 @@ use serde::{Deserialize, Serialize};
 
 use crate::analysis::contraction::Contraction;
 use crate::analysis::{Forecast, Prediction};
-use crate::error::Error;
 use crate::experiment::{
     Experiment, Outcome, Outputs, Row, RowSink, COLLISION_DETECTED, FIRST_CONTACT,
 };
@@ -309,7 +308,7 @@ fn max_of(acc: Option<f64>, v: f64) -> Option<f64> {
     Some(acc.map_or(v, |m| m.max(v)))
 }
 
-impl RowSink for MetricsSink {
+impl<E> RowSink<E> for MetricsSink {
     fn wants(&self, _time: f64) -> Outputs {
         Outputs {
             wrench: self.scores_wrench,
@@ -317,7 +316,7 @@ impl RowSink for MetricsSink {
         }
     }
 
-    fn record(&mut self, row: &Row) -> Result<(), Error> {
+    fn record(&mut self, row: &Row) -> Result<(), E> {
         for (time, text) in &row.events {
             self.events.push(EventRecord {
                 time: *time,

@@ -55,13 +55,14 @@ impl Inner {
 
     /// One period: the row into the trajectory and the metrics, the twin beside it.
     fn step(&mut self) -> &Row {
-        self.state.outputs = self.metrics.wants(self.state.time(&self.experiment));
+        self.state.outputs =
+            RowSink::<Error>::wants(&self.metrics, self.state.time(&self.experiment));
         let row = tddob_lab::step(&self.experiment, &mut self.state, self.plant.as_mut());
         // In-memory sinks: they never fail.
-        let _ = self.trajectory.record(row);
-        let _ = self.metrics.record(row);
+        let _: Result<(), Error> = self.trajectory.record(row);
+        let _: Result<(), Error> = self.metrics.record(row);
         if let Some(twin_row) = self.twin.as_mut().and_then(NoiseTwin::step) {
-            self.metrics.record_twin(twin_row);
+            RowSink::<Error>::record_twin(&mut self.metrics, twin_row);
         }
         row
     }
@@ -123,8 +124,7 @@ impl Experiment {
     fn new(py: Python<'_>, scene: PathBuf, set: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
         let overrides = overrides(set)?;
         let path = scene.clone();
-        let inner =
-            detached(py, move |_| Inner::build(&path, &overrides))?.map_err(|e| error(&e))?;
+        let inner = detached(py, move |_| Inner::build(&path, &overrides))?.map_err(error)?;
         Ok(Experiment {
             joints: inner.experiment.joints.clone(),
             inner: Mutex::new(inner),
@@ -170,7 +170,7 @@ impl Experiment {
                     && !stop.is_stopped()
                 {
                     let row = inner.step();
-                    let _ = rows.record(row);
+                    let _: Result<(), Error> = rows.record(row);
                     divergence.clone_from(&row.divergence);
                     count += 1;
                 }

@@ -55,7 +55,10 @@ impl Samples {
 }
 
 /// The run's steps with `sinks`, and the time inside Rapier's step among them.
-fn lab_run(loaded: &scene::LoadedScene, sinks: &mut [&mut dyn RowSink]) -> (Duration, Duration) {
+fn lab_run(
+    loaded: &scene::LoadedScene,
+    sinks: &mut [&mut dyn RowSink<tddob::Error>],
+) -> (Duration, Duration) {
     let (e, mut plant) = experiment::build(loaded).expect("build");
     let start = Instant::now();
     experiment::run(&e, plant.as_mut(), None, sinks, &Default::default()).expect("run");

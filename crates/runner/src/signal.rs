@@ -90,16 +90,17 @@ mod unix {
         super::raise(signum);
     }
 
-    pub fn install() -> Result<(), String> {
+    pub fn install() -> std::io::Result<()> {
         for signum in [super::SIGINT, super::SIGTERM] {
             // SAFETY: `on_signal` only stores to atomics, which is async-signal-safe, and
             // `signal` is the C library's (BSD semantics on glibc, musl and macOS: the handler
             // stays installed and interrupted reads and writes restart).
             let previous = unsafe { signal(signum, on_signal) };
             if previous == ERROR {
-                return Err(format!(
-                    "signal {signum}: {}",
-                    std::io::Error::last_os_error()
+                let e = std::io::Error::last_os_error();
+                return Err(std::io::Error::new(
+                    e.kind(),
+                    format!("signal {signum}: {e}"),
                 ));
             }
         }
@@ -109,7 +110,7 @@ mod unix {
 
 /// Installs the handlers of SIGINT and SIGTERM (Ctrl-C and Ctrl-Break elsewhere), which stop
 /// `token`.
-pub fn install(token: &StopToken) -> Result<(), String> {
+pub fn install(token: &StopToken) -> std::io::Result<()> {
     let _ = TOKEN.set(token.clone());
     #[cfg(unix)]
     {
@@ -123,7 +124,7 @@ pub fn install(token: &StopToken) -> Result<(), String> {
             }
             raise(SIGINT)
         })
-        .map_err(|e| e.to_string())
+        .map_err(std::io::Error::other)
     }
 }
 

@@ -7,7 +7,7 @@ use tddob_control::{
 };
 use tddob_sim::Plant;
 
-use crate::error::Error;
+use crate::error::{Error, Kind, Subject};
 use crate::scene::{
     ControllerSpec, DerivedInertia, DiscretisationSpec, LoadedScene, NominalInertia, QFilterSpec,
     Variant,
@@ -35,6 +35,7 @@ pub(super) fn nominal_inertia(
             let (Some(low), Some(high)) = (modes.first(), modes.last()) else {
                 return Err(scene.error(
                     field,
+                    Kind::Inconsistent,
                     "\"mass-matrix\" needs an invertible M(q0); give numbers",
                 ));
             };
@@ -44,6 +45,7 @@ pub(super) fn nominal_inertia(
         (NominalInertia::Derived(_), None) => {
             return Err(scene.error(
                 field,
+                Kind::Inconsistent,
                 "\"mass-matrix\" needs a URDF plant with an invertible M(q0); give numbers",
             ))
         }
@@ -160,8 +162,8 @@ pub enum LawParameterError {
     NeedsModel(Variant),
     /// The high-gain form is the TD-DOB with Q = 1.
     HighGainNeedsIdentity,
-    /// A Tustin Q's bandwidth past the Nyquist rate π/T: what is wrong.
-    BeyondNyquist(String),
+    /// A Tustin Q's bandwidth past the Nyquist rate π/T.
+    BeyondNyquist(crate::scene::check::PastNyquist),
     /// A parameter of joint `joint` out of range, named as a scene names it (`control_period`
     /// for the period).
     Joint { joint: usize, error: ParamError },
@@ -231,6 +233,7 @@ pub(super) fn build_controller(
     if spec.variant == Variant::TdHighGain && spec.q_filter != QFilterSpec::Identity {
         return Err(scene.error(
             "controller.q_filter",
+            Kind::Inconsistent,
             "the high-gain form is the TD-DOB with Q = 1; use type = \"identity\"",
         ));
     }
@@ -256,7 +259,9 @@ pub(super) fn build_controller(
             } else {
                 format!("controller.{} (joint `{joint}`)", e.parameter)
             };
-            scene.error(field, e.message)
+            scene
+                .error(field, Kind::OutOfRange, e.message)
+                .about(Subject::Joint(joint.to_string()))
         })?;
         models.push(model);
     }

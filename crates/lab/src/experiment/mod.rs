@@ -14,7 +14,6 @@ use tddob_model::Inertial;
 use tddob_model::{DynamicsData, RobotModel};
 use tddob_sim::Contact;
 
-use crate::error::Error;
 use crate::scene::{ReferenceSpec, Variant};
 
 mod build;
@@ -195,17 +194,6 @@ pub struct Experiment {
     pub initial_position: Vec<f64>,
 }
 
-impl Experiment {
-    /// An error about `field` of this experiment's scene.
-    pub fn error(&self, field: impl Into<String>, message: impl Into<String>) -> Error {
-        Error::Scene {
-            file: self.scene_file.clone(),
-            field: field.into(),
-            message: message.into(),
-        }
-    }
-}
-
 /// What the sensors report at one control sample, per joint: the only thing a controller or
 /// an estimator sees of the plant.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -384,15 +372,16 @@ impl StopToken {
     }
 }
 
-/// Receives every row of a run, in order.
-pub trait RowSink {
+/// Receives every row of a run, in order; a failed record (`E`, the sink's own error: a full
+/// disk, a closed stream) ends the run with it.
+pub trait RowSink<E> {
     /// What this sink reads of the row at `time` (s) beyond its joints, events and contact
     /// force; nothing by default.
     fn wants(&self, _time: f64) -> Outputs {
         Outputs::default()
     }
 
-    fn record(&mut self, row: &Row) -> Result<(), Error>;
+    fn record(&mut self, row: &Row) -> Result<(), E>;
 
     /// The noise-free twin's row of the same sample (`metrics.sensor_noise`), after
     /// [`RowSink::record`] of the run's own, for as long as the twin runs (its last row is

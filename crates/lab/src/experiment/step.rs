@@ -13,7 +13,6 @@ use super::{
     Outcome, Outputs, Row, RowSink, StopToken, WorldSample, WrenchSample, COLLISION_DETECTED,
     DIVERGENCE_VELOCITY, FIRST_CONTACT,
 };
-use crate::error::Error;
 use crate::scene::Variant;
 
 /// The texts of the events a step finds, shared so that a row carries them without
@@ -386,13 +385,13 @@ pub fn step<'s>(
 /// sinks after the run's own. Each row computes what its sinks want ([`RowSink::wants`]). A
 /// divergence ends the run early and is reported in the outcome, after the rows before it
 /// were streamed; so does `stop`.
-pub fn run(
+pub fn run<E>(
     experiment: &Experiment,
     plant: &mut dyn Plant,
     mut twin: Option<&mut NoiseTwin>,
-    sinks: &mut [&mut dyn RowSink],
+    sinks: &mut [&mut dyn RowSink<E>],
     stop: &StopToken,
-) -> Result<Outcome, Error> {
+) -> Result<Outcome, E> {
     let mut state = RunState::new(experiment, plant);
     while !state.finished(experiment) {
         if stop.is_stopped() {

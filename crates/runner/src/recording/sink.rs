@@ -46,7 +46,7 @@ pub struct RerunSink {
 }
 
 /// `recording_error` for `map_err`, whatever the error type.
-fn failed<E: std::fmt::Display>(path: &Path) -> impl Fn(E) -> Error + Copy + '_ {
+fn failed<E: Into<crate::error::Cause>>(path: &Path) -> impl Fn(E) -> Error + Copy + '_ {
     move |e| recording_error(path, e)
 }
 
@@ -217,7 +217,7 @@ impl RerunSink {
     }
 }
 
-impl RowSink for RerunSink {
+impl RowSink<Error> for RerunSink {
     /// The arm's poses, contacts and contact estimate at each 3D frame (display rate).
     fn wants(&self, time: f64) -> Outputs {
         if self.frames.is_some() && time >= self.next_frame {
