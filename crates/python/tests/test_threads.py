@@ -151,3 +151,40 @@ def test_ctrl_c_ends_an_analysis_at_once(tmp_path):
     line = p.stdout.strip()
     assert line.startswith("analysis: interrupted after"), p.stdout
     assert float(line.split()[-2]) < 3.0, line
+
+
+ONE_THREAD = textwrap.dedent(
+    """
+    import os, signal, sys, threading, time
+    import tddob
+    panda = sys.argv[1]
+    rows = {}
+
+    def worker():
+        # Long enough to be under way when Ctrl-C comes, and to go on after it.
+        rows["worker"] = len(tddob.run(panda, set={"duration": 60.0}))
+
+    t = threading.Thread(target=worker)
+    t.start()
+    time.sleep(0.2)
+    threading.Timer(0.5, lambda: os.kill(os.getpid(), signal.SIGINT)).start()
+    try:
+        tddob.run(panda, set={"duration": 300.0})
+        print("main: finished")
+    except KeyboardInterrupt:
+        print("main: interrupted", t.is_alive())
+    t.join()
+    print("worker:", rows.get("worker"))
+    """
+)
+
+
+def test_ctrl_c_stops_the_call_of_the_thread_it_reaches_only(tmp_path):
+    # Python runs signal handlers in the main thread: its call stops, with its own stop
+    # token; the other thread's run, under way when the signal came, goes to its end.
+    script = tmp_path / "one_thread.py"
+    script.write_text(ONE_THREAD)
+    p = subprocess.run([sys.executable, str(script), str(PANDA)],
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.splitlines() == ["main: interrupted True", "worker: 60000"], p.stdout
