@@ -43,7 +43,7 @@ fn motion_axis(joint: &JointModel, child_pose: &Isometry3<f64>) -> Spatial {
             (axis, child_pose.translation.vector.cross(&axis))
         }
         JointKind::Prismatic => (Vector3::zeros(), axis),
-        JointKind::Fixed => (Vector3::zeros(), Vector3::zeros()),
+        _ => (Vector3::zeros(), Vector3::zeros()),
     }
 }
 
@@ -150,7 +150,7 @@ impl RobotModel {
                     dw[c] = dw[p];
                     a[c] = carried + w[p].cross(&(axis * v)) * 2.0 + axis * acc;
                 }
-                JointKind::Fixed => {
+                _ => {
                     w[c] = w[p];
                     dw[c] = dw[p];
                     a[c] = carried;

@@ -46,6 +46,26 @@ impl Default for InertiaPolicy {
     }
 }
 
+/// A moving link's impossible tensor is repaired (as [`InertiaRepair::All`] does, with a
+/// warning) instead of refused when the repair changes `M(q)` by at most this fraction of the
+/// smallest diagonal entry of the joints that move the link: a 1e-8 kg dummy frame exported
+/// with a nonsense tensor cannot matter, and the same bar as [`DEFAULT_INERTIA_FLOOR`] says so.
+pub const NEGLIGIBLE_INERTIA: f64 = 1e-6;
+
+/// Why the policy refuses a tensor: what is wrong, and what to do.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TensorError {
+    /// e.g. `breaks the triangle inequality … principal moments [..] kg·m²`.
+    pub problem: String,
+    pub advice: String,
+}
+
+impl std::fmt::Display for TensorError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}; {}", self.problem, self.advice)
+    }
+}
+
 /// A tensor the policy changed: the new tensor and a sentence saying what changed.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Repair {
@@ -87,7 +107,7 @@ pub fn check(
     inertia: &Matrix3<f64>,
     policy: &InertiaPolicy,
     length: f64,
-) -> Result<Option<Repair>, String> {
+) -> Result<Option<Repair>, TensorError> {
     let (old, axes) = principal(inertia);
     let largest = old[2].abs();
     // Round-off of the decomposition, relative to the largest moment.
@@ -102,10 +122,10 @@ pub fn check(
             "breaks the triangle inequality of the principal moments (I1 + I2 >= I3)"
         };
         if policy.repair != InertiaRepair::All {
-            return Err(format!(
-                "inertia {why}: principal moments {} kg·m²; fix the URDF, or set plant.inertia_repair = \"all\"",
-                moments(&old)
-            ));
+            return Err(TensorError {
+                problem: format!("inertia {why}: principal moments {} kg·m²", moments(&old)),
+                advice: "fix the URDF, or set plant.inertia_repair = \"all\"".to_string(),
+            });
         }
         new = new.map(|v| v.max(0.0));
         let deficit = new[2] - new[0] - new[1];
@@ -120,10 +140,13 @@ pub fn check(
     let floor = policy.floor * scale;
     if new[0] < floor {
         if policy.repair == InertiaRepair::Off {
-            return Err(format!(
-                "inertia is degenerate: principal moments {} kg·m², the smallest below the floor {floor:e} that keeps the simulation stable; set plant.inertia_repair = \"degenerate\"",
-                moments(&old)
-            ));
+            return Err(TensorError {
+                problem: format!(
+                    "inertia is degenerate: principal moments {} kg·m², the smallest below the floor {floor:e} that keeps the simulation stable",
+                    moments(&old)
+                ),
+                advice: "set plant.inertia_repair = \"degenerate\"".to_string(),
+            });
         }
         new = new.map(|v| v.max(floor));
     }
@@ -187,6 +210,7 @@ mod tests {
         let negative = Matrix3::from_diagonal(&Vector3::new(-0.48, 1.0, 1.0));
         assert!(check(1.0, &com, &negative, &InertiaPolicy::default(), 1.0)
             .unwrap_err()
+            .to_string()
             .contains("positive semi-definite"));
     }
 

@@ -17,7 +17,10 @@ mod dynamics;
 pub mod inertia;
 mod loader;
 pub mod mesh;
+mod outline;
 pub mod packages;
+mod tolerant;
+mod xacro;
 mod xml;
 
 pub use dynamics::MomentumTerms;
@@ -80,20 +83,42 @@ pub fn check_declared_counts(bytes: &[u8]) -> Result<(), String> {
     Ok(())
 }
 
-/// Why a URDF could not be loaded. Each names the file and the element.
+/// Why a URDF could not be loaded. Each names the file and the element, with its line where
+/// it is known (`FILE:LINE: …`).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum RobotError {
     #[error("{}: cannot read URDF: {message}", path.display())]
     Io { path: PathBuf, message: String },
-    #[error("{}: malformed URDF: {message}", path.display())]
-    Parse { path: PathBuf, message: String },
-    #[error("{}: {element}: {message}", path.display())]
+    #[error("{}: malformed URDF: {message}", at(path, *line))]
+    Parse {
+        path: PathBuf,
+        line: Option<usize>,
+        message: String,
+    },
+    /// A xacro file (macros, `${…}`, `$(arg …)`) where a URDF was expected: never loaded half.
+    #[error("{}: a xacro file, not a URDF: {message}", at(path, *line))]
+    Xacro {
+        path: PathBuf,
+        line: Option<usize>,
+        message: String,
+    },
+    #[error("{}: {element}: {message}", at(path, *line))]
     Invalid {
         path: PathBuf,
+        /// The line of the element's start tag, where known.
+        line: Option<usize>,
         /// e.g. `joint panda_joint1` or `link panda_link3 collision 0`.
         element: String,
         message: String,
     },
+}
+
+/// `FILE:LINE`, or `FILE` without a line.
+fn at(path: &Path, line: Option<usize>) -> String {
+    match line {
+        Some(line) => format!("{}:{line}", path.display()),
+        None => path.display().to_string(),
+    }
 }
 
 /// How a joint moves.
@@ -104,6 +129,36 @@ pub enum JointKind {
     Continuous,
     Prismatic,
     Fixed,
+    /// A joint of several coordinates (a mobile base's `planar` x, y, yaw; a `floating` base's
+    /// six; a `spherical` joint's three). A reduced-coordinate arm moves one coordinate per
+    /// joint, so the loader takes one only held (locked): at its URDF origin, all coordinates
+    /// zero (see [`LoadOptions::locked`]).
+    Planar,
+    Floating,
+    Spherical,
+}
+
+impl JointKind {
+    /// True for a joint of one coordinate (revolute, continuous, prismatic).
+    pub fn has_one_coordinate(self) -> bool {
+        matches!(
+            self,
+            JointKind::Revolute | JointKind::Continuous | JointKind::Prismatic
+        )
+    }
+
+    /// The URDF name of the type.
+    pub fn urdf_name(self) -> &'static str {
+        match self {
+            JointKind::Revolute => "revolute",
+            JointKind::Continuous => "continuous",
+            JointKind::Prismatic => "prismatic",
+            JointKind::Fixed => "fixed",
+            JointKind::Planar => "planar",
+            JointKind::Floating => "floating",
+            JointKind::Spherical => "spherical",
+        }
+    }
 }
 
 /// One URDF joint.
@@ -135,7 +190,7 @@ pub struct JointModel {
 impl JointModel {
     /// True for a joint that is a degree of freedom of the simulation.
     pub fn is_dof(&self) -> bool {
-        self.kind != JointKind::Fixed && self.locked_at.is_none()
+        self.kind.has_one_coordinate() && self.locked_at.is_none()
     }
 
     /// True for a joint whose position is an angle on the circle (no limits): its tracking
@@ -156,7 +211,8 @@ impl JointModel {
         }
     }
 
-    /// The child frame in the parent frame at joint position `q`.
+    /// The child frame in the parent frame at joint position `q` (a joint of several
+    /// coordinates is held at its origin: `q` is 0 for it).
     pub fn transform(&self, q: f64) -> Isometry3<f64> {
         let motion = match self.kind {
             JointKind::Revolute | JointKind::Continuous => Isometry3::from_parts(
@@ -167,7 +223,9 @@ impl JointModel {
                 Translation3::from(self.axis.into_inner() * q),
                 UnitQuaternion::identity(),
             ),
-            JointKind::Fixed => Isometry3::identity(),
+            JointKind::Fixed | JointKind::Planar | JointKind::Floating | JointKind::Spherical => {
+                Isometry3::identity()
+            }
         };
         self.origin * motion
     }
@@ -252,7 +310,9 @@ pub struct LoadOptions {
     /// [`packages::PACKAGE_XML_DEPTH`]). The URDF's ancestor folders and `ROS_PACKAGE_PATH`
     /// are searched after.
     pub package_paths: Vec<PathBuf>,
-    /// Movable joints held fixed at a position (rad or m), e.g. a gripper's fingers.
+    /// Movable joints held fixed at a position (rad or m), e.g. a gripper's fingers. A joint
+    /// of several coordinates (planar, floating, spherical) is held at its URDF origin, its
+    /// value 0: to hold it elsewhere, move its `<origin>`.
     pub locked: BTreeMap<String, f64>,
     /// Initial positions (rad or m) by joint name: where mimic joints and their leaders are
     /// held unless `locked` says otherwise.
@@ -327,20 +387,41 @@ pub fn read_text(path: &Path, limit: u64) -> Result<String, String> {
     String::from_utf8(read_bytes(path, limit)?).map_err(|_| "not UTF-8 text".to_string())
 }
 
-/// Parses and checks URDF text; `path` names it in errors and anchors relative mesh paths.
+/// Parses and checks URDF text; `path` names it in errors, and its folder (made absolute,
+/// symbolic links resolved) anchors relative mesh paths and the `package://` search, however
+/// the path was typed.
 pub fn parse(text: &str, path: &Path, options: &LoadOptions) -> Result<RobotModel, RobotError> {
+    xacro::refuse(text, path)?;
     let (text, removed) = xml::strip_prefixed(text);
-    let urdf = urdf_rs::read_from_string(&text).map_err(|e| RobotError::Parse {
+    let mut warnings: Vec<String> = removed.iter().map(|(p, r)| r.warning(p)).collect();
+    let urdf = tolerant::read(&text, &mut warnings).map_err(|r| RobotError::Parse {
         path: path.to_path_buf(),
-        message: e.to_string(),
+        line: r.line,
+        message: r.message,
     })?;
-    let base = path.parent().unwrap_or(Path::new("."));
+    let base = folder_of(path);
     Loader {
         path,
+        base: base.clone(),
         options,
-        warnings: removed.iter().map(|(p, r)| r.warning(p)).collect(),
+        outline: outline::outline(&text),
+        warnings,
         safety: Vec::new(),
-        packages: packages::Packages::new(&options.package_paths, base),
+        packages: packages::Packages::new(&options.package_paths, &base),
     }
     .build(&urdf)
+}
+
+/// The folder of the file `path`, absolute and with symbolic links resolved where it exists:
+/// `robot.urdf` typed in its folder has that folder, not the empty path, and so the same
+/// ancestors to search for packages as `$PWD/robot.urdf`.
+fn folder_of(path: &Path) -> PathBuf {
+    let parent = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    parent
+        .canonicalize()
+        .or_else(|_| std::path::absolute(&parent))
+        .unwrap_or(parent)
 }

@@ -6,15 +6,21 @@ use std::path::{Path, PathBuf};
 use nalgebra::{Isometry3, Matrix3, Translation3, Unit, UnitQuaternion, Vector3};
 
 use super::inertia;
+use super::outline::{line_of, Node};
 use super::packages::Packages;
 use super::{
-    Geometry, Inertial, JointKind, JointModel, LinkModel, LoadOptions, RobotError, RobotModel,
-    Shape,
+    Geometry, InertiaPolicy, Inertial, JointKind, JointModel, LinkModel, LoadOptions, RobotError,
+    RobotModel, Shape,
 };
 
 pub(super) struct Loader<'a> {
+    /// The URDF as the user named it (for messages).
     pub path: &'a Path,
+    /// Its folder, absolute: relative mesh paths start here.
+    pub base: PathBuf,
     pub options: &'a LoadOptions,
+    /// The document's elements, for the line of an element in a message.
+    pub outline: Option<Node>,
     pub warnings: Vec<String>,
     /// Joints whose `<safety_controller>` is ignored: one warning, not one per element.
     pub safety: Vec<String>,
@@ -94,6 +100,62 @@ fn link_lengths(urdf: &urdf_rs::Robot) -> Vec<f64> {
         .collect()
 }
 
+/// A moving link's tensor that the policy refused as impossible, repaired until the whole
+/// model says whether the repair can matter (see [`Loader::negligible_inertias`]).
+pub(super) struct Pending {
+    refusal: inertia::TensorError,
+    /// The tensor as written (link frame), kg·m².
+    written: Matrix3<f64>,
+    /// The repaired principal moments, as a message shows them.
+    repair: String,
+}
+
+/// A URDF inertial's mass (kg), centre of mass (m) and tensor in the link frame (kg·m²), each
+/// finite; `Err((part, message))` names the part (`""` or `" inertial"`) that is not.
+fn read_inertial(
+    i: &urdf_rs::Inertial,
+) -> Result<(f64, Vector3<f64>, Matrix3<f64>), (&'static str, String)> {
+    let mass = i.mass.value;
+    if !mass.is_finite() || mass < 0.0 {
+        return Err(("", format!("mass must be finite and >= 0, got {mass}")));
+    }
+    let t = &i.inertia;
+    let local = Matrix3::new(
+        t.ixx, t.ixy, t.ixz, t.ixy, t.iyy, t.iyz, t.ixz, t.iyz, t.izz,
+    );
+    if local.iter().any(|v| !v.is_finite()) {
+        return Err(("", "inertia has a non-finite entry".to_string()));
+    }
+    let origin = isometry(&i.origin).map_err(|m| (" inertial", m))?;
+    // The tensor is given in the inertial frame (origin rpy): rotate it into the link frame.
+    let r = origin.rotation.to_rotation_matrix();
+    Ok((
+        mass,
+        origin.translation.vector,
+        r.matrix() * local * r.matrix().transpose(),
+    ))
+}
+
+/// For each link, the joints that bolt it to the root (none for the root itself), or `None`
+/// when a degree of freedom moves it: the links reached from the root through fixed and held
+/// joints only.
+fn bolted_links(root: usize, links: usize, joints: &[JointModel]) -> Vec<Option<Vec<String>>> {
+    let mut bolted = vec![None; links];
+    bolted[root] = Some(Vec::new());
+    let mut stack = vec![root];
+    while let Some(l) = stack.pop() {
+        for j in joints.iter().filter(|j| j.parent == l && !j.is_dof()) {
+            if bolted[j.child].is_none() {
+                let mut via = bolted[l].clone().unwrap_or_default();
+                via.push(j.name.clone());
+                bolted[j.child] = Some(via);
+                stack.push(j.child);
+            }
+        }
+    }
+    bolted
+}
+
 /// A mimic follower and its coupling `q = multiplier·q_leader + offset`.
 struct Mimic<'u> {
     leader: &'u str,
@@ -103,17 +165,58 @@ struct Mimic<'u> {
 
 impl Loader<'_> {
     fn invalid(&self, element: impl Into<String>, message: impl Into<String>) -> RobotError {
+        let element = element.into();
         RobotError::Invalid {
             path: self.path.to_path_buf(),
-            element: element.into(),
+            line: self.line(&element),
+            element,
             message: message.into(),
         }
     }
 
+    /// The line of an element named as in messages (`link NAME visual K`, …).
+    fn line(&self, element: &str) -> Option<usize> {
+        self.outline.as_ref().and_then(|o| line_of(o, element))
+    }
+
+    /// The lines of every top-level `<KIND name="NAME">`, in order.
+    fn lines_of_all(&self, kind: &str, name: &str) -> Vec<usize> {
+        self.outline.as_ref().map_or_else(Vec::new, |o| {
+            o.children_named(kind)
+                .filter(|c| c.attribute("name") == Some(name))
+                .map(|c| c.line)
+                .collect()
+        })
+    }
+
+    /// `two KINDs share this name (lines a, b)`.
+    fn shared_name(&self, kind: &str, name: &str) -> RobotError {
+        let lines = self.lines_of_all(kind, name);
+        let at = if lines.len() > 1 {
+            format!(
+                " (lines {})",
+                lines
+                    .iter()
+                    .map(usize::to_string)
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )
+        } else {
+            String::new()
+        };
+        RobotError::Invalid {
+            path: self.path.to_path_buf(),
+            line: lines.get(1).copied(),
+            element: format!("{kind} {name}"),
+            message: format!("{} {kind}s share this name{at}", lines.len().max(2)),
+        }
+    }
+
     pub fn build(mut self, urdf: &urdf_rs::Robot) -> Result<RobotModel, RobotError> {
+        let robot = format!("robot {}", urdf.name);
         if urdf.links.len() > super::MAX_LINKS {
             return Err(self.invalid(
-                "robot",
+                robot,
                 format!(
                     "{} links, more than the {} this tool simulates (a multibody's cost grows as the cube of its links)",
                     urdf.links.len(),
@@ -121,18 +224,18 @@ impl Loader<'_> {
                 ),
             ));
         }
-        let index: BTreeMap<&str, usize> = urdf
-            .links
-            .iter()
-            .enumerate()
-            .map(|(i, l)| (l.name.as_str(), i))
-            .collect();
-        if index.len() != urdf.links.len() {
-            return Err(self.invalid("robot", "two links share a name"));
+        if urdf.links.is_empty() {
+            return Err(self.invalid(robot, "has no <link>"));
+        }
+        let mut index: BTreeMap<&str, usize> = BTreeMap::new();
+        for (i, l) in urdf.links.iter().enumerate() {
+            if index.insert(l.name.as_str(), i).is_some() {
+                return Err(self.shared_name("link", &l.name));
+            }
         }
         let mut names = std::collections::BTreeSet::new();
         if let Some(j) = urdf.joints.iter().find(|j| !names.insert(j.name.as_str())) {
-            return Err(self.invalid(format!("joint {}", j.name), "two joints share this name"));
+            return Err(self.shared_name("joint", &j.name));
         }
         for name in self.options.locked.keys() {
             if !urdf.joints.iter().any(|j| &j.name == name) {
@@ -141,20 +244,23 @@ impl Loader<'_> {
                 );
             }
         }
-        let lengths = link_lengths(urdf);
-        let links = urdf
-            .links
-            .iter()
-            .zip(&lengths)
-            .map(|(l, &length)| self.link(l, length))
-            .collect::<Result<Vec<_>, _>>()?;
         let mut joints = urdf
             .joints
             .iter()
             .map(|j| self.joint(j, &index))
             .collect::<Result<Vec<_>, _>>()?;
         self.hold_mimic_joints(urdf, &mut joints)?;
-        let root = self.root(&links, &joints)?;
+        let link_names: Vec<&str> = urdf.links.iter().map(|l| l.name.as_str()).collect();
+        let root = self.root(&link_names, &joints)?;
+        let bolted = bolted_links(root, urdf.links.len(), &joints);
+        let lengths = link_lengths(urdf);
+        let mut pending = Vec::new();
+        let mut links = Vec::with_capacity(urdf.links.len());
+        for (i, l) in urdf.links.iter().enumerate() {
+            let (link, unsure) = self.link(l, lengths[i], bolted[i].as_deref())?;
+            pending.extend(unsure.map(|p| (i, p)));
+            links.push(link);
+        }
         let model = RobotModel {
             name: urdf.name.clone(),
             source: self.path.to_path_buf(),
@@ -163,7 +269,17 @@ impl Loader<'_> {
             root,
             warnings: Vec::new(),
         };
+        if model.dofs().next().is_none() {
+            return Err(self.invalid(
+                robot,
+                format!(
+                    "no joint moves ({} joints, every one fixed or held): there is nothing to simulate",
+                    model.joints.len()
+                ),
+            ));
+        }
         self.check_moving_masses(&model)?;
+        let model = self.negligible_inertias(model, pending)?;
         if !self.safety.is_empty() {
             self.warnings.push(format!(
                 "<safety_controller> ignored on {}",
@@ -177,13 +293,13 @@ impl Loader<'_> {
     }
 
     /// The one link that is no joint's child; every other link has exactly one parent.
-    fn root(&self, links: &[LinkModel], joints: &[JointModel]) -> Result<usize, RobotError> {
+    fn root(&self, links: &[&str], joints: &[JointModel]) -> Result<usize, RobotError> {
         let mut parents = vec![0usize; links.len()];
         for j in joints {
             parents[j.child] += 1;
             if parents[j.child] > 1 {
                 return Err(self.invalid(
-                    format!("link {}", links[j.child].name),
+                    format!("link {}", links[j.child]),
                     "is the child of two joints: the URDF has a loop",
                 ));
             }
@@ -198,7 +314,7 @@ impl Loader<'_> {
                     "{} root links ({}): the links do not form one tree",
                     many.len(),
                     many.iter()
-                        .map(|&i| links[i].name.as_str())
+                        .map(|&i| links[i])
                         .collect::<Vec<_>>()
                         .join(", ")
                 ),
@@ -211,7 +327,7 @@ impl Loader<'_> {
     fn reaches_every_link(
         &self,
         root: usize,
-        links: &[LinkModel],
+        links: &[&str],
         joints: &[JointModel],
     ) -> Result<usize, RobotError> {
         let mut reached = vec![false; links.len()];
@@ -227,55 +343,31 @@ impl Loader<'_> {
         match (0..links.len()).find(|&i| !reached[i]) {
             None => Ok(root),
             Some(i) => Err(self.invalid(
-                format!("link {}", links[i].name),
+                format!("link {}", links[i]),
                 format!(
                     "is not reached from the root link {}: its joints form a loop",
-                    links[root].name
+                    links[root]
                 ),
             )),
         }
     }
 
-    /// One link; `length` (m) is its size, the scale of a point mass's inertia floor.
-    fn link(&mut self, link: &urdf_rs::Link, length: f64) -> Result<LinkModel, RobotError> {
-        let i = &link.inertial;
+    /// One link; `length` (m) is its size, the scale of a point mass's inertia floor, and
+    /// `bolted` the joints that bolt it to the root (empty for the root), `None` for a link
+    /// that moves. Returns the link and, for a moving link whose tensor the policy refuses as
+    /// impossible, that refusal with the tensor as written, to be judged once `M(q)` is known
+    /// ([`Loader::negligible_inertias`]); the link then holds the repaired tensor.
+    fn link(
+        &mut self,
+        link: &urdf_rs::Link,
+        length: f64,
+        bolted: Option<&[String]>,
+    ) -> Result<(LinkModel, Option<Pending>), RobotError> {
         let element = format!("link {}", link.name);
-        let mass = i.mass.value;
-        if !mass.is_finite() || mass < 0.0 {
-            return Err(self.invalid(element, format!("mass must be finite and >= 0, got {mass}")));
-        }
-        let t = &i.inertia;
-        let local = Matrix3::new(
-            t.ixx, t.ixy, t.ixz, t.ixy, t.iyy, t.iyz, t.ixz, t.iyz, t.izz,
-        );
-        if local.iter().any(|v| !v.is_finite()) {
-            return Err(self.invalid(element, "inertia has a non-finite entry"));
-        }
-        let origin =
-            isometry(&i.origin).map_err(|m| self.invalid(format!("{element} inertial"), m))?;
-        // The tensor is given in the inertial frame (origin rpy): rotate it into the link frame.
-        let r = origin.rotation.to_rotation_matrix();
-        let com = origin.translation.vector;
-        let mut inertia = r.matrix() * local * r.matrix().transpose();
-        // A zero mass with a tensor is a body that only turns (Pinocchio and MuJoCo keep it).
-        let rotational_only = mass == 0.0 && local != Matrix3::zeros();
-        if mass > 0.0 || rotational_only {
-            match inertia::check(mass, &com, &inertia, &self.options.inertia, length) {
-                Ok(None) => {}
-                Ok(Some(repair)) => {
-                    self.warnings.push(format!("{element}: {}", repair.message));
-                    inertia = repair.inertia;
-                }
-                Err(message) => return Err(self.invalid(element, message)),
-            }
-        }
-        if rotational_only {
-            let largest = inertia.symmetric_eigenvalues().amax();
-            self.warnings.push(format!(
-                "{element}: mass 0 with a non-zero inertia: its rotational inertia is kept, as Pinocchio and MuJoCo do (it adds at most {largest:e} kg·m² to each diagonal entry of M(q))"
-            ));
-        }
-        let inertial = (mass > 0.0 || rotational_only).then_some(Inertial { mass, com, inertia });
+        let (inertial, pending) = match bolted {
+            Some(joints) => (self.bolted_inertial(&link.inertial, &element, joints), None),
+            None => self.moving_inertial(&link.inertial, &element, length)?,
+        };
         let visuals = link
             .visual
             .iter()
@@ -308,12 +400,161 @@ impl Loader<'_> {
                 ));
             }
         }
-        Ok(LinkModel {
-            name: link.name.clone(),
-            inertial,
-            visuals,
-            collisions,
-        })
+        Ok((
+            LinkModel {
+                name: link.name.clone(),
+                inertial,
+                visuals,
+                collisions,
+            },
+            pending,
+        ))
+    }
+
+    /// The inertial of a link that moves, checked and repaired by the policy; an impossible
+    /// tensor under the default policy is repaired for now and returned as [`Pending`].
+    fn moving_inertial(
+        &mut self,
+        i: &urdf_rs::Inertial,
+        element: &str,
+        length: f64,
+    ) -> Result<(Option<Inertial>, Option<Pending>), RobotError> {
+        let (mass, com, mut inertia) =
+            read_inertial(i).map_err(|(part, m)| self.invalid(format!("{element}{part}"), m))?;
+        let mut pending = None;
+        // A zero mass with a tensor is a body that only turns (Pinocchio and MuJoCo keep it).
+        let rotational_only = mass == 0.0 && inertia != Matrix3::zeros();
+        if mass > 0.0 || rotational_only {
+            let policy = &self.options.inertia;
+            match inertia::check(mass, &com, &inertia, policy, length) {
+                Ok(None) => {}
+                Ok(Some(repair)) => {
+                    self.warnings.push(format!("{element}: {}", repair.message));
+                    inertia = repair.inertia;
+                }
+                Err(refusal) if policy.repair == inertia::InertiaRepair::Degenerate => {
+                    let all = InertiaPolicy {
+                        repair: inertia::InertiaRepair::All,
+                        ..*policy
+                    };
+                    let repair = inertia::check(mass, &com, &inertia, &all, length)
+                        .ok()
+                        .flatten()
+                        .ok_or_else(|| self.invalid(element, refusal.to_string()))?;
+                    let mut moments: Vec<f64> = repair
+                        .inertia
+                        .symmetric_eigenvalues()
+                        .iter()
+                        .copied()
+                        .collect();
+                    moments.sort_by(f64::total_cmp);
+                    pending = Some(Pending {
+                        refusal,
+                        written: inertia,
+                        repair: format!("[{:e}, {:e}, {:e}]", moments[0], moments[1], moments[2]),
+                    });
+                    inertia = repair.inertia;
+                }
+                Err(refusal) => return Err(self.invalid(element, refusal.to_string())),
+            }
+        }
+        if rotational_only {
+            let largest = inertia.symmetric_eigenvalues().amax();
+            self.warnings.push(format!(
+                "{element}: mass 0 with a non-zero inertia: its rotational inertia is kept, as Pinocchio and MuJoCo do (it adds at most {largest:e} kg·m² to each diagonal entry of M(q))"
+            ));
+        }
+        let inertial = (mass > 0.0 || rotational_only).then_some(Inertial { mass, com, inertia });
+        Ok((inertial, pending))
+    }
+
+    /// The inertial of a link that never moves (the root, or a link bolted to it by fixed or
+    /// held joints): it acts on no joint, so it is kept as written when it is possible, and
+    /// ignored with a warning when it is not (never an error).
+    fn bolted_inertial(
+        &mut self,
+        i: &urdf_rs::Inertial,
+        element: &str,
+        joints: &[String],
+    ) -> Option<Inertial> {
+        let how = if joints.is_empty() {
+            "it is the root link, bolted to the world".to_string()
+        } else {
+            format!(
+                "it is bolted to the root link by the fixed or held joint{} {}",
+                if joints.len() == 1 { "" } else { "s" },
+                joints.join(", ")
+            )
+        };
+        let mut ignore = |problem: String| {
+            self.warnings.push(format!(
+                "{element}: {problem}: ignored: {how}, so it never moves and its inertia acts on no joint"
+            ));
+            None
+        };
+        let (mass, com, inertia) = match read_inertial(i) {
+            Ok(read) => read,
+            Err((part, problem)) => return ignore(format!("{}{problem}", part.trim_start())),
+        };
+        if mass == 0.0 && inertia == Matrix3::zeros() {
+            return None;
+        }
+        // Only whether the tensor is possible: a floor keeps a moving link stable, and this
+        // one does not move.
+        let possible = InertiaPolicy {
+            repair: inertia::InertiaRepair::Degenerate,
+            floor: 0.0,
+        };
+        match inertia::check(mass.max(f64::MIN_POSITIVE), &com, &inertia, &possible, 1.0) {
+            Err(refusal) => ignore(refusal.problem),
+            Ok(_) => Some(Inertial { mass, com, inertia }),
+        }
+    }
+
+    /// Judges the moving links whose tensor the policy refused as impossible: repaired with a
+    /// warning when the repair moves `M(q)` (at the default configuration) by at most
+    /// [`inertia::NEGLIGIBLE_INERTIA`] of the smallest diagonal entry of the joints that move
+    /// the link; the refusal otherwise.
+    fn negligible_inertias(
+        &mut self,
+        model: RobotModel,
+        pending: Vec<(usize, Pending)>,
+    ) -> Result<RobotModel, RobotError> {
+        if pending.is_empty() {
+            return Ok(model);
+        }
+        let q: Vec<f64> = model.dofs().map(|j| j.default_position()).collect();
+        let m = model.mass_matrix_with(&q, |l| model.links[l].inertial);
+        let dof_of = super::dynamics::dof_indices(&model);
+        for (link, p) in pending {
+            let element = format!("link {}", model.links[link].name);
+            let repaired = model.links[link].inertial.map_or(p.written, |i| i.inertia);
+            let change = (repaired - p.written).symmetric_eigenvalues().amax();
+            let mut movers = Vec::new();
+            let mut at = link;
+            while let Some((j, joint)) =
+                model.joints.iter().enumerate().find(|(_, j)| j.child == at)
+            {
+                if let Some(k) = dof_of[j] {
+                    movers.push((joint.name.clone(), m[(k, k)]));
+                }
+                at = joint.parent;
+            }
+            movers.reverse();
+            let smallest = movers.iter().map(|(_, d)| *d).fold(f64::INFINITY, f64::min);
+            if !(change <= inertia::NEGLIGIBLE_INERTIA * smallest) {
+                return Err(self.invalid(element, p.refusal.to_string()));
+            }
+            let names: Vec<&str> = movers.iter().map(|(n, _)| n.as_str()).collect();
+            self.warnings.push(format!(
+                "{element}: {}, but it cannot matter: raised to {} kg·m² (as plant.inertia_repair = \"all\" does), which moves M(q) by at most {change:e} kg·m², {:.1e} of the smallest diagonal entry {smallest:e} of the joints that move it ({}) at the default configuration",
+                p.refusal.problem,
+                p.repair,
+                change / smallest,
+                names.join(", ")
+            ));
+        }
+        Ok(model)
     }
 
     fn shape(
@@ -379,7 +620,7 @@ impl Loader<'_> {
     /// Resolves a mesh URI to an existing file, or says why none was found (every folder
     /// tried); a `package://` path that leaves its package is an error.
     fn resolve(&self, element: &str, uri: &str) -> Result<Result<PathBuf, String>, RobotError> {
-        let base = self.path.parent().unwrap_or(Path::new("."));
+        let base = &self.base;
         let not_found = |detail: String| format!("mesh `{uri}` not found: {detail}");
         if let Some(rest) = uri.strip_prefix("package://") {
             let (package, relative) = rest.split_once('/').unwrap_or((rest, ""));
@@ -421,20 +662,17 @@ impl Loader<'_> {
             T::Continuous => JointKind::Continuous,
             T::Prismatic => JointKind::Prismatic,
             T::Fixed => JointKind::Fixed,
-            T::Floating => {
-                return Err(self.invalid(
-                    element,
-                    "floating joints are not supported: an arm's root is bolted to the world",
-                ))
-            }
-            T::Planar | T::Spherical => {
-                return Err(self.invalid(element, "planar and spherical joints are not supported"))
-            }
+            T::Floating => JointKind::Floating,
+            T::Planar => JointKind::Planar,
+            T::Spherical => JointKind::Spherical,
         };
         let locked_at = self.options.locked.get(&joint.name).copied();
-        // A fixed joint has no axis: exporters write `<axis xyz="0 0 0"/>` and ROS, Pinocchio
-        // and MuJoCo accept it.
-        let axis = if kind == JointKind::Fixed {
+        if !kind.has_one_coordinate() && kind != JointKind::Fixed {
+            self.held_at_origin(&element, &joint.name, kind, locked_at)?;
+        }
+        // A fixed joint has no axis (exporters write `<axis xyz="0 0 0"/>` and ROS, Pinocchio
+        // and MuJoCo accept it), and neither has a joint held at its origin.
+        let axis = if !kind.has_one_coordinate() {
             Vector3::x_axis()
         } else {
             let axis = Vector3::from(joint.axis.xyz.0);
@@ -453,7 +691,7 @@ impl Loader<'_> {
             _ => None,
         };
         for (name, value) in [("effort", l.effort), ("velocity", l.velocity)] {
-            if kind != JointKind::Fixed && (value.is_nan() || value < 0.0) {
+            if kind.has_one_coordinate() && (value.is_nan() || value < 0.0) {
                 return Err(self.invalid(
                     element,
                     format!("limit {name} must be >= 0 (0 for none), got {value}"),
@@ -461,7 +699,7 @@ impl Loader<'_> {
             }
         }
         let positive = |v: f64| (v.is_finite() && v > 0.0).then_some(v);
-        let (effort_limit, velocity_limit) = if kind == JointKind::Fixed {
+        let (effort_limit, velocity_limit) = if !kind.has_one_coordinate() {
             (None, None)
         } else {
             (positive(l.effort), positive(l.velocity))
@@ -497,6 +735,37 @@ impl Loader<'_> {
             friction,
             locked_at,
         })
+    }
+
+    /// A joint of several coordinates loads only held at its URDF origin (locked at 0): the
+    /// error says how.
+    fn held_at_origin(
+        &self,
+        element: &str,
+        name: &str,
+        kind: JointKind,
+        locked_at: Option<f64>,
+    ) -> Result<(), RobotError> {
+        let what = match kind {
+            JointKind::Planar => "a planar joint (x, y and yaw in its plane: a mobile base)",
+            JointKind::Floating => "a floating joint (a free base: 6 coordinates)",
+            _ => "a spherical joint (3 rotations)",
+        };
+        match locked_at {
+            None => Err(self.invalid(
+                element,
+                format!(
+                    "{what} is simulated only held at its URDF origin (this tool moves one coordinate per joint): hold it with `--lock {name}=0` (scene: plant.locked_joints = {{ {name} = 0.0 }})"
+                ),
+            )),
+            Some(v) if v != 0.0 => Err(self.invalid(
+                element,
+                format!(
+                    "{what} is held at its URDF origin, so its lock value is 0, not {v} (to hold it elsewhere, move its <origin>)"
+                ),
+            )),
+            Some(_) => Ok(()),
+        }
     }
 
     /// A revolute or prismatic joint's `[lower, upper]`: `None` when both are infinite or equal
@@ -539,7 +808,8 @@ impl Loader<'_> {
         let mut held = Vec::new();
         for (f, joint) in urdf.joints.iter().enumerate() {
             let Some(m) = &joint.mimic else { continue };
-            if joints[f].kind == JointKind::Fixed || self.options.locked.contains_key(&joint.name) {
+            if !joints[f].kind.has_one_coordinate() || self.options.locked.contains_key(&joint.name)
+            {
                 continue;
             }
             let mimic = Mimic {
@@ -579,8 +849,10 @@ impl Loader<'_> {
     }
 
     /// Every DOF must move some mass: its child and the links fixed to it. A revolute joint
-    /// may move rotational inertia alone (links of zero mass with a tensor).
+    /// may move rotational inertia alone (links of zero mass with a tensor). The error names
+    /// every such joint and the locks that hold them.
     fn check_moving_masses(&self, model: &RobotModel) -> Result<(), RobotError> {
+        let mut massless = Vec::new();
         for j in model.dofs() {
             let mut stack = vec![j.child];
             let (mut mass, mut turning) = (0.0, false);
@@ -599,15 +871,38 @@ impl Loader<'_> {
             }
             let revolute = j.kind != JointKind::Prismatic;
             if mass <= 0.0 && !(revolute && turning) {
-                return Err(self.invalid(
-                    format!("link {}", model.links[j.child].name),
-                    format!(
-                        "moves with joint {} but it and the links after it have zero mass",
-                        j.name
-                    ),
-                ));
+                massless.push(j);
             }
         }
-        Ok(())
+        let Some(first) = massless.first() else {
+            return Ok(());
+        };
+        let list = |f: &dyn Fn(&JointModel) -> String, sep: &str| {
+            massless.iter().map(|j| f(j)).collect::<Vec<_>>().join(sep)
+        };
+        let links = list(&|j| model.links[j.child].name.clone(), ", ");
+        let joints = list(&|j| j.name.clone(), ", ");
+        let flags = list(
+            &|j| format!("--lock {}={}", j.name, j.default_position()),
+            " ",
+        );
+        let table = list(
+            &|j| format!("{} = {:?}", j.name, j.default_position()),
+            ", ",
+        );
+        let (verb, they) = if massless.len() == 1 {
+            ("moves", "it")
+        } else {
+            ("move", "them")
+        };
+        Err(self.invalid(
+            format!("link {}", model.links[first.child].name),
+            format!(
+                "{links} {verb} with joint{} {joints} but carr{} no mass (nor any link after {}): a torque there would accelerate nothing; hold {they} with `{flags}` (scene: plant.locked_joints = {{ {table} }})",
+                if massless.len() == 1 { "" } else { "s" },
+                if massless.len() == 1 { "ies" } else { "y" },
+                if massless.len() == 1 { "it" } else { "them" },
+            ),
+        ))
     }
 }

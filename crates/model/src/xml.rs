@@ -56,7 +56,7 @@ fn skip_space(b: &[u8], mut i: usize) -> usize {
     i
 }
 
-fn find(b: &[u8], from: usize, needle: &[u8]) -> Option<usize> {
+pub(super) fn find(b: &[u8], from: usize, needle: &[u8]) -> Option<usize> {
     b.get(from..)?
         .windows(needle.len())
         .position(|w| w == needle)
@@ -72,14 +72,14 @@ fn prefix(name: &[u8]) -> Option<&[u8]> {
 
 /// One start tag: its name, attributes (name and byte range, value included), and whether it
 /// closes itself; `end` is one past its `>`.
-struct Tag<'t> {
-    name: &'t [u8],
-    attributes: Vec<(&'t [u8], std::ops::Range<usize>)>,
-    empty: bool,
-    end: usize,
+pub(super) struct Tag<'t> {
+    pub name: &'t [u8],
+    pub attributes: Vec<(&'t [u8], std::ops::Range<usize>)>,
+    pub empty: bool,
+    pub end: usize,
 }
 
-fn start_tag(b: &[u8], open: usize) -> Option<Tag<'_>> {
+pub(super) fn start_tag(b: &[u8], open: usize) -> Option<Tag<'_>> {
     let name_start = open + 1;
     let mut i = name_end(b, name_start);
     if i == name_start {
@@ -185,7 +185,8 @@ fn scan(b: &[u8]) -> Option<Scan> {
             }
             i = j + 1;
         } else if rest.starts_with(b"</") {
-            let end = lt + 1 + rest.iter().position(|&c| c == b'>')?;
+            // `end` is the end tag's `>`.
+            let end = lt + rest.iter().position(|&c| c == b'>')?;
             let (_, removed_from) = open.pop()?;
             // Only the outermost removed element is blanked (it covers the inner ones).
             if let Some(start) = removed_from {
@@ -265,6 +266,13 @@ mod tests {
             (true, 1, 1)
         );
         assert_eq!(removed["gz"].elements, 1);
+    }
+
+    #[test]
+    fn a_removed_element_right_before_an_end_tag_leaves_that_tag_whole() {
+        // The end tag's `>` ends the blank: the next tag's `<` was once blanked with it.
+        let (out, _) = strip_prefixed("<robot name=\"r\"><a:b></a:b></robot>");
+        assert_eq!(out, "<robot name=\"r\">           </robot>");
     }
 
     #[test]

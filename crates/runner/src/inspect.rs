@@ -14,7 +14,8 @@ use crate::error::Error;
 #[derive(Clone, Debug, Serialize, PartialEq)]
 pub struct JointReport {
     pub name: String,
-    /// `revolute`, `continuous`, `prismatic`, `fixed`, or `locked` (held by the options).
+    /// `revolute`, `continuous`, `prismatic`, `fixed`, or `locked` (held by the options; a
+    /// planar, floating or spherical joint loads only so, at its URDF origin).
     #[serde(rename = "type")]
     pub kind: String,
     /// Unit axis in the joint frame.
@@ -69,9 +70,7 @@ fn kind_name(kind: JointKind, locked: bool) -> &'static str {
     match (kind, locked) {
         (JointKind::Fixed, _) => "fixed",
         (_, true) => "locked",
-        (JointKind::Revolute, _) => "revolute",
-        (JointKind::Continuous, _) => "continuous",
-        (JointKind::Prismatic, _) => "prismatic",
+        (kind, false) => kind.urdf_name(),
     }
 }
 

@@ -1,12 +1,16 @@
-//! Loading what ROS tools load (issue 19, items 1–6): undeclared XML prefixes, `package://` by
-//! package name, inertia without mass, point masses at the link origin, missing meshes that a
-//! run does not need, and start-up on big mesh sets. Each fixture is written here.
+//! Loading what ROS tools load, simulated (issue 19, items 1–6): undeclared XML prefixes,
+//! `package://` by package name, inertia without mass, point masses at the link origin, missing
+//! meshes that a run does not need, and start-up on big mesh sets; and (issue 28) what the
+//! loader now lets through builds and runs in Rapier: bolted links with impossible inertias,
+//! held planar bases and massless tips. Each fixture is written here or in
+//! `crates/model/tests/urdfs`; the loading that needs no simulator is tested in
+//! `crates/model/tests`.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use nalgebra::{DMatrix, Matrix2, Vector3};
-use tddob_model::{self as robot, Geometry, LoadOptions, RobotError, RobotModel};
+use tddob_model::{self as robot, Geometry, LoadOptions, RobotModel};
 use tddob_sim::{Arm, ArmOptions};
 
 fn fixture(name: &str) -> PathBuf {
@@ -76,37 +80,6 @@ fn drake_annotations_without_xmlns_are_ignored_with_a_warning() {
         assert_eq!(model_dynamics(&drake, &q), model_dynamics(&plain, &q));
     }
     Arm::new(drake, ArmOptions::default()).unwrap();
-}
-
-#[test]
-fn errors_after_removed_annotations_still_name_their_element() {
-    // The annotations are blanked in place (lines and columns kept, see robot/xml.rs), so what
-    // is wrong after them is still reported where it is.
-    let text = std::fs::read_to_string(fixture("drake_annotated.urdf")).unwrap();
-    let broken = text.replacen("<mass value=\"1.0\"/>", "<mass value=\"-1.0\"/>", 1);
-    let e = robot::parse(&broken, Path::new("broken.urdf"), &LoadOptions::default())
-        .unwrap_err()
-        .to_string();
-    assert!(e.contains("link link2") && e.contains("mass"), "{e}");
-    // A declared prefix is ignored too, and not called undeclared.
-    let declared = text.replacen(
-        "<robot name=\"drake_annotated\">",
-        "<robot name=\"drake_annotated\" xmlns:drake=\"http://drake.mit.edu\">",
-        1,
-    );
-    let model = robot::parse(
-        &declared,
-        Path::new("declared.urdf"),
-        &LoadOptions::default(),
-    )
-    .unwrap();
-    let warning = model
-        .warnings
-        .iter()
-        .find(|w| w.contains("`drake:`"))
-        .unwrap();
-    assert!(!warning.contains("undeclared"), "{warning}");
-    assert_eq!(model.dof_names(), ["shoulder", "elbow"]);
 }
 
 // 2. `package://NAME/…` by the ROS package name.
@@ -189,32 +162,6 @@ fn package_uris_resolve_by_the_name_in_package_xml() {
     assert!(
         why.contains("meshes/other.obj") && why.contains("arm_meshes_v2"),
         "{why}"
-    );
-}
-
-#[test]
-fn a_package_path_still_may_not_leave_its_package() {
-    let dir = scratch("package_escape");
-    let text = std::fs::read_to_string(fixture("ros_ws/src/arm_description/urdf/arm.urdf"))
-        .unwrap()
-        .replace(
-            "package://arm_meshes/meshes/rod.obj",
-            "package://arm_meshes/../arm_description/package.xml",
-        );
-    let urdf = dir.join("arm.urdf");
-    std::fs::write(&urdf, text).unwrap();
-    let e = robot::load(
-        &urdf,
-        &LoadOptions {
-            package_paths: vec![fixture("ros_ws")],
-            ..LoadOptions::default()
-        },
-    )
-    .unwrap_err();
-    assert!(
-        matches!(&e, RobotError::Invalid { element, .. } if element == "link rod visual 0")
-            && e.to_string().contains("leaves its package"),
-        "{e}"
     );
 }
 
@@ -395,6 +342,94 @@ fn a_mesh_shared_by_many_links_and_a_huge_mesh_build_quickly() {
     assert!(reduced[0].contains("link l0 collision 0"), "{}", reduced[0]);
     // Unbounded, this hull takes about 5 s on the 2-core machine.
     assert!(took < 3.0, "{took} s");
+}
+
+// Issue 28: what the loader now lets through builds in Rapier, is the arm it describes, and
+// holds under gravity.
+
+/// A fixture of `crates/model/tests/urdfs`, loaded with `locked` joints held.
+fn model_fixture(name: &str, locked: &[(&str, f64)]) -> RobotModel {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../model/tests/urdfs")
+        .join(name);
+    let options = LoadOptions {
+        locked: locked.iter().map(|(j, v)| (j.to_string(), *v)).collect(),
+        ..LoadOptions::default()
+    };
+    robot::load(&path, &options).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// The arm of `model` in Rapier is the planar arm (its M from Rapier's Jacobians, its free
+/// acceleration `M⁻¹τ`), and under gravity a PD + g(q) holds it at a target for 1 s.
+fn simulates_as_the_planar_arm(model: RobotModel) {
+    let mut arm = Arm::new(model.clone(), exact_options()).unwrap();
+    let mut plain = Arm::new(planar(), exact_options()).unwrap();
+    for q in [[0.3, 0.8], [-1.0, 2.0]] {
+        arm.set_state(&q, &[0.0, 0.0]);
+        plain.set_state(&q, &[0.0, 0.0]);
+        let m = plain.mass_matrix();
+        assert!(relative(&arm.mass_matrix(), &m) < 1e-12, "{q:?}");
+        let tau = [0.4, -0.1];
+        let a = rapier_acceleration(&mut arm, &q, &tau);
+        let expected = m
+            .lu()
+            .solve(&DMatrix::from_column_slice(2, 1, &tau))
+            .unwrap();
+        for k in 0..2 {
+            assert!(
+                (a[k] - expected[k]).abs() < 1e-9 * expected.amax(),
+                "{a:?} vs {expected}"
+            );
+        }
+    }
+    let mut arm = Arm::new(
+        model,
+        ArmOptions {
+            colliders: false,
+            ..ArmOptions::default()
+        },
+    )
+    .unwrap();
+    let target = [0.4, -0.3];
+    arm.set_state(&target, &[0.0, 0.0]);
+    let fixed = arm.link_poses();
+    for _ in 0..1000 {
+        let (q, qd) = (arm.positions(), arm.velocities());
+        let e = DMatrix::from_fn(2, 1, |k, _| 400.0 * (target[k] - q[k]) - 40.0 * qd[k]);
+        let tau = arm.mass_matrix() * e
+            + DMatrix::from_column_slice(2, 1, arm.gravity_torque().as_slice());
+        arm.advance(&[tau[0], tau[1]], 1e-3).unwrap();
+    }
+    let q = arm.positions();
+    assert!(
+        (q[0] - target[0]).abs() < 1e-6 && (q[1] - target[1]).abs() < 1e-6,
+        "{q:?}"
+    );
+    // Every link poses as it did: the bolted and held ones never moved.
+    for (a, b) in arm.link_poses().iter().zip(&fixed) {
+        assert!((a.translation.vector - b.translation.vector).norm() < 1e-6);
+    }
+}
+
+#[test]
+fn bolted_defects_a_held_planar_base_and_a_held_massless_tip_simulate_as_the_arm() {
+    simulates_as_the_planar_arm(model_fixture(
+        "bolted_defects.urdf",
+        &[("camera_tilt", 0.0)],
+    ));
+    let base = model_fixture("planar_base.urdf", &[("base_joint", 0.0)]);
+    let arm = Arm::new(base.clone(), exact_options()).unwrap();
+    let link1 = arm.link_poses()[base.link_index("link1").unwrap()];
+    assert!((link1.translation.vector - Vector3::new(1.0, 2.0, 0.3)).norm() < 1e-12);
+    simulates_as_the_planar_arm(base);
+    simulates_as_the_planar_arm(model_fixture(
+        "massless_tip.urdf",
+        &[("wrist", 0.0), ("roll", 0.8)],
+    ));
+    // The dummy frames' repaired tensors reach Rapier, which builds the arm.
+    let frames = Arm::new(model_fixture("dummy_frames.urdf", &[]), exact_options()).unwrap();
+    let plain = Arm::new(planar(), exact_options()).unwrap();
+    assert!(relative(&frames.mass_matrix(), &plain.mass_matrix()) < 1e-6);
 }
 
 /// A scratch folder of this test binary, emptied first.

@@ -326,6 +326,7 @@ impl Arm {
                                     missing: Some(_), ..
                                 } => SimError::Robot(RobotError::Invalid {
                                     path: model.source.clone(),
+                                    line: None,
                                     element: element.clone(),
                                     message: message.clone(),
                                 }),
