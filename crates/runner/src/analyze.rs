@@ -155,7 +155,7 @@ pub fn text(report: &Report) -> String {
                 .max_by(|a, b| a.closed_loop_radius.total_cmp(&b.closed_loop_radius))
                 .unwrap_or(slowest);
             out.push_str(&format!(
-                "{} (t = {:.3} s{}): contraction {:.4}, λ {:.4} … {:.4}, observer λ_min/T = {:.1} rad/s vs outer loop {:.1} rad/s, limiting mode radius {:.6} (mostly {}), nominal_scale {}\n",
+                "{} (t = {:.3} s{}): contraction {:.4}, λ {:.4} … {:.4}, observer λ_min/T = {:.1} rad/s vs outer loop {:.1} rad/s, limiting mode radius {:.6} (mostly {}, joint damping {:.4e}/s), nominal_scale {}\n",
                 c.at,
                 c.time,
                 if c.payload.is_empty() { String::new() } else { format!(", payload on {}", c.payload.join(", ")) },
@@ -166,7 +166,14 @@ pub fn text(report: &Report) -> String {
                 c.outer_loop_bandwidth,
                 limiting.closed_loop_radius,
                 limiting.dominant_joint,
+                limiting.damping,
                 range(c.nominal_scale_range),
+            ));
+        }
+        for h in &report.friction_holds {
+            out.push_str(&format!(
+                "FRICTION: at {} the mode of {} (λ {:.4}) is unstable without friction (radius {:.6}; it needs a damping of {:.4e}/s, has {:.4e}/s): Coulomb friction damps it below |q̇| ≈ {:.3e} rad/s, and the verdict depends on it\n",
+                h.at, h.dominant_joint, h.lambda, h.linear_radius, h.critical_damping, h.damping, h.velocity_amplitude
             ));
         }
     }

@@ -10,20 +10,84 @@ use tddob_model::Inertial;
 use crate::experiment::{reference_at, Experiment};
 
 use super::model::{closed_loop, open_ends, sensor_chain, simulated_inertial, with_inertia};
-use super::report::{Configuration, ModeReport, Saturation};
+use super::report::{Configuration, FrictionHold, ModeReport, Saturation};
 
-/// The interval of m̂/m over which a mode loop (plant `1/s²`, joint `i`'s law) is stable.
-fn mode_interval(experiment: &Experiment, i: usize) -> Option<[f64; 2]> {
-    let unit = LinearPlant {
+/// A mode's plant per unit inertia: `1/(s² + β s)`, β its share of the joints' viscous
+/// damping (1/s; Rapier's implicit `dt·β` comes with the integrator).
+fn mode_plant(damping: f64) -> LinearPlant {
+    LinearPlant {
         mass: 1.0,
-        damping: 0.0,
+        damping,
         stiffness: 0.0,
-    };
+    }
+}
+
+/// The interval of m̂/m over which a mode loop (plant `1/(s² + β s)`, joint `i`'s law) is
+/// stable.
+fn mode_interval(experiment: &Experiment, i: usize, damping: f64) -> Option<[f64; 2]> {
+    let plant = mode_plant(damping);
     let law = experiment.controller.joints[i].law;
     open_ends(stable_interval(
-        |s| closed_loop(experiment, &unit, &with_inertia(&law, s), i),
+        |s| closed_loop(experiment, &plant, &with_inertia(&law, s), i),
         1.0,
     ))
+}
+
+/// The least modal damping (1/s) at which the mode loop of joint `i`'s law with m̂/m = `lambda`
+/// is stable, searched up to `dt·β = 1000` from `from`; `None` when none is.
+fn critical_damping(experiment: &Experiment, i: usize, lambda: f64, from: f64) -> Option<f64> {
+    let law = with_inertia(&experiment.controller.joints[i].law, lambda);
+    let stable = |b: f64| {
+        closed_loop(experiment, &mode_plant(b), &law, i).is_some_and(|l| l.spectral_radius() < 1.0)
+    };
+    let cap = 1e3 / experiment.period;
+    let (mut lo, mut hi) = (from, from.max(1e-3 / experiment.period));
+    while !stable(hi) {
+        if hi > cap {
+            return None;
+        }
+        lo = hi;
+        hi *= 2.0;
+    }
+    while hi - lo > 1e-6 * hi {
+        let mid = 0.5 * (lo + hi);
+        if stable(mid) {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    Some(hi)
+}
+
+/// What Coulomb friction does to a mode whose linear loop is unstable: the describing function
+/// of a friction `F` sliding at velocity amplitude `A` is a viscous damping `4F/(πA)`, so the
+/// oscillations it damps past the critical damping are those below `A = 4F/(π(β_c − β))`.
+fn friction_hold(
+    experiment: &Experiment,
+    at: &str,
+    time: f64,
+    mode: &tddob_analysis::modes::Mode,
+    damping: f64,
+    radius: f64,
+) -> Option<FrictionHold> {
+    let friction = mode.friction(&experiment.plant.joint_friction);
+    if !(friction > 0.0 && radius >= 1.0) {
+        return None;
+    }
+    let critical = critical_damping(experiment, mode.dominant_joint, mode.lambda, damping)?;
+    let modal_amplitude = 4.0 * friction / (std::f64::consts::PI * (critical - damping));
+    let j = mode.dominant_joint;
+    Some(FrictionHold {
+        at: at.to_string(),
+        time,
+        dominant_joint: experiment.joints[j].clone(),
+        lambda: mode.lambda,
+        linear_radius: radius,
+        damping,
+        critical_damping: critical,
+        velocity_amplitude: modal_amplitude * mode.vector[j].abs(),
+    })
 }
 
 /// The moments an arm is analysed at: `(label, time)`.
@@ -42,9 +106,15 @@ fn moments(experiment: &Experiment, samples: usize) -> Vec<(String, f64)> {
 }
 
 /// Linearises the arm at each moment; `samples` reference samples besides q0 and the payloads.
-pub(super) fn arm_configurations(experiment: &Experiment, samples: usize) -> Vec<Configuration> {
+/// Also returns the modes whose linear loop is unstable but whose joints' Coulomb friction
+/// damps small oscillations (see [`friction_hold`]).
+pub(super) fn arm_configurations(
+    experiment: &Experiment,
+    samples: usize,
+) -> (Vec<Configuration>, Vec<FrictionHold>) {
+    let mut holds = Vec::new();
     let Some(arm) = &experiment.nominal.arm else {
-        return Vec::new();
+        return (Vec::new(), holds);
     };
     let n = experiment.joints.len();
     let q0 = &experiment.initial_position;
@@ -62,14 +132,10 @@ pub(super) fn arm_configurations(experiment: &Experiment, samples: usize) -> Vec
         let known = (0..i).find(|&j| unit_law(j) == unit_law(i));
         intervals.push(match known {
             Some(j) => intervals[j],
-            None => mode_interval(experiment, i),
+            None => mode_interval(experiment, i, 0.0),
         });
     }
-    let unit = LinearPlant {
-        mass: 1.0,
-        damping: 0.0,
-        stiffness: 0.0,
-    };
+    let damping = &experiment.plant.joint_damping;
     let omega = experiment
         .controller
         .joints
@@ -104,35 +170,45 @@ pub(super) fn arm_configurations(experiment: &Experiment, samples: usize) -> Vec
         let Some(found) = modes::modes(&mass, m_hat) else {
             continue;
         };
-        let reports: Vec<ModeReport> = found
-            .iter()
-            .map(|m| {
-                let law = experiment.controller.joints[m.dominant_joint].law;
-                let l = closed_loop(
-                    experiment,
-                    &unit,
-                    &with_inertia(&law, m.lambda),
-                    m.dominant_joint,
-                );
-                let pole = l.as_ref().map(|l| l.dominant_pole());
-                ModeReport {
-                    lambda: m.lambda,
-                    dominant_joint: experiment.joints[m.dominant_joint].clone(),
-                    shape: m.shape.clone(),
-                    closed_loop_radius: l.map_or(f64::NAN, |l| l.spectral_radius()),
-                    oscillation_hz: pole.map_or(f64::NAN, |z| {
-                        z.arg().abs() / (std::f64::consts::TAU * experiment.period)
-                    }),
-                }
-            })
-            .collect();
-        let range = found.iter().try_fold([0.0, f64::INFINITY], |[lo, hi], m| {
-            let [a, b] = intervals[m.dominant_joint]?;
-            Some([
-                f64::max(lo, scale * a / m.lambda),
-                f64::min(hi, scale * b / m.lambda),
-            ])
-        });
+        let mut reports: Vec<ModeReport> = Vec::with_capacity(found.len());
+        let mut range = Some([0.0, f64::INFINITY]);
+        for m in &found {
+            let j = m.dominant_joint;
+            let beta = m.damping(damping);
+            let law = experiment.controller.joints[j].law;
+            let l = closed_loop(
+                experiment,
+                &mode_plant(beta),
+                &with_inertia(&law, m.lambda),
+                j,
+            );
+            let pole = l.as_ref().map(|l| l.dominant_pole());
+            let radius = l.map_or(f64::NAN, |l| l.spectral_radius());
+            holds.extend(friction_hold(experiment, &at, time, m, beta, radius));
+            reports.push(ModeReport {
+                lambda: m.lambda,
+                dominant_joint: experiment.joints[j].clone(),
+                shape: m.shape.clone(),
+                damping: beta,
+                closed_loop_radius: radius,
+                oscillation_hz: pole.map_or(f64::NAN, |z| {
+                    z.arg().abs() / (std::f64::consts::TAU * experiment.period)
+                }),
+            });
+            // Undamped modes share their law's interval; a damped one has its own.
+            let interval = if beta == 0.0 {
+                intervals[j]
+            } else {
+                mode_interval(experiment, j, beta)
+            };
+            range = match (range, interval) {
+                (Some([lo, hi]), Some([a, b])) => Some([
+                    f64::max(lo, scale * a / m.lambda),
+                    f64::min(hi, scale * b / m.lambda),
+                ]),
+                _ => None,
+            };
+        }
         out.push(Configuration {
             at,
             time,
@@ -146,7 +222,7 @@ pub(super) fn arm_configurations(experiment: &Experiment, samples: usize) -> Vec
             holding_torque,
         });
     }
-    out
+    (out, holds)
 }
 
 /// The joints whose holding torque exceeds their limit at each configuration.

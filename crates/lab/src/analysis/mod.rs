@@ -23,7 +23,8 @@ mod report;
 
 pub use model::linear_plant;
 pub use report::{
-    Configuration, Curve, ModeReport, NoisePrediction, Prediction, Report, Saturation, TradeOff,
+    Configuration, Curve, FrictionHold, ModeReport, NoisePrediction, Prediction, Report,
+    Saturation, TradeOff,
 };
 
 use arm::{arm_configurations, saturations};
@@ -49,6 +50,7 @@ pub fn analyze(experiment: &Experiment, samples: usize) -> Report {
         noise_trade_off: Vec::new(),
         recommended_q_bandwidth: None,
         configurations: Vec::new(),
+        friction_holds: Vec::new(),
     };
     if let Some(lp) = linear_plant(experiment) {
         let LinearPrediction {
@@ -79,7 +81,7 @@ pub fn analyze(experiment: &Experiment, samples: usize) -> Report {
                 .insert(experiment.joints[0].clone(), noise_of(experiment, &l, 0));
         }
     } else {
-        report.configurations = arm_configurations(experiment, samples);
+        (report.configurations, report.friction_holds) = arm_configurations(experiment, samples);
         report.spectral_radius = report
             .configurations
             .iter()
@@ -143,6 +145,12 @@ pub fn forecast(experiment: &Experiment) -> Forecast {
         warnings.push(format!(
             "controller: the analysis predicts an unstable loop (spectral radius {:.4} ≥ 1); see `tddob analyze`",
             prediction.spectral_radius
+        ));
+    }
+    for h in &report.friction_holds {
+        warnings.push(format!(
+            "plant: the verdict depends on joint friction: at {} the mode of joint `{}` (λ = {:.4}) is unstable as a linear loop (radius {:.4}) and would need a viscous damping of {:.4e}/s (it has {:.4e}); the joints' Coulomb friction damps its oscillations below |q̇| ≈ {:.3e} rad/s (describing function), so a run from rest may hold, and one disturbed past that grows (plant.ideal_joints = true shows the loop without friction)",
+            h.at, h.dominant_joint, h.lambda, h.linear_radius, h.critical_damping, h.damping, h.velocity_amplitude
         ));
     }
     Forecast {

@@ -25,6 +25,10 @@ pub struct ModeReport {
     /// The joint that moves most in it.
     pub dominant_joint: String,
     pub shape: Vec<f64>,
+    /// The joints' viscous damping as the mode sees it, per unit inertia, `vᵀDv` (1/s, `v` the
+    /// mode with `vᵀMv = 1`): its plant is `1/(s² + β s)`, advanced as Rapier does (implicit
+    /// damping). Zero with `plant.ideal_joints`.
+    pub damping: f64,
     /// Spectral radius of the mode's sampled loop (PD, Q filter, T of the scene).
     pub closed_loop_radius: f64,
     /// The frequency of that loop's dominant pole, `|arg z|/(2πT)`, Hz: what a lightly damped
@@ -54,6 +58,28 @@ pub struct Configuration {
     pub nominal_scale_range: Option<[f64; 2]>,
     /// `g(q)` of the simulated arm here (mass scale and payloads), DOF order, N·m (N).
     pub holding_torque: Vec<f64>,
+}
+
+/// A mode whose linear loop is unstable, but whose joints' Coulomb friction damps its small
+/// oscillations: the run's verdict depends on the friction. By the describing function, a
+/// friction `F` sliding at velocity amplitude `A` acts as a viscous damping `4F/(πA)`: below
+/// `velocity_amplitude` it is more than the loop needs, and an oscillation dies (a run from
+/// rest may hold); above it, it grows.
+#[derive(Clone, Debug, Serialize, serde::Deserialize, PartialEq)]
+pub struct FrictionHold {
+    /// The configuration and its time, s.
+    pub at: String,
+    pub time: f64,
+    pub dominant_joint: String,
+    pub lambda: f64,
+    /// The spectral radius without friction (≥ 1).
+    pub linear_radius: f64,
+    /// The mode's viscous damping and the least that would make it stable, 1/s.
+    pub damping: f64,
+    pub critical_damping: f64,
+    /// The dominant joint's velocity amplitude below which friction holds the mode, rad/s
+    /// (m/s).
+    pub velocity_amplitude: f64,
 }
 
 /// What `tddob analyze` reports (`--json` prints it).
@@ -90,6 +116,8 @@ pub struct Report {
     pub recommended_q_bandwidth: Option<Option<f64>>,
     /// Arms only.
     pub configurations: Vec<Configuration>,
+    /// Arms: the unstable modes that the joints' Coulomb friction holds for small oscillations.
+    pub friction_holds: Vec<FrictionHold>,
 }
 
 /// What sensor noise does to one joint.

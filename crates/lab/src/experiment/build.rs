@@ -155,12 +155,24 @@ pub fn build(scene: &LoadedScene) -> Result<(Experiment, Box<dyn Plant>), Error>
             substeps: None,
             mass_scale: 1.0,
             obstacles: false,
+            joint_damping: vec![0.0; joints.len()],
+            joint_friction: vec![0.0; joints.len()],
         },
-        PlantSpec::Urdf(u) => PlantFacts {
-            substeps: Some((s.control_period / u.physics_dt).round() as usize),
-            mass_scale: u.mass_scale,
-            obstacles: !s.obstacle.is_empty(),
-        },
+        PlantSpec::Urdf(u) => {
+            let dynamics = |f: fn(&tddob_model::JointModel) -> f64| -> Vec<f64> {
+                match plant.arm() {
+                    Some(arm) if !u.ideal_joints => arm.model.dofs().map(f).collect(),
+                    _ => vec![0.0; joints.len()],
+                }
+            };
+            PlantFacts {
+                substeps: Some((s.control_period / u.physics_dt).round() as usize),
+                mass_scale: u.mass_scale,
+                obstacles: !s.obstacle.is_empty(),
+                joint_damping: dynamics(|j| j.damping),
+                joint_friction: dynamics(|j| j.friction),
+            }
+        }
     };
     warnings.extend(super::checks::warnings(scene));
     let experiment = Experiment {

@@ -113,6 +113,12 @@ pub struct PlantFacts {
     pub mass_scale: f64,
     /// The scene has obstacles the arm may touch.
     pub obstacles: bool,
+    /// Each DOF's viscous damping as simulated, N·m·s/rad (N·s/m): the URDF's `<dynamics
+    /// damping>`, zero with `plant.ideal_joints` (and for a linear plant, whose own damping is
+    /// in its model). Rapier treats it implicitly, `(M + dt·D)q̈ = τ − D q̇`.
+    pub joint_damping: Vec<f64>,
+    /// Each DOF's Coulomb friction as simulated, N·m (N), the same way.
+    pub joint_friction: Vec<f64>,
 }
 
 /// Everything fixed about an experiment once its scene is read: the model of `mj_step(m, d)`.
