@@ -200,3 +200,99 @@ fn as_shipped_damped_and_rubbing_joints_get_the_simulated_verdict() {
     assert!(r.stable && r.friction_holds.is_empty());
     assert!(!simulated_unstable(&urdf, &[], 1.0));
 }
+
+/// The mobile arm of `crates/model/tests/urdfs/mobile_arm.urdf` holding a pose (the torso on
+/// its lower limit), kicked by 0.2 N·m on the shoulder; torque limits off.
+fn mobile_text() -> String {
+    format!(
+        r#"
+name = "mobile-arm"
+duration = 1.0
+control_period = 0.001
+[plant]
+type = "urdf"
+urdf = "{}"
+locked_joints = {{ base_joint = 0.0 }}
+initial_position = {{ torso_lift = 0.0, shoulder = 0.5, elbow = -1.0 }}
+physics_dt = 0.001
+[controller]
+variant = "td-delayed"
+kp = 400.0
+kd = 40.0
+nominal_inertia = "mass-matrix"
+torque_limit = 1e9
+switch_on_time = 0.0
+initial_estimate = "hold"
+[[disturbance]]
+type = "step"
+joint = "shoulder"
+start = 0.05
+value = 0.2
+[metrics]
+windows = {{}}
+"#,
+        scene_path("crates/model/tests/urdfs/mobile_arm.urdf").display()
+    )
+}
+
+/// The mobile arm's analysis (torque limits as the scene has them) and the experiment.
+fn mobile_report(text: &str, overrides: &[String]) -> (Report, Vec<String>) {
+    let loaded = scene::parse(&scene_file(), text, overrides).unwrap();
+    let (experiment, _) = experiment::build(&loaded).unwrap();
+    let warnings = tddob_lab::analysis::forecast(&experiment).warnings;
+    (analyze(&experiment, 0), warnings)
+}
+
+#[test]
+fn a_mobile_arm_chatters_just_above_its_predicted_bound_and_its_torque_limits_bound_the_chatter() {
+    // Issue 28's mobile arm, predicted stable to 0.998 and "stable" to 1.02–1.03 simulated even
+    // with ideal joints: on this fixture (planar base held, torso lift on its lower limit, the
+    // planar 2-link arm) the bound is where the linear loop predicts it, and above it the loop
+    // chatters; the URDF's effort limits turn that chatter into a bounded, saturated limit
+    // cycle (0.35 rad/s from 1 % to 10 % above the bound, measured) that never reaches the
+    // divergence speed of 1e4 rad/s. A run judged by divergence alone looks stable there.
+    let unlimited = mobile_text();
+    let (r, _) = mobile_report(&unlimited, &[]);
+    let [_, bound] = r.nominal_scale_range.unwrap();
+    let run = |text: &str, scale: f64| {
+        let o = [format!("controller.nominal_scale={scale}")];
+        let o: Vec<&str> = o.iter().map(String::as_str).collect();
+        run_text(&scene_file(), text, &o)
+    };
+    let (below, _) = run(&unlimited, 0.99 * bound);
+    assert!(
+        speed(&below, 0.8, 1.0) < 1e-6,
+        "{}",
+        speed(&below, 0.8, 1.0)
+    );
+    let (above, _) = run(&unlimited, 1.01 * bound);
+    assert!(
+        speed(&above, 0.8, 1.0) > 10.0,
+        "{}",
+        speed(&above, 0.8, 1.0)
+    );
+    // The URDF's effort limits (torso 500 N, shoulder 60 N·m, elbow 30 N·m) bound it.
+    let limited = unlimited.replace("torque_limit = 1e9\n", "");
+    let (chatter, outcome) = run(&limited, 1.03 * bound);
+    assert!(outcome.divergence.is_none());
+    let late = speed(&chatter, 0.8, 1.0);
+    assert!(late > 0.1 && late < 1.0, "{late}");
+    let saturated = chatter
+        .all
+        .iter()
+        .filter(|j| j.iter().any(|r| r.saturated))
+        .count();
+    assert!(saturated > chatter.all.len() / 5, "{saturated}");
+    // The forecast says so.
+    let (r, warnings) = mobile_report(
+        &limited,
+        &[format!("controller.nominal_scale={}", 1.03 * bound)],
+    );
+    assert!(!r.stable);
+    assert!(
+        warnings
+            .iter()
+            .any(|w| w.contains("predicts an unstable loop") && w.contains("limit cycle")),
+        "{warnings:?}"
+    );
+}

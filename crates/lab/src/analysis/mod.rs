@@ -142,9 +142,19 @@ pub fn forecast(experiment: &Experiment) -> Forecast {
         ));
     }
     if !prediction.stable {
+        let limited = experiment
+            .controller
+            .joints
+            .iter()
+            .any(|j| j.law.torque_limit.is_finite());
         warnings.push(format!(
-            "controller: the analysis predicts an unstable loop (spectral radius {:.4} ≥ 1); see `tddob analyze`",
-            prediction.spectral_radius
+            "controller: the analysis predicts an unstable loop (spectral radius {:.4} ≥ 1); see `tddob analyze`{}",
+            prediction.spectral_radius,
+            if limited {
+                " (the torque limits may bound it into a saturated limit cycle, a chatter the run does not count as divergence: see saturated_fraction)"
+            } else {
+                ""
+            }
         ));
     }
     for h in &report.friction_holds {
