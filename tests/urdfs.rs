@@ -287,3 +287,49 @@ fn a_heavy_payload_warns_of_the_slow_observer_mode_and_records_its_contraction()
         forecast.warnings
     );
 }
+
+#[test]
+fn inspects_free_acceleration_is_rapiers_implicit_step_and_names_the_continuous_one() {
+    // Issue 28, class 8: on the Panda with a free finger (15 g, URDF damping 0.3 N·s/m),
+    // inspect's free acceleration differs from M⁻¹(−g) by 2 % in the finger: it is Rapier's
+    // step, which takes the damping implicitly, (M + dt·D)⁻¹(−g) with dt = 1 ms (dt·D/m ≈ 0.02).
+    // Both are reported, each exact.
+    let panda = scene_path("robots/example-robot-data/robots/panda_description/urdf/panda.urdf");
+    let q = [0.1, -0.7, 0.2, -2.3, 0.1, 1.6, 0.7, 0.02];
+    let r = tddob::inspect::inspect(
+        &panda,
+        &[],
+        &["panda_finger_joint2=0.02".to_string()],
+        &q,
+        &[],
+        InertiaPolicy::default(),
+    )
+    .unwrap();
+    let n = q.len();
+    let m = DMatrix::from_fn(n, n, |i, j| r.mass_matrix[i][j]);
+    let g = nalgebra::DVector::from_column_slice(&r.gravity_torque);
+    let damping: Vec<f64> = r
+        .dofs
+        .iter()
+        .map(|d| r.joints.iter().find(|j| &j.name == d).unwrap().damping)
+        .collect();
+    assert_eq!(damping[7], 0.3);
+    let implicit = (&m + DMatrix::from_diagonal(&nalgebra::DVector::from_vec(damping)) * 1e-3)
+        .lu()
+        .solve(&-&g)
+        .unwrap();
+    let continuous = m.lu().solve(&-&g).unwrap();
+    for k in 0..n {
+        let scale = continuous.amax();
+        assert!(
+            (r.free_acceleration[k] - implicit[k]).abs() < 1e-12 * scale,
+            "{k}"
+        );
+        assert!((r.free_acceleration_continuous[k] - continuous[k]).abs() < 1e-12 * scale);
+    }
+    let finger = (r.free_acceleration[7] / r.free_acceleration_continuous[7] - 1.0).abs();
+    assert!(
+        finger > 0.015 && finger < 0.03,
+        "finger differs by {finger}"
+    );
+}

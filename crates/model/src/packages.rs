@@ -50,15 +50,17 @@ impl Packages {
         let ros: Vec<PathBuf> = std::env::var_os("ROS_PACKAGE_PATH")
             .map(|p| std::env::split_paths(&p).collect())
             .unwrap_or_default();
+        // Absolute, so that a message lists where was searched however a path was typed.
+        let absolute = |p: &PathBuf| std::path::absolute(p).unwrap_or_else(|_| p.clone());
         let roots = package_paths
             .iter()
-            .map(|p| (p.clone(), PACKAGE_XML_DEPTH))
+            .map(|p| (absolute(p), PACKAGE_XML_DEPTH))
             .chain(
                 urdf_dir
                     .ancestors()
                     .map(|p| (p.to_path_buf(), ANCESTOR_PACKAGE_XML_DEPTH)),
             )
-            .chain(ros.into_iter().map(|p| (p, PACKAGE_XML_DEPTH)))
+            .chain(ros.iter().map(|p| (absolute(p), PACKAGE_XML_DEPTH)))
             .collect();
         Packages {
             roots,

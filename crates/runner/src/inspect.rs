@@ -55,8 +55,14 @@ pub struct Report {
     pub mass_matrix: Vec<Vec<f64>>,
     /// g(q): the torques that hold the arm still, N·m (N).
     pub gravity_torque: Vec<f64>,
-    /// q̈ at q with q̇ = 0 and τ = 0, from Rapier (one substep of 1 ms), rad/s² (m/s²).
+    /// q̈ at q with q̇ = 0 and τ = 0 as Rapier steps it (one substep of 1 ms), rad/s² (m/s²):
+    /// `(M + dt·D)⁻¹(−g)`, D the URDF's joint damping, which Rapier treats implicitly. On a
+    /// light joint with damping it is not `M⁻¹(−g)`: the Panda's free finger (15 g, damping
+    /// 0.3 N·s/m) gets 2 % less.
     pub free_acceleration: Vec<f64>,
+    /// `M(q)⁻¹(−g(q))`, the free acceleration of the continuous dynamics (Pinocchio's
+    /// `aba(q, 0, 0)`), rad/s² (m/s²).
+    pub free_acceleration_continuous: Vec<f64>,
     /// The velocities of `coriolis_torque`, rad/s (m/s).
     pub qd: Vec<f64>,
     /// `C(q,q̇)q̇`, the Coriolis and centrifugal torques at q and `qd` (recursive
@@ -216,9 +222,15 @@ pub fn inspect(
     arm.advance(&vec![0.0; n], arm.options.dt)
         .map_err(|e| Error::Usage(e.to_string()))?;
     let free_acceleration = arm.free_acceleration();
+    let free_acceleration_continuous: Vec<f64> = m
+        .clone()
+        .lu()
+        .solve(&(-&g))
+        .map_or_else(|| vec![f64::NAN; n], |a| a.as_slice().to_vec());
     finite("M(q)", m.as_slice())?;
     finite("g(q)", g.as_slice())?;
     finite("the free acceleration", &free_acceleration)?;
+    finite("M(q)⁻¹(−g(q))", &free_acceleration_continuous)?;
     finite("C(q, q̇)q̇ (--qd)", &coriolis_torque)?;
     Ok(Report {
         robot: name,
@@ -231,6 +243,7 @@ pub fn inspect(
         mass_matrix: m.row_iter().map(|r| r.iter().copied().collect()).collect(),
         gravity_torque: g.as_slice().to_vec(),
         free_acceleration,
+        free_acceleration_continuous,
         qd,
         coriolis_torque,
         warnings,
@@ -270,8 +283,8 @@ pub fn text(r: &Report) -> String {
         ));
     }
     out.push_str(&format!(
-        "\ng(q) = {:?}\nfree acceleration = {:?}\nC(q, q̇)q̇ at q̇ = {:?}: {:?}\n",
-        r.gravity_torque, r.free_acceleration, r.qd, r.coriolis_torque
+        "\ng(q) = {:?}\nfree acceleration (Rapier, (M + dt·D)⁻¹(−g), dt = 1 ms) = {:?}\nfree acceleration (M⁻¹(−g)) = {:?}\nC(q, q̇)q̇ at q̇ = {:?}: {:?}\n",
+        r.gravity_torque, r.free_acceleration, r.free_acceleration_continuous, r.qd, r.coriolis_torque
     ));
     for w in &r.warnings {
         out.push_str(&format!("warning: {w}\n"));
