@@ -269,11 +269,14 @@ impl Loader<'_> {
             root,
             warnings: Vec::new(),
         };
+        if model.joints.is_empty() {
+            return Err(self.invalid(robot, "has no <joint>: there is nothing to simulate"));
+        }
         if model.dofs().next().is_none() {
             return Err(self.invalid(
                 robot,
                 format!(
-                    "no joint moves ({} joints, every one fixed or held): there is nothing to simulate",
+                    "no joint moves (its {} joints are fixed or held): there is nothing to simulate",
                     model.joints.len()
                 ),
             ));
