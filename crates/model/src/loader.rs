@@ -110,11 +110,12 @@ pub(super) struct Pending {
     repair: String,
 }
 
-/// A URDF inertial's mass (kg), centre of mass (m) and tensor in the link frame (kg·m²), each
-/// finite; `Err((part, message))` names the part (`""` or `" inertial"`) that is not.
-fn read_inertial(
-    i: &urdf_rs::Inertial,
-) -> Result<(f64, Vector3<f64>, Matrix3<f64>), (&'static str, String)> {
+/// Mass (kg), centre of mass (m) and inertia tensor in the link frame (kg·m²).
+type MassProperties = (f64, Vector3<f64>, Matrix3<f64>);
+
+/// A URDF inertial's mass properties, each finite; `Err((part, message))` names the part (`""`
+/// or `" inertial"`) that is not.
+fn read_inertial(i: &urdf_rs::Inertial) -> Result<MassProperties, (&'static str, String)> {
     let mass = i.mass.value;
     if !mass.is_finite() || mass < 0.0 {
         return Err(("", format!("mass must be finite and >= 0, got {mass}")));
@@ -545,7 +546,9 @@ impl Loader<'_> {
             }
             movers.reverse();
             let smallest = movers.iter().map(|(_, d)| *d).fold(f64::INFINITY, f64::min);
-            if !(change <= inertia::NEGLIGIBLE_INERTIA * smallest) {
+            // NaN (no joint moves it, or a NaN change) refuses too.
+            let negligible = change <= inertia::NEGLIGIBLE_INERTIA * smallest;
+            if !negligible {
                 return Err(self.invalid(element, p.refusal.to_string()));
             }
             let names: Vec<&str> = movers.iter().map(|(n, _)| n.as_str()).collect();
