@@ -271,7 +271,10 @@ impl Loader<'_> {
             warnings: Vec::new(),
         };
         if model.joints.is_empty() {
-            return Err(self.invalid(robot, "has no <joint>: there is nothing to simulate"));
+            return Err(self.invalid(
+                robot,
+                "has no joints (no <joint> element): there is nothing to simulate",
+            ));
         }
         if model.dofs().next().is_none() {
             return Err(self.invalid(

@@ -373,7 +373,7 @@ fn errors_name_the_element_and_its_line() {
     let e = parse("<robot name=\"empty\"/>");
     assert!(e.contains("robot empty: has no <link>"), "{e}");
     let e = parse("<robot name=\"brick\"><link name=\"a\"/></robot>");
-    assert!(e.contains("robot brick: has no <joint>"), "{e}");
+    assert!(e.contains("robot brick: has no joints"), "{e}");
     let e = robot::parse(&text, &path, &locked(&[("shoulder", 0.0), ("elbow", 0.0)]))
         .unwrap_err()
         .to_string();
