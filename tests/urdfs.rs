@@ -296,14 +296,15 @@ fn inspects_free_acceleration_is_rapiers_implicit_step_and_names_the_continuous_
     // Both are reported, each exact.
     let panda = scene_path("robots/example-robot-data/robots/panda_description/urdf/panda.urdf");
     let q = [0.1, -0.7, 0.2, -2.3, 0.1, 1.6, 0.7, 0.02];
-    let r = tddob::inspect::inspect(
-        &panda,
-        &[],
-        &["panda_finger_joint2=0.02".to_string()],
-        &q,
-        &[],
-        InertiaPolicy::default(),
-    )
+    let r = tddob::inspect::inspect(&tddob::inspect::InspectOptions {
+        urdf: panda,
+        package_paths: Vec::new(),
+        locks: vec!["panda_finger_joint2=0.02".to_string()],
+        q: q.to_vec(),
+        qd: Vec::new(),
+        inertia_repair: "degenerate".to_string(),
+        inertia_floor: InertiaPolicy::default().floor,
+    })
     .unwrap();
     let n = q.len();
     let m = DMatrix::from_fn(n, n, |i, j| r.mass_matrix[i][j]);

@@ -9,6 +9,15 @@ use crate::error::fail;
 use crate::input::{text, values};
 use crate::Status;
 
+/// An override named as the C caller gave it: `set[i] "key=value"`.
+struct SetArray;
+
+impl tddob_lab::error::Vocabulary for SetArray {
+    fn assignment(&self, index: usize, assignment: &str) -> String {
+        format!("set[{index}] {assignment:?}")
+    }
+}
+
 /// Stack of the thread that builds a scene: deep URDFs recurse (as the Python module's).
 const BUILD_STACK: usize = 64 << 20;
 
@@ -50,5 +59,10 @@ pub(crate) unsafe fn experiment(
         Ok(built) => built,
         Err(panic) => std::panic::resume_unwind(panic),
     };
-    built.map_err(|e| fail(Status::TddobErrorScene, format_args!("{e}")))
+    built.map_err(|e| {
+        fail(
+            Status::TddobErrorScene,
+            format_args!("{}", e.render(&SetArray)),
+        )
+    })
 }

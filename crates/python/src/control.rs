@@ -37,7 +37,7 @@ pub(crate) fn build_experiment(
         let (experiment, _plant) = tddob_lab::build(&loaded)?;
         Ok(experiment)
     })?
-    .map_err(|e| error(&e))
+    .map_err(error)
 }
 
 fn variant_of(name: &str) -> PyResult<Variant> {
