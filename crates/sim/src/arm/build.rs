@@ -340,6 +340,7 @@ impl Arm {
                         // A file the loader did not find: the URDF's error.
                         HullError::Missing(message) => SimError::Robot(RobotError::Invalid {
                             path: model.source.clone(),
+                            line: None,
                             element: element.clone(),
                             message,
                         }),
