@@ -17,6 +17,8 @@ pub struct AnalyzeOptions {
     /// Configurations sampled along an arm's reference (besides q0 and the payloads), at most
     /// [`MAX_SAMPLES`]; 0 is taken as 1.
     pub samples: usize,
+    /// Stops the analysis (Ctrl-C, SIGTERM).
+    pub stop: crate::StopToken,
 }
 
 /// The analysis of the scene at `scene`, its arguments checked first; an interrupt ends it
@@ -31,9 +33,11 @@ pub fn run(scene: &Path, options: &AnalyzeOptions) -> Result<Report, Error> {
     }
     let loaded = crate::scene::load(scene, &options.overrides)?;
     let (experiment, _plant) = crate::experiment::build(&loaded)?;
-    interruptible(&experiment, options.samples.max(1)).ok_or(Error::InterruptedEarly {
-        scene: scene.to_path_buf(),
-    })
+    interruptible(&experiment, options.samples.max(1), &options.stop).ok_or(
+        Error::InterruptedEarly {
+            scene: scene.to_path_buf(),
+        },
+    )
 }
 
 /// Writes `report.json` and the figures into the folder `dir`, which replaces an older one
@@ -63,10 +67,13 @@ fn range(r: Option<[f64; 2]>) -> String {
     )
 }
 
-/// The analysis of `experiment` on a thread of its own, so that Ctrl-C (or SIGTERM) ends it:
-/// `None` when interrupted. A panic in the analysis is a panic here.
-pub fn interruptible(experiment: &tddob_lab::Experiment, samples: usize) -> Option<Report> {
-    use std::sync::atomic::Ordering;
+/// The analysis of `experiment` on a thread of its own, so that Ctrl-C (or SIGTERM), through
+/// `stop`, ends it: `None` when interrupted. A panic in the analysis is a panic here.
+pub fn interruptible(
+    experiment: &tddob_lab::Experiment,
+    samples: usize,
+    stop: &crate::StopToken,
+) -> Option<Report> {
     use std::sync::mpsc::RecvTimeoutError;
     let (sender, answer) = std::sync::mpsc::channel();
     let copy = experiment.clone();
@@ -88,7 +95,7 @@ pub fn interruptible(experiment: &tddob_lab::Experiment, samples: usize) -> Opti
                 return None;
             }
             Err(RecvTimeoutError::Timeout) => {
-                if tddob_lab::experiment::INTERRUPT.load(Ordering::Relaxed) {
+                if stop.is_stopped() {
                     return None;
                 }
             }
@@ -202,7 +209,7 @@ pub fn text(report: &Report) -> String {
                 .max_by(|a, b| a.closed_loop_radius.total_cmp(&b.closed_loop_radius))
                 .unwrap_or(slowest);
             out.push_str(&format!(
-                "{} (t = {:.3} s{}): contraction {:.4}, λ {:.4} … {:.4}, observer λ_min/T = {:.1} rad/s vs outer loop {:.1} rad/s, limiting mode radius {:.6} (mostly {}), nominal_scale {}\n",
+                "{} (t = {:.3} s{}): contraction {:.4}, λ {:.4} … {:.4}, observer λ_min/T = {:.1} rad/s vs outer loop {:.1} rad/s, limiting mode radius {:.6} (mostly {}, joint damping {:.4e}/s), nominal_scale {}\n",
                 c.at,
                 c.time,
                 if c.payload.is_empty() { String::new() } else { format!(", payload on {}", c.payload.join(", ")) },
@@ -213,7 +220,14 @@ pub fn text(report: &Report) -> String {
                 c.outer_loop_bandwidth,
                 limiting.closed_loop_radius,
                 limiting.dominant_joint,
+                limiting.damping,
                 range(c.nominal_scale_range),
+            ));
+        }
+        for h in &report.friction_holds {
+            out.push_str(&format!(
+                "FRICTION: at {} the mode of {} (λ {:.4}) is unstable without friction (radius {:.6}; it needs a damping of {:.4e}/s, has {:.4e}/s): Coulomb friction damps it below |q̇| ≈ {:.3e} rad/s, and the verdict depends on it\n",
+                h.at, h.dominant_joint, h.lambda, h.linear_radius, h.critical_damping, h.damping, h.velocity_amplitude
             ));
         }
     }

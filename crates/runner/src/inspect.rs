@@ -14,7 +14,8 @@ use crate::error::{Argument, Error, Text};
 #[derive(Clone, Debug, Serialize, PartialEq)]
 pub struct JointReport {
     pub name: String,
-    /// `revolute`, `continuous`, `prismatic`, `fixed`, or `locked` (held by the options).
+    /// `revolute`, `continuous`, `prismatic`, `fixed`, or `locked` (held by the options; a
+    /// planar, floating or spherical joint loads only so, at its URDF origin).
     #[serde(rename = "type")]
     pub kind: String,
     /// Unit axis in the joint frame.
@@ -54,8 +55,14 @@ pub struct Report {
     pub mass_matrix: Vec<Vec<f64>>,
     /// g(q): the torques that hold the arm still, N·m (N).
     pub gravity_torque: Vec<f64>,
-    /// q̈ at q with q̇ = 0 and τ = 0, from Rapier (one substep of 1 ms), rad/s² (m/s²).
+    /// q̈ at q with q̇ = 0 and τ = 0 as Rapier steps it (one substep of 1 ms), rad/s² (m/s²):
+    /// `(M + dt·D)⁻¹(−g)`, D the URDF's joint damping, which Rapier treats implicitly. On a
+    /// light joint with damping it is not `M⁻¹(−g)`: the Panda's free finger (15 g, damping
+    /// 0.3 N·s/m) gets 2 % less.
     pub free_acceleration: Vec<f64>,
+    /// `M(q)⁻¹(−g(q))`, the free acceleration of the continuous dynamics (Pinocchio's
+    /// `aba(q, 0, 0)`), rad/s² (m/s²).
+    pub free_acceleration_continuous: Vec<f64>,
     /// The velocities of `coriolis_torque`, rad/s (m/s).
     pub qd: Vec<f64>,
     /// `C(q,q̇)q̇`, the Coriolis and centrifugal torques at q and `qd` (recursive
@@ -69,9 +76,7 @@ fn kind_name(kind: JointKind, locked: bool) -> &'static str {
     match (kind, locked) {
         (JointKind::Fixed, _) => "fixed",
         (_, true) => "locked",
-        (JointKind::Revolute, _) => "revolute",
-        (JointKind::Continuous, _) => "continuous",
-        (JointKind::Prismatic, _) => "prismatic",
+        (kind, false) => kind.urdf_name(),
     }
 }
 
@@ -260,9 +265,15 @@ pub fn inspect(options: &InspectOptions) -> Result<Report, Error> {
     arm.advance(&vec![0.0; n], arm.options.dt)
         .map_err(|e| Error::bad_input(urdf, e.to_string()))?;
     let free_acceleration = arm.free_acceleration();
+    let free_acceleration_continuous: Vec<f64> = m
+        .clone()
+        .lu()
+        .solve(&(-&g))
+        .map_or_else(|| vec![f64::NAN; n], |a| a.as_slice().to_vec());
     finite(urdf, "M(q)".into(), m.as_slice())?;
     finite(urdf, "g(q)".into(), g.as_slice())?;
     finite(urdf, "the free acceleration".into(), &free_acceleration)?;
+    finite(urdf, "M(q)⁻¹(−g(q))".into(), &free_acceleration_continuous)?;
     finite(
         urdf,
         Text::from("C(q, q̇)q̇ (").and(Argument::Qd).then(")"),
@@ -279,6 +290,7 @@ pub fn inspect(options: &InspectOptions) -> Result<Report, Error> {
         mass_matrix: m.row_iter().map(|r| r.iter().copied().collect()).collect(),
         gravity_torque: g.as_slice().to_vec(),
         free_acceleration,
+        free_acceleration_continuous,
         qd,
         coriolis_torque,
         warnings,
@@ -318,8 +330,8 @@ pub fn text(r: &Report) -> String {
         ));
     }
     out.push_str(&format!(
-        "\ng(q) = {:?}\nfree acceleration = {:?}\nC(q, q̇)q̇ at q̇ = {:?}: {:?}\n",
-        r.gravity_torque, r.free_acceleration, r.qd, r.coriolis_torque
+        "\ng(q) = {:?}\nfree acceleration (Rapier, (M + dt·D)⁻¹(−g), dt = 1 ms) = {:?}\nfree acceleration (M⁻¹(−g)) = {:?}\nC(q, q̇)q̇ at q̇ = {:?}: {:?}\n",
+        r.gravity_torque, r.free_acceleration, r.free_acceleration_continuous, r.qd, r.coriolis_torque
     ));
     for w in &r.warnings {
         out.push_str(&format!("warning: {w}\n"));

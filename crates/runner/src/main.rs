@@ -14,7 +14,7 @@ use tddob::paper::PaperOptions;
 use tddob::plot::{PlotOptions, Relation};
 use tddob::recording::Viewer;
 use tddob::sweep::SweepOptions;
-use tddob::{cli, one_line, Error, RunOptions};
+use tddob::{cli, one_line, Error, RunOptions, StopToken};
 
 #[derive(Parser)]
 #[command(
@@ -278,7 +278,7 @@ enum Done {
     Regressions,
 }
 
-fn run(cli: Cli) -> Result<Done, Error> {
+fn run(cli: Cli, stop: &StopToken) -> Result<Done, Error> {
     // These never look at the interrupt: a signal ends them at once.
     if matches!(
         cli.command,
@@ -287,23 +287,23 @@ fn run(cli: Cli) -> Result<Done, Error> {
         tddob::signal::exit_at_once();
     }
     match cli.command {
-        Command::Check(args) => return check(args),
-        Command::Run(args) => run_scene(args),
-        Command::Sweep(args) => sweep(args),
+        Command::Check(args) => return check(args, stop),
+        Command::Run(args) => run_scene(args, stop),
+        Command::Sweep(args) => sweep(args, stop),
         Command::Merge(args) => out_text(&tddob::sweep::report(&tddob::sweep::merge(
             &args.shards,
             &args.out,
         )?)),
-        Command::Compare(args) => compare(args),
+        Command::Compare(args) => compare(args, stop),
         Command::Inspect(args) => inspect(args),
-        Command::Analyze(args) => analyze(args),
+        Command::Analyze(args) => analyze(args, stop),
         Command::Plot(args) => plot(args),
-        Command::Paper(args) => paper(args),
+        Command::Paper(args) => paper(args, stop),
     }
     .map(|()| Done::Ok)
 }
 
-fn run_scene(args: RunArgs) -> Result<(), Error> {
+fn run_scene(args: RunArgs, stop: &StopToken) -> Result<(), Error> {
     let out = match args.out {
         Some(out) => out,
         None => tddob::default_out(&args.scene, &args.overrides)?,
@@ -318,6 +318,7 @@ fn run_scene(args: RunArgs) -> Result<(), Error> {
         out,
         recording: !args.no_recording,
         viewer,
+        stop: stop.clone(),
     };
     let report = tddob::run_scene(&args.scene, &options)?;
     for w in &report.metrics.warnings {
@@ -326,13 +327,14 @@ fn run_scene(args: RunArgs) -> Result<(), Error> {
     out_text(&report.text())
 }
 
-fn check(args: CheckArgs) -> Result<Done, Error> {
+fn check(args: CheckArgs, stop: &StopToken) -> Result<Done, Error> {
     let options = CheckOptions {
         scenes: args.scenes,
         baselines: args.baselines,
         jobs: jobs(args.jobs)?,
         bless: args.bless,
         out: args.out,
+        stop: stop.clone(),
     };
     let checked = tddob::check::check(&options, args.junit.as_deref())?;
     out_text(&checked.text())?;
@@ -342,7 +344,7 @@ fn check(args: CheckArgs) -> Result<Done, Error> {
     })
 }
 
-fn sweep(args: SweepArgs) -> Result<(), Error> {
+fn sweep(args: SweepArgs, stop: &StopToken) -> Result<(), Error> {
     let options = SweepOptions {
         scene: args.scene,
         grid: tddob::sweep::axes(&args.grid)?,
@@ -354,6 +356,7 @@ fn sweep(args: SweepArgs) -> Result<(), Error> {
             .transpose()?,
         jobs: jobs(args.jobs)?,
         out: args.out,
+        stop: stop.clone(),
     };
     let rows = tddob::sweep::run(&options)?;
     let summary = options.out.join(tddob::output::SUMMARY_CSV);
@@ -364,7 +367,7 @@ fn sweep(args: SweepArgs) -> Result<(), Error> {
     ))
 }
 
-fn compare(args: CompareArgs) -> Result<(), Error> {
+fn compare(args: CompareArgs, stop: &StopToken) -> Result<(), Error> {
     let out = match args.out {
         Some(out) => out,
         None => tddob::compare::default_out(&args.scene, &args.overrides)?,
@@ -375,6 +378,7 @@ fn compare(args: CompareArgs) -> Result<(), Error> {
         &args.overrides,
         &out,
         !args.no_recording,
+        stop,
     )?;
     out_text(&tddob::compare::table(&entries))
 }
@@ -395,10 +399,11 @@ fn inspect(args: InspectArgs) -> Result<(), Error> {
     })
 }
 
-fn analyze(args: AnalyzeArgs) -> Result<(), Error> {
+fn analyze(args: AnalyzeArgs, stop: &StopToken) -> Result<(), Error> {
     let options = AnalyzeOptions {
         overrides: args.overrides,
         samples: args.samples,
+        stop: stop.clone(),
     };
     let report = tddob::analyze::run(&args.scene, &options)?;
     if let Some(dir) = &args.out {
@@ -425,12 +430,13 @@ fn plot(args: PlotArgs) -> Result<(), Error> {
     Ok(())
 }
 
-fn paper(args: PaperArgs) -> Result<(), Error> {
+fn paper(args: PaperArgs, stop: &StopToken) -> Result<(), Error> {
     let rows = tddob::paper::run(&PaperOptions {
         scenes: args.scenes,
         out: args.out.clone(),
         q_bandwidth: args.q_bandwidth,
         recording: !args.no_recording,
+        stop: stop.clone(),
     })?;
     out_text(&tddob::paper::table(&rows))?;
     wrote(&tddob::plot::paper_figure(&args.out, &rows)?);
@@ -449,7 +455,8 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     // Ctrl-C and SIGTERM end the run at the next sample; the outputs are then flushed as at
     // the end.
-    if let Err(e) = tddob::signal::install() {
+    let stop = StopToken::new();
+    if let Err(e) = tddob::signal::install(&stop) {
         warn(&format!(
             "no signal handler ({e}); an interrupt will lose unflushed output"
         ));
@@ -457,7 +464,7 @@ fn main() -> ExitCode {
     // A panic is a bug, but the user still gets one line and exit code 2, never a backtrace
     // dump; the default hook would print "panicked at" first.
     std::panic::set_hook(Box::new(|_| {}));
-    match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| run(cli))) {
+    match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| run(cli, &stop))) {
         Ok(Ok(Done::Ok)) => ExitCode::SUCCESS,
         Ok(Ok(Done::Regressions)) => ExitCode::from(1),
         Ok(Err(e)) => {

@@ -103,7 +103,7 @@ pub fn build(scene: &LoadedScene) -> Result<(Experiment, Box<dyn Plant>), Error>
     if s.controller.variant.has_observer() {
         events.push((
             switch_on_time,
-            format!("DOB on ({})", s.controller.variant.name()),
+            format!("DOB on ({})", s.controller.variant.name()).into(),
         ));
     }
     events.sort_by(|a, b| a.0.total_cmp(&b.0));
@@ -156,12 +156,24 @@ pub fn build(scene: &LoadedScene) -> Result<(Experiment, Box<dyn Plant>), Error>
             substeps: None,
             mass_scale: 1.0,
             obstacles: false,
+            joint_damping: vec![0.0; joints.len()],
+            joint_friction: vec![0.0; joints.len()],
         },
-        PlantSpec::Urdf(u) => PlantFacts {
-            substeps: Some((s.control_period / u.physics_dt).round() as usize),
-            mass_scale: u.mass_scale,
-            obstacles: !s.obstacle.is_empty(),
-        },
+        PlantSpec::Urdf(u) => {
+            let dynamics = |f: fn(&tddob_model::JointModel) -> f64| -> Vec<f64> {
+                match plant.arm() {
+                    Some(arm) if !u.ideal_joints => arm.model.dofs().map(f).collect(),
+                    _ => vec![0.0; joints.len()],
+                }
+            };
+            PlantFacts {
+                substeps: Some((s.control_period / u.physics_dt).round() as usize),
+                mass_scale: u.mass_scale,
+                obstacles: !s.obstacle.is_empty(),
+                joint_damping: dynamics(|j| j.damping),
+                joint_friction: dynamics(|j| j.friction),
+            }
+        }
     };
     warnings.extend(super::checks::warnings(scene));
     let experiment = Experiment {
@@ -230,12 +242,12 @@ fn windows_and_events(s: &Scene) -> (Vec<Window>, Vec<Event>) {
         windows.push((format!("payload{i}_after"), detach, s.duration));
         events.push((
             attach,
-            format!("payload {i} ({} kg) attached to {}", p.mass, p.link),
+            format!("payload {i} ({} kg) attached to {}", p.mass, p.link).into(),
         ));
         if detach < s.duration {
             events.push((
                 detach,
-                format!("payload {i} ({} kg) detached from {}", p.mass, p.link),
+                format!("payload {i} ({} kg) detached from {}", p.mass, p.link).into(),
             ));
         }
     }

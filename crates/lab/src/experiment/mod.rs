@@ -4,12 +4,14 @@
 //! returns the [`Row`] every output reads. [`run`] is a loop over it.
 
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 
 use nalgebra::{Isometry3, Vector3};
 pub use tddob_analysis::LinearPlant;
 use tddob_control::{Controller, JointSample};
 use tddob_model::Inertial;
-use tddob_model::RobotModel;
+use tddob_model::{DynamicsData, RobotModel};
 use tddob_sim::Contact;
 
 use crate::scene::{ReferenceSpec, Variant};
@@ -46,8 +48,8 @@ pub const DIVERGENCE_VELOCITY: f64 = 1e4;
 /// A metric window `(name, start, end)`, s.
 pub type Window = (String, f64, f64);
 
-/// An event `(time, text)`, s.
-pub type Event = (f64, String);
+/// An event `(time, text)`, s. The text is shared, so a row carries it without copying.
+pub type Event = (f64, Arc<str>);
 
 /// What a controller and an estimator know of the plant: the URDF model (never the simulated
 /// arm, its mass scale or its payloads) and the paper plant's m, b, k.
@@ -77,17 +79,46 @@ impl ArmModel {
     }
 
     /// The contact force `F̂` (world frame, N) at the origin of `link` (world, m) that explains
-    /// the joint torques `tau` at positions `q` (see [`RobotModel::estimate_wrench`]).
+    /// the joint torques `tau` at positions `q` (see [`RobotModel::estimate_wrench`]), with the
+    /// scratch `data` of the model: no allocation.
     pub fn estimate_force(
         &self,
+        data: &mut DynamicsData,
         q: &[f64],
         link: usize,
         tau: &[f64],
         damping: f64,
     ) -> (Vector3<f64>, Vector3<f64>) {
-        let (force, _, at) = self.robot.estimate_wrench(q, link, tau, damping);
+        let (force, _, at) = self.robot.estimate_wrench_into(data, q, link, tau, damping);
         let origin = (self.base_pose * nalgebra::Point3::from(at)).coords;
         (self.base_pose.rotation * force, origin)
+    }
+}
+
+/// The working memory of the terms a step takes from the nominal URDF model (the reference
+/// controllers' feed-forward, the contact force estimate), sized once for the model.
+#[derive(Clone, Debug)]
+pub struct ModelScratch {
+    pub(crate) dynamics: DynamicsData,
+    q: Vec<f64>,
+    qd: Vec<f64>,
+    ubar: Vec<f64>,
+    zero: Vec<f64>,
+    tau: Vec<f64>,
+}
+
+impl ModelScratch {
+    /// Buffers for `model`'s degrees of freedom.
+    pub fn new(model: &ArmModel) -> ModelScratch {
+        let n = model.robot.dofs().count();
+        ModelScratch {
+            dynamics: model.robot.data(),
+            q: vec![0.0; n],
+            qd: vec![0.0; n],
+            ubar: vec![0.0; n],
+            zero: vec![0.0; n],
+            tau: vec![0.0; n],
+        }
     }
 }
 
@@ -114,6 +145,12 @@ pub struct PlantFacts {
     pub mass_scale: f64,
     /// The scene has obstacles the arm may touch.
     pub obstacles: bool,
+    /// Each DOF's viscous damping as simulated, N·m·s/rad (N·s/m): the URDF's `<dynamics
+    /// damping>`, zero with `plant.ideal_joints` (and for a linear plant, whose own damping is
+    /// in its model). Rapier treats it implicitly, `(M + dt·D)q̈ = τ − D q̇`.
+    pub joint_damping: Vec<f64>,
+    /// Each DOF's Coulomb friction as simulated, N·m (N), the same way.
+    pub joint_friction: Vec<f64>,
 }
 
 /// Everything fixed about an experiment once its scene is read: the model of `mj_step(m, d)`.
@@ -224,9 +261,10 @@ pub struct ContactSample {
     pub external: bool,
     /// Sum of the contact force magnitudes (normal and friction), N.
     pub force_magnitude: f64,
-    /// Every contact: point and force, world frame.
+    /// Every contact: point and force, world frame (empty unless [`Outputs::contacts`]).
     pub contacts: Vec<Contact>,
-    /// The estimate at `estimator.contact_link`, beside the true total force.
+    /// The estimate at `estimator.contact_link`, beside the true total force (only with
+    /// [`Outputs::wrench`]).
     pub wrench: Option<WrenchSample>,
 }
 
@@ -261,7 +299,7 @@ pub struct Row {
     pub events: Vec<Event>,
     /// Contacts over [t, t + T) (arms only).
     pub contact: Option<ContactSample>,
-    /// Link poses and payloads at t (arms only).
+    /// Link poses and payloads at t (arms only, with [`Outputs::world`]).
     pub world: Option<WorldSample>,
     /// Time and reason, when the plant left its bounds during this period.
     pub divergence: Option<(f64, String)>,
@@ -277,11 +315,82 @@ pub struct Outcome {
     pub interrupted: Option<f64>,
 }
 
-/// Set by a signal handler; [`run`] stops at the next sample, so outputs stay valid.
-pub static INTERRUPT: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+/// What [`step`] computes beyond the joints, the events and the contact force: the outputs
+/// only some sinks read. Each is computed at a row only when asked for (a run asks its
+/// sinks, [`RowSink::wants`]); by default none is.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Outputs {
+    /// Link poses and payload positions ([`Row::world`]).
+    pub world: bool,
+    /// Every contact point and its force ([`ContactSample::contacts`]).
+    pub contacts: bool,
+    /// The contact force estimate at `estimator.contact_link` beside the true force
+    /// ([`ContactSample::wrench`]).
+    pub wrench: bool,
+}
+
+impl Outputs {
+    /// Everything.
+    pub const ALL: Outputs = Outputs {
+        world: true,
+        contacts: true,
+        wrench: true,
+    };
+}
+
+impl std::ops::BitOr for Outputs {
+    type Output = Outputs;
+    fn bitor(self, other: Outputs) -> Outputs {
+        Outputs {
+            world: self.world || other.world,
+            contacts: self.contacts || other.contacts,
+            wrench: self.wrench || other.wrench,
+        }
+    }
+}
+
+/// How the caller asks a run to stop (Ctrl-C, SIGTERM, a Python call's own interrupt): [`run`]
+/// stops at the next sample, so its outputs stay valid. Clones share the request; a token
+/// reaches only the runs it is passed to. Two tokens are equal when they share it.
+#[derive(Clone, Debug, Default)]
+pub struct StopToken(Arc<AtomicBool>);
+
+impl PartialEq for StopToken {
+    fn eq(&self, other: &StopToken) -> bool {
+        Arc::ptr_eq(&self.0, &other.0)
+    }
+}
+
+impl StopToken {
+    /// A token no one has asked to stop yet.
+    pub fn new() -> StopToken {
+        StopToken::default()
+    }
+
+    /// Asks every run holding this token (or a clone) to stop.
+    pub fn stop(&self) {
+        self.0.store(true, Ordering::SeqCst);
+    }
+
+    /// True once [`StopToken::stop`] was called.
+    pub fn is_stopped(&self) -> bool {
+        self.0.load(Ordering::Relaxed)
+    }
+}
 
 /// Receives every row of a run, in order; a failed record (`E`, the sink's own error: a full
 /// disk, a closed stream) ends the run with it.
 pub trait RowSink<E> {
+    /// What this sink reads of the row at `time` (s) beyond its joints, events and contact
+    /// force; nothing by default.
+    fn wants(&self, _time: f64) -> Outputs {
+        Outputs::default()
+    }
+
     fn record(&mut self, row: &Row) -> Result<(), E>;
+
+    /// The noise-free twin's row of the same sample (`metrics.sensor_noise`), after
+    /// [`RowSink::record`] of the run's own, for as long as the twin runs (its last row is
+    /// the one it diverged in, if it does). Ignored by default.
+    fn record_twin(&mut self, _twin: &Row) {}
 }

@@ -340,6 +340,7 @@ impl Arm {
                         // A file the loader did not find: the URDF's error.
                         HullError::Missing(message) => SimError::Robot(RobotError::Invalid {
                             path: model.source.clone(),
+                            line: None,
                             element: element.clone(),
                             message,
                         }),
@@ -398,6 +399,7 @@ impl Arm {
             mb.set_self_contacts_enabled(false);
         }
         let links = model.links.len();
+        let scratch = std::cell::RefCell::new(super::Scratch::new(&model, n));
         let mut arm = Arm {
             model,
             options,
@@ -417,6 +419,8 @@ impl Arm {
             contact_torque: vec![0.0; n],
             contact_force: 0.0,
             contacts: Vec::new(),
+            scratch,
+            physics_time: std::time::Duration::ZERO,
         };
         arm.set_joint_dynamics();
         Ok(arm)

@@ -1,10 +1,10 @@
 //! The true external joint torque: contacts mapped to joint space, payload gravity, wrenches
 //! and injected profiles.
 
-use nalgebra::{DVector, Vector3};
+use nalgebra::Vector3;
 use rapier3d_f64::utils::OrthonormalBasis;
 
-use super::{Arm, Contact};
+use super::{Arm, Contact, Scratch};
 use crate::profile::total_torque;
 
 impl Arm {
@@ -12,21 +12,57 @@ impl Arm {
     /// the payloads (their gravity and inertial reaction), wrench pulses and the contacts of
     /// the last physics step.
     pub fn external_torque(&self) -> Vec<f64> {
-        let mut tau = DVector::from_vec(self.contact_torque.clone());
+        let mut scratch = self.scratch.borrow_mut();
+        self.external_torque_into(&mut scratch);
+        scratch.external.clone()
+    }
+
+    /// [`Arm::external_torque`] into `scratch.external`, allocating nothing.
+    pub(super) fn external_torque_into(&self, scratch: &mut Scratch) {
+        scratch
+            .tau
+            .as_mut_slice()
+            .copy_from_slice(&self.contact_torque);
         for (i, profile) in self.profiles.iter().enumerate() {
-            tau[i] += total_torque(profile, self.time);
+            scratch.tau[i] += total_torque(profile, self.time);
         }
-        for (t, p) in tau.iter_mut().zip(self.payload_torque()) {
-            *t += p;
+        if self.payloads.iter().any(Option::is_some) {
+            let Scratch {
+                q,
+                qd,
+                qdd,
+                payload,
+                dynamics,
+                ..
+            } = &mut *scratch;
+            self.payload_torque_into(q, qd, qdd, dynamics, payload);
+            for (t, p) in scratch.tau.iter_mut().zip(&scratch.payload) {
+                *t += p;
+            }
         }
+        let Scratch {
+            jv,
+            jw,
+            transposed,
+            a,
+            b,
+            tau,
+            external,
+            ..
+        } = scratch;
         for w in self.active_wrenches() {
             let Some(id) = self.link_ids[w.link] else {
                 continue;
             };
-            let (jv, jw) = self.dof_columns(self.multibody().body_jacobian(id));
-            tau += jv.transpose() * w.force + jw.transpose() * w.torque;
+            self.dof_columns_into(self.multibody().body_jacobian(id), jv, jw);
+            transposed.tr_copy_from(jv);
+            transposed.mul_to(&w.force, a);
+            transposed.tr_copy_from(jw);
+            transposed.mul_to(&w.torque, b);
+            *a += &*b;
+            *tau += &*a;
         }
-        tau.as_slice().to_vec()
+        external.copy_from_slice(tau.as_slice());
     }
 
     /// What the carried payloads do to the arm, DOF order, N·m (N): the opposite of the torque
@@ -36,21 +72,40 @@ impl Arm {
     /// step (the acceleration a sensor reads at the sample).
     pub fn payload_torque(&self) -> Vec<f64> {
         let n = self.dofs.len();
+        let (mut q, mut qd, mut qdd, mut tau) =
+            (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        self.payload_torque_into(&mut q, &mut qd, &mut qdd, &mut self.model.data(), &mut tau);
+        tau
+    }
+
+    /// [`Arm::payload_torque`] into `tau`, with buffers for q, q̇, q̈ and the model's scratch:
+    /// no allocation.
+    fn payload_torque_into(
+        &self,
+        q: &mut [f64],
+        qd: &mut [f64],
+        qdd: &mut [f64],
+        dynamics: &mut tddob_model::DynamicsData,
+        tau: &mut [f64],
+    ) {
         if self.payloads.iter().all(Option::is_none) {
-            return vec![0.0; n];
+            tau.fill(0.0);
+            return;
         }
-        let q = self.positions();
-        let qd = self.velocities();
-        let qdd: Vec<f64> = qd
-            .iter()
-            .zip(&self.previous_velocity)
-            .map(|(v, before)| (v - before) / self.options.dt)
-            .collect();
+        let mb = self.multibody();
+        let v = mb.generalized_velocity();
+        for (i, d) in self.dofs.iter().enumerate() {
+            let coords = mb.link(d.link_id).expect("live link").joint().coords();
+            q[i] = coords[if d.prismatic { 0 } else { 3 }];
+            qd[i] = v[d.index];
+            qdd[i] = (qd[i] - self.previous_velocity[i]) / self.options.dt;
+        }
         let gravity = self.root_gravity();
-        let moved = self
-            .model
-            .inverse_dynamics_with(&q, &qd, &qdd, &gravity, |l| self.payloads[l]);
-        moved.iter().map(|t| -t).collect()
+        self.model
+            .rnea(dynamics, q, qd, qdd, &gravity, |l| self.payloads[l], tau);
+        for t in tau.iter_mut() {
+            *t = -*t;
+        }
     }
 
     /// Sum of the contact force magnitudes (normal and friction) of the last physics step, N.
@@ -64,9 +119,9 @@ impl Arm {
         &self.contacts
     }
 
-    /// Reads the contacts of the last physics step from the solver.
-    fn read_contacts(&self) -> Vec<Contact> {
-        let mut out = Vec::new();
+    /// Reads the contacts of the last physics step from the solver into `out`.
+    fn read_contacts(&self, out: &mut Vec<Contact>) {
+        out.clear();
         let dt = self.options.dt;
         for pair in self.world.contact_pairs() {
             for m in pair.manifolds() {
@@ -103,21 +158,33 @@ impl Arm {
                 }
             }
         }
-        out
     }
 
     /// Maps the last step's contacts to joint space, `Σ J(p)ᵀ F`.
     pub(super) fn update_contact_torque(&mut self) {
-        let mut tau = DVector::zeros(self.dofs.len());
+        let mut contacts = std::mem::take(&mut self.contacts);
+        self.read_contacts(&mut contacts);
+        let mut scratch = self.scratch.borrow_mut();
         let mut total = 0.0;
-        self.contacts = self.read_contacts();
-        for c in &self.contacts {
+        scratch.tau.fill(0.0);
+        for c in &contacts {
             total += c.force.norm();
-            if let Some(j) = self.point_jacobian(c.link, &c.point) {
-                tau += j.transpose() * c.force;
+            if self.point_jacobian_into(c.link, &c.point, &mut scratch) {
+                let Scratch {
+                    point,
+                    transposed,
+                    a,
+                    tau,
+                    ..
+                } = &mut *scratch;
+                transposed.tr_copy_from(point);
+                transposed.mul_to(&c.force, a);
+                *tau += &*a;
             }
         }
-        self.contact_torque = tau.as_slice().to_vec();
+        self.contact_torque.copy_from_slice(scratch.tau.as_slice());
+        drop(scratch);
+        self.contacts = contacts;
         self.contact_force = total;
     }
 }
