@@ -206,7 +206,19 @@ fn sweep(dir: &Path) {
     }
 }
 
+/// `--steps-only`: one run of each scene's steps and nothing else, for an instruction count
+/// (`.ci/speed-guard` runs it under callgrind and compares `step()` with Rapier's step).
+fn steps_only() {
+    for name in ["panda-payload", "panda-press"] {
+        let loaded = scene::load(&scene_path(name), &[]).expect("scene");
+        lab_run(&loaded, &mut []);
+    }
+}
+
 fn main() {
+    if std::env::args().any(|a| a == "--steps-only") {
+        return steps_only();
+    }
     // `cargo bench` passes `--bench`; a filter is not supported (everything runs, ~1 min).
     let dir = std::env::temp_dir().join(format!("tddob-bench-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");
