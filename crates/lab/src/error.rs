@@ -73,6 +73,18 @@ pub enum Kind {
 pub trait Vocabulary {
     /// The override `assignment` (`key=value`), the `index`th given with the scene.
     fn assignment(&self, index: usize, assignment: &str) -> String;
+
+    /// How to hold the joints `locks` (joint, position: rad or m) at those positions; the
+    /// scene's words by default.
+    fn locks(&self, locks: &[(String, f64)]) -> String {
+        scene_locks(locks)
+    }
+}
+
+/// `plant.locked_joints = { J = V, ... }`: holding joints in a scene.
+pub fn scene_locks(locks: &[(String, f64)]) -> String {
+    let table: Vec<String> = locks.iter().map(|(j, v)| format!("{j} = {v:?}")).collect();
+    format!("plant.locked_joints = {{ {} }}", table.join(", "))
 }
 
 /// The lab's own words: ``override `K=V` ``.
@@ -151,6 +163,20 @@ impl Error {
             }
             Error::Read { file, source } => {
                 format!("{}: cannot read scene: {source}", file.display())
+            }
+            Error::Robot(RobotError::Unheld {
+                path,
+                line,
+                element,
+                message,
+                locks,
+            }) => {
+                let at = line.map_or_else(
+                    || path.display().to_string(),
+                    |l| format!("{}:{l}", path.display()),
+                );
+                let they = tddob_model::pronoun(locks);
+                format!("{at}: {element}: {message}; hold {they} with {}", words.locks(locks))
             }
             Error::Robot(e) => e.to_string(),
         }

@@ -68,6 +68,36 @@ pub enum RobotError {
         element: String,
         message: String,
     },
+    /// Joints that must be held for the model to load (a multi-coordinate joint, moving links
+    /// without mass), with the locks that make it loadable: each front end says how to give
+    /// them (`--lock`, `lock=`, `plant.locked_joints`).
+    #[error("{}: {element}: {message}; hold {} locked: {}", at(path, *line), pronoun(locks), lock_list(locks))]
+    Unheld {
+        path: PathBuf,
+        line: Option<usize>,
+        element: String,
+        message: String,
+        /// (joint, position) to lock at, rad (m).
+        locks: Vec<(String, f64)>,
+    },
+}
+
+/// `it` or `them`, for `locks`.
+pub fn pronoun(locks: &[(String, f64)]) -> &'static str {
+    if locks.len() == 1 {
+        "it"
+    } else {
+        "them"
+    }
+}
+
+/// `J = V, K = W`.
+fn lock_list(locks: &[(String, f64)]) -> String {
+    locks
+        .iter()
+        .map(|(j, v)| format!("{j} = {v:?}"))
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 /// `FILE:LINE`, or `FILE` without a line.

@@ -175,6 +175,23 @@ impl Loader<'_> {
         }
     }
 
+    /// [`RobotError::Unheld`] for `element`: what is wrong, and the locks that make it load.
+    fn unheld(
+        &self,
+        element: impl Into<String>,
+        message: impl Into<String>,
+        locks: Vec<(String, f64)>,
+    ) -> RobotError {
+        let element = element.into();
+        RobotError::Unheld {
+            path: self.path.to_path_buf(),
+            line: self.line(&element),
+            element,
+            message: message.into(),
+            locks,
+        }
+    }
+
     /// The line of an element named as in messages (`link NAME visual K`, …).
     fn line(&self, element: &str) -> Option<usize> {
         self.outline.as_ref().and_then(|o| line_of(o, element))
@@ -761,11 +778,12 @@ impl Loader<'_> {
             _ => "a spherical joint (3 rotations)",
         };
         match locked_at {
-            None => Err(self.invalid(
+            None => Err(self.unheld(
                 element,
                 format!(
-                    "{what} is simulated only held at its URDF origin (this tool moves one coordinate per joint): hold it with `--lock {name}=0` (scene: plant.locked_joints = {{ {name} = 0.0 }})"
+                    "{what} is simulated only held at its URDF origin (this tool moves one coordinate per joint)"
                 ),
+                vec![(name.to_string(), 0.0)],
             )),
             Some(v) if v != 0.0 => Err(self.invalid(
                 element,
@@ -891,27 +909,19 @@ impl Loader<'_> {
         };
         let links = list(&|j| model.links[j.child].name.clone(), ", ");
         let joints = list(&|j| j.name.clone(), ", ");
-        let flags = list(
-            &|j| format!("--lock {}={}", j.name, j.default_position()),
-            " ",
-        );
-        let table = list(
-            &|j| format!("{} = {:?}", j.name, j.default_position()),
-            ", ",
-        );
-        let (verb, they) = if massless.len() == 1 {
-            ("moves", "it")
-        } else {
-            ("move", "them")
-        };
-        Err(self.invalid(
+        let verb = if massless.len() == 1 { "moves" } else { "move" };
+        Err(self.unheld(
             format!("link {}", model.links[first.child].name),
             format!(
-                "{links} {verb} with joint{} {joints} but carr{} no mass (nor any link after {}): a torque there would accelerate nothing; hold {they} with `{flags}` (scene: plant.locked_joints = {{ {table} }})",
+                "{links} {verb} with joint{} {joints} but carr{} no mass (nor any link after {}): a torque there would accelerate nothing",
                 if massless.len() == 1 { "" } else { "s" },
                 if massless.len() == 1 { "ies" } else { "y" },
                 if massless.len() == 1 { "it" } else { "them" },
             ),
+            massless
+                .iter()
+                .map(|j| (j.name.clone(), j.default_position()))
+                .collect(),
         ))
     }
 }

@@ -85,6 +85,18 @@ fn refused(path: &Path, options: &LoadOptions) -> String {
         .to_string()
 }
 
+/// The locks a refusal asks for (the front ends word them: `--lock`, `lock=`).
+fn locks_asked(path: &Path, options: &LoadOptions) -> Vec<(String, f64)> {
+    match robot::load(path, options) {
+        Err(RobotError::Unheld { locks, .. }) => locks,
+        other => panic!("not a refusal asking for locks: {other:?}"),
+    }
+}
+
+fn pairs(locks: &[(&str, f64)]) -> Vec<(String, f64)> {
+    locks.iter().map(|(j, v)| (j.to_string(), *v)).collect()
+}
+
 // 1. What cannot affect the dynamics does not block the load.
 
 #[test]
@@ -280,9 +292,12 @@ fn a_planar_floating_or_spherical_joint_is_held_at_its_origin() {
     let e = refused(&path, &LoadOptions::default());
     assert!(
         e.contains("joint base_joint: a planar joint")
-            && e.contains("`--lock base_joint=0`")
-            && e.contains("plant.locked_joints = { base_joint = 0.0 }"),
+            && e.ends_with("hold it locked: base_joint = 0.0"),
         "{e}"
+    );
+    assert_eq!(
+        locks_asked(&path, &LoadOptions::default()),
+        pairs(&[("base_joint", 0.0)])
     );
     let held = load_with(&path, &locked(&[("base_joint", 0.0)]));
     assert_eq!(held.dof_names(), ["shoulder", "elbow"]);
@@ -311,7 +326,7 @@ fn a_planar_floating_or_spherical_joint_is_held_at_its_origin() {
             .unwrap_err()
             .to_string();
         assert!(
-            e.contains(&format!("a {kind} joint")) && e.contains("--lock base_joint=0"),
+            e.contains(&format!("a {kind} joint")) && e.ends_with("locked: base_joint = 0.0"),
             "{e}"
         );
         let model = robot::parse(&edited, &path, &locked(&[("base_joint", 0.0)])).unwrap();
@@ -327,18 +342,20 @@ fn a_massless_tip_names_the_locks_that_hold_it_and_they_work() {
     // [0.1, 1.5] leaves out 0: its middle).
     assert!(
         e.contains("link flange: flange, tool move with joints wrist, roll but carry no mass")
-            && e.contains("`--lock wrist=0 --lock roll=0.8`")
-            && e.contains("plant.locked_joints = { wrist = 0.0, roll = 0.8 }"),
+            && e.ends_with("hold them locked: wrist = 0.0, roll = 0.8"),
         "{e}"
+    );
+    assert_eq!(
+        locks_asked(&path, &LoadOptions::default()),
+        pairs(&[("wrist", 0.0), ("roll", 0.8)])
     );
     let model = load_with(&path, &locked(&[("wrist", 0.0), ("roll", 0.8)]));
     assert_eq!(model.dof_names(), ["shoulder", "elbow"]);
     same_dynamics_as_planar(&model, 1e-12);
     // Holding the roll alone still leaves the wrist with nothing to move.
-    let e = refused(&path, &locked(&[("roll", 0.8)]));
-    assert!(
-        e.contains("`--lock wrist=0`") && !e.contains("roll="),
-        "{e}"
+    assert_eq!(
+        locks_asked(&path, &locked(&[("roll", 0.8)])),
+        pairs(&[("wrist", 0.0)])
     );
 }
 

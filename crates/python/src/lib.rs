@@ -93,6 +93,12 @@ impl Names for Keywords {
         }
     }
 
+    /// A `lock` dict: `lock={"J": V}`.
+    fn locks(&self, locks: &[(String, f64)]) -> String {
+        let each: Vec<String> = locks.iter().map(|(j, v)| format!("{j:?}: {v:?}")).collect();
+        format!("lock={{{}}}", each.join(", "))
+    }
+
     /// An override or a grid value quoted as a Python string: `set "K=V"`.
     fn given(&self, argument: Argument, value: &str) -> String {
         match argument {

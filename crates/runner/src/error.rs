@@ -67,6 +67,15 @@ pub trait Names {
     fn given(&self, argument: Argument, value: &str) -> String {
         format!("{} {value}", self.argument(argument))
     }
+
+    /// The arguments that hold the joints `locks` (joint, position) there: `` `--lock J=V` ``.
+    fn locks(&self, locks: &[(String, f64)]) -> String {
+        let each: Vec<String> = locks
+            .iter()
+            .map(|(j, v)| format!("{} {j}={v}", self.argument(Argument::Lock)))
+            .collect();
+        format!("`{}`", each.join(" "))
+    }
 }
 
 /// A sentence that may name arguments (`... choose another --out`): each front end names
@@ -266,6 +275,14 @@ impl tddob_lab::error::Vocabulary for Overrides<'_> {
             Argument::Set
         };
         self.names.given(argument, assignment)
+    }
+
+    fn locks(&self, locks: &[(String, f64)]) -> String {
+        format!(
+            "{} (scene: {})",
+            self.names.locks(locks),
+            tddob_lab::error::scene_locks(locks)
+        )
     }
 }
 

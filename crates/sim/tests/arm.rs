@@ -397,7 +397,7 @@ fn bad_urdfs_give_clear_errors() {
         (
             "massless.urdf",
             r#"<robot name="x"><link name="a"/><link name="b"/><joint name="j" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>"#.to_string(),
-            "carries no mass (nor any link after it): a torque there would accelerate nothing; hold it with `--lock j=0`",
+            "carries no mass (nor any link after it): a torque there would accelerate nothing; hold it locked: j = 0.0",
         ),
         (
             "loop.urdf",
