@@ -164,19 +164,18 @@ impl Error {
             Error::Read { file, source } => {
                 format!("{}: cannot read scene: {source}", file.display())
             }
-            Error::Robot(RobotError::Unheld {
-                path,
-                line,
-                element,
-                message,
-                locks,
-            }) => {
-                let at = line.map_or_else(
-                    || path.display().to_string(),
-                    |l| format!("{}:{l}", path.display()),
+            Error::Robot(RobotError::Unheld(u)) => {
+                let at = u.line.map_or_else(
+                    || u.path.display().to_string(),
+                    |l| format!("{}:{l}", u.path.display()),
                 );
-                let they = tddob_model::pronoun(locks);
-                format!("{at}: {element}: {message}; hold {they} with {}", words.locks(locks))
+                let they = tddob_model::pronoun(&u.locks);
+                format!(
+                    "{at}: {}: {}; hold {they} with {}",
+                    u.element,
+                    u.message,
+                    words.locks(&u.locks)
+                )
             }
             Error::Robot(e) => e.to_string(),
         }

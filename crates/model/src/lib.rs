@@ -71,15 +71,19 @@ pub enum RobotError {
     /// Joints that must be held for the model to load (a multi-coordinate joint, moving links
     /// without mass), with the locks that make it loadable: each front end says how to give
     /// them (`--lock`, `lock=`, `plant.locked_joints`).
-    #[error("{}: {element}: {message}; hold {} locked: {}", at(path, *line), pronoun(locks), lock_list(locks))]
-    Unheld {
-        path: PathBuf,
-        line: Option<usize>,
-        element: String,
-        message: String,
-        /// (joint, position) to lock at, rad (m).
-        locks: Vec<(String, f64)>,
-    },
+    #[error("{}: {}: {}; hold {} locked: {}", at(&.0.path, .0.line), .0.element, .0.message, pronoun(&.0.locks), lock_list(&.0.locks))]
+    Unheld(Box<Unheld>),
+}
+
+/// The element of [`RobotError::Unheld`] and the locks that make the model load.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Unheld {
+    pub path: PathBuf,
+    pub line: Option<usize>,
+    pub element: String,
+    pub message: String,
+    /// (joint, position) to lock at, rad (m).
+    pub locks: Vec<(String, f64)>,
 }
 
 /// `it` or `them`, for `locks`.

@@ -7,7 +7,7 @@ use nalgebra::{Isometry3, Matrix3, Translation3, Unit, UnitQuaternion, Vector3};
 
 use super::inertia;
 use super::outline::{line_of, Node};
-use super::packages::Packages;
+use super::packages::{PackageMiss, Packages};
 use super::{
     Geometry, InertiaPolicy, Inertial, JointKind, JointModel, LinkModel, LoadOptions, RobotError,
     RobotModel, Shape,
@@ -28,14 +28,72 @@ pub(super) struct Loader<'a> {
     pub packages: Packages,
 }
 
+/// A number of a URDF element that cannot be, as data (`Display` says what is wrong).
+#[derive(Clone, Debug, PartialEq)]
+enum Defect {
+    /// An `<origin>` with a non-finite number.
+    Origin { xyz: [f64; 3], rpy: [f64; 3] },
+    /// A length that must be finite and > 0, m.
+    Length { name: String, value: f64 },
+    /// A mass that must be finite and >= 0, kg.
+    Mass(f64),
+    /// An inertia tensor with a non-finite entry.
+    Inertia,
+}
+
+impl std::fmt::Display for Defect {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Defect::Origin {
+                xyz: [x, y, z],
+                rpy: [r, p, yaw],
+            } => write!(
+                f,
+                "<origin xyz=\"{x} {y} {z}\" rpy=\"{r} {p} {yaw}\"> has a non-finite number"
+            ),
+            Defect::Length { name, value } => {
+                write!(f, "{name} must be finite and > 0, got {value}")
+            }
+            Defect::Mass(mass) => write!(f, "mass must be finite and >= 0, got {mass}"),
+            Defect::Inertia => f.write_str("inertia has a non-finite entry"),
+        }
+    }
+}
+
+/// A mesh URI that names no file, and why.
+#[derive(Clone, Debug, PartialEq)]
+struct MissingMesh {
+    uri: String,
+    miss: Miss,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+enum Miss {
+    /// `package://`: what the package search found.
+    Package(PackageMiss),
+    /// A path (relative to the URDF, or `file://`) with no file.
+    File(PathBuf),
+}
+
+impl std::fmt::Display for MissingMesh {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "mesh `{}` not found: ", self.uri)?;
+        match &self.miss {
+            Miss::Package(m) => write!(f, "{m}"),
+            Miss::File(path) => write!(f, "no file {}", path.display()),
+        }
+    }
+}
+
 /// A pose with every number finite.
-fn isometry(pose: &urdf_rs::Pose) -> Result<Isometry3<f64>, String> {
+fn isometry(pose: &urdf_rs::Pose) -> Result<Isometry3<f64>, Defect> {
     let [x, y, z] = pose.xyz.0;
     let [r, p, yaw] = pose.rpy.0;
     if pose.xyz.0.iter().chain(&pose.rpy.0).any(|v| !v.is_finite()) {
-        return Err(format!(
-            "<origin xyz=\"{x} {y} {z}\" rpy=\"{r} {p} {yaw}\"> has a non-finite number"
-        ));
+        return Err(Defect::Origin {
+            xyz: pose.xyz.0,
+            rpy: pose.rpy.0,
+        });
     }
     Ok(Isometry3::from_parts(
         Translation3::new(x, y, z),
@@ -44,11 +102,14 @@ fn isometry(pose: &urdf_rs::Pose) -> Result<Isometry3<f64>, String> {
 }
 
 /// Accepts a finite length > 0.
-fn length(name: &str, value: f64) -> Result<f64, String> {
+fn length(name: &str, value: f64) -> Result<f64, Defect> {
     if value.is_finite() && value > 0.0 {
         Ok(value)
     } else {
-        Err(format!("{name} must be finite and > 0, got {value}"))
+        Err(Defect::Length {
+            name: name.to_string(),
+            value,
+        })
     }
 }
 
@@ -113,19 +174,19 @@ pub(super) struct Pending {
 /// Mass (kg), centre of mass (m) and inertia tensor in the link frame (kg·m²).
 type MassProperties = (f64, Vector3<f64>, Matrix3<f64>);
 
-/// A URDF inertial's mass properties, each finite; `Err((part, message))` names the part (`""`
+/// A URDF inertial's mass properties, each finite; `Err((part, defect))` names the part (`""`
 /// or `" inertial"`) that is not.
-fn read_inertial(i: &urdf_rs::Inertial) -> Result<MassProperties, (&'static str, String)> {
+fn read_inertial(i: &urdf_rs::Inertial) -> Result<MassProperties, (&'static str, Defect)> {
     let mass = i.mass.value;
     if !mass.is_finite() || mass < 0.0 {
-        return Err(("", format!("mass must be finite and >= 0, got {mass}")));
+        return Err(("", Defect::Mass(mass)));
     }
     let t = &i.inertia;
     let local = Matrix3::new(
         t.ixx, t.ixy, t.ixz, t.ixy, t.iyy, t.iyz, t.ixz, t.iyz, t.izz,
     );
     if local.iter().any(|v| !v.is_finite()) {
-        return Err(("", "inertia has a non-finite entry".to_string()));
+        return Err(("", Defect::Inertia));
     }
     let origin = isometry(&i.origin).map_err(|m| (" inertial", m))?;
     // The tensor is given in the inertial frame (origin rpy): rotate it into the link frame.
@@ -183,13 +244,13 @@ impl Loader<'_> {
         locks: Vec<(String, f64)>,
     ) -> RobotError {
         let element = element.into();
-        RobotError::Unheld {
+        RobotError::Unheld(Box::new(crate::Unheld {
             path: self.path.to_path_buf(),
             line: self.line(&element),
             element,
             message: message.into(),
             locks,
-        }
+        }))
     }
 
     /// The line of an element named as in messages (`link NAME visual K`, …).
@@ -443,8 +504,8 @@ impl Loader<'_> {
         element: &str,
         length: f64,
     ) -> Result<(Option<Inertial>, Option<Pending>), RobotError> {
-        let (mass, com, mut inertia) =
-            read_inertial(i).map_err(|(part, m)| self.invalid(format!("{element}{part}"), m))?;
+        let (mass, com, mut inertia) = read_inertial(i)
+            .map_err(|(part, d)| self.invalid(format!("{element}{part}"), d.to_string()))?;
         let mut pending = None;
         // A zero mass with a tensor is a body that only turns (Pinocchio and MuJoCo keep it).
         let rotational_only = mass == 0.0 && inertia != Matrix3::zeros();
@@ -590,7 +651,8 @@ impl Loader<'_> {
         geometry: &urdf_rs::Geometry,
     ) -> Result<Shape, RobotError> {
         use urdf_rs::Geometry as G;
-        let checked = |name: &str, v: f64| length(name, v).map_err(|m| self.invalid(element, m));
+        let checked =
+            |name: &str, v: f64| length(name, v).map_err(|d| self.invalid(element, d.to_string()));
         let geometry = match geometry {
             G::Box { size } => {
                 for (axis, v) in ["x", "y", "z"].iter().zip(size.0) {
@@ -629,25 +691,32 @@ impl Loader<'_> {
                         scale,
                         missing: None,
                     },
-                    Err(why) => Geometry::Mesh {
+                    Err(missing) => Geometry::Mesh {
                         path: PathBuf::from(filename),
                         scale,
-                        missing: Some(why),
+                        missing: Some(missing.to_string()),
                     },
                 }
             }
         };
         Ok(Shape {
-            origin: isometry(origin).map_err(|m| self.invalid(element, m))?,
+            origin: isometry(origin).map_err(|d| self.invalid(element, d.to_string()))?,
             geometry,
         })
     }
 
     /// Resolves a mesh URI to an existing file, or says why none was found (every folder
     /// tried); a `package://` path that leaves its package is an error.
-    fn resolve(&self, element: &str, uri: &str) -> Result<Result<PathBuf, String>, RobotError> {
+    fn resolve(
+        &self,
+        element: &str,
+        uri: &str,
+    ) -> Result<Result<PathBuf, MissingMesh>, RobotError> {
         let base = &self.base;
-        let not_found = |detail: String| format!("mesh `{uri}` not found: {detail}");
+        let not_found = |miss| MissingMesh {
+            uri: uri.to_string(),
+            miss,
+        };
         if let Some(rest) = uri.strip_prefix("package://") {
             let (package, relative) = rest.split_once('/').unwrap_or((rest, ""));
             if escapes(relative) {
@@ -656,7 +725,10 @@ impl Loader<'_> {
                     format!("mesh `{uri}` leaves its package folder: package:// paths stay inside the package"),
                 ));
             }
-            return Ok(self.packages.find(package, relative).map_err(not_found));
+            return Ok(self
+                .packages
+                .find(package, relative)
+                .map_err(|m| not_found(Miss::Package(m))));
         }
         let path = match uri.strip_prefix("file://") {
             Some(absolute) => PathBuf::from(absolute),
@@ -665,7 +737,7 @@ impl Loader<'_> {
         Ok(if path.is_file() {
             Ok(path)
         } else {
-            Err(not_found(format!("no file {}", path.display())))
+            Err(not_found(Miss::File(path)))
         })
     }
 
@@ -752,7 +824,7 @@ impl Loader<'_> {
             kind,
             parent,
             child,
-            origin: isometry(&joint.origin).map_err(|m| self.invalid(&element, m))?,
+            origin: isometry(&joint.origin).map_err(|d| self.invalid(&element, d.to_string()))?,
             axis,
             limits,
             effort_limit,

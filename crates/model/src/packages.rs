@@ -127,8 +127,8 @@ impl Packages {
         })
     }
 
-    /// The file `relative` in package `name`, or a sentence saying every folder tried.
-    pub fn find(&self, name: &str, relative: &str) -> Result<PathBuf, String> {
+    /// The file `relative` in package `name`, or every folder tried.
+    pub fn find(&self, name: &str, relative: &str) -> Result<PathBuf, PackageMiss> {
         let named = self.by_folder_name(name);
         if let Some(p) = named.iter().map(|d| d.join(relative)).find(|p| p.is_file()) {
             return Ok(p);
@@ -141,27 +141,63 @@ impl Packages {
         {
             return Ok(p);
         }
+        let existing: Vec<PathBuf> = named.into_iter().filter(|d| d.is_dir()).collect();
+        if !existing.is_empty() || !declared.is_empty() {
+            return Err(PackageMiss::NotInPackage {
+                package: name.to_string(),
+                relative: relative.to_string(),
+                folders: existing.into_iter().chain(declared).collect(),
+            });
+        }
+        Err(PackageMiss::NoPackage {
+            package: name.to_string(),
+            roots: self.roots.iter().map(|(r, _)| r.clone()).collect(),
+        })
+    }
+}
+
+/// Why `package://NAME/RELATIVE` names no file, with every folder tried.
+#[derive(Clone, Debug, PartialEq)]
+pub enum PackageMiss {
+    /// Folders of the package exist, and none holds the file.
+    NotInPackage {
+        package: String,
+        relative: String,
+        folders: Vec<PathBuf>,
+    },
+    /// No folder of the package was found below any of `roots`.
+    NoPackage {
+        package: String,
+        roots: Vec<PathBuf>,
+    },
+}
+
+impl std::fmt::Display for PackageMiss {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         let list = |dirs: &[PathBuf]| {
             dirs.iter()
                 .map(|d| d.display().to_string())
                 .collect::<Vec<_>>()
                 .join(", ")
         };
-        let existing: Vec<PathBuf> = named.into_iter().filter(|d| d.is_dir()).collect();
-        if !existing.is_empty() || !declared.is_empty() {
-            let folders: Vec<PathBuf> = existing.into_iter().chain(declared).collect();
-            return Err(format!(
-                "`{relative}` is in none of the folders of package `{name}`: {}",
-                list(&folders)
-            ));
+        match self {
+            PackageMiss::NotInPackage {
+                package,
+                relative,
+                folders,
+            } => write!(
+                f,
+                "`{relative}` is in none of the folders of package `{package}`: {}",
+                list(folders)
+            ),
+            PackageMiss::NoPackage { package, roots } => write!(
+                f,
+                "no package `{package}` (a folder of that name, or a package.xml with <name>{package}</name>, \
+                 searched {PACKAGE_XML_DEPTH} levels deep in the package paths and ROS_PACKAGE_PATH \
+                 and {ANCESTOR_PACKAGE_XML_DEPTH} in the URDF's folders) in any folder tried: {}",
+                list(roots)
+            ),
         }
-        let roots: Vec<PathBuf> = self.roots.iter().map(|(r, _)| r.clone()).collect();
-        Err(format!(
-            "no package `{name}` (a folder of that name, or a package.xml with <name>{name}</name>, \
-             searched {PACKAGE_XML_DEPTH} levels deep in the package paths and ROS_PACKAGE_PATH \
-             and {ANCESTOR_PACKAGE_XML_DEPTH} in the URDF's folders) in any folder tried: {}",
-            list(&roots)
-        ))
     }
 }
 

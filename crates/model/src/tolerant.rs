@@ -33,11 +33,14 @@ struct Culprit {
     message: String,
 }
 
-fn parse(text: &str) -> Result<urdf_rs::Robot, String> {
-    urdf_rs::read_from_string(text).map_err(|e| {
-        let m = e.to_string();
-        m.strip_prefix("custom: ").unwrap_or(&m).to_string()
-    })
+fn parse(text: &str) -> Result<urdf_rs::Robot, urdf_rs::UrdfError> {
+    urdf_rs::read_from_string(text)
+}
+
+/// What urdf-rs says of a rejected document, without its `custom: ` prefix.
+fn rejection(e: &urdf_rs::UrdfError) -> String {
+    let m = e.to_string();
+    m.strip_prefix("custom: ").unwrap_or(&m).to_string()
 }
 
 /// `text` with `range` blanked (spaces, newlines kept).
@@ -74,7 +77,7 @@ pub(super) fn read(text: &str, warnings: &mut Vec<String>) -> Result<urdf_rs::Ro
     for _ in 0..MAX_PASSES {
         let whole = match parse(&text) {
             Ok(urdf) => return Ok(urdf),
-            Err(message) => message,
+            Err(e) => rejection(&e),
         };
         let refuse = |line, message| Err(Refusal { line, message });
         let Some(root) = outline(&text) else {
@@ -117,10 +120,11 @@ pub(super) fn read(text: &str, warnings: &mut Vec<String>) -> Result<urdf_rs::Ro
         }
         text = blanked(&text, &blanks);
     }
-    parse(&text).map_err(|message| Refusal {
+    parse(&text).map_err(|e| Refusal {
         line: None,
         message: format!(
-            "{message} (after {MAX_PASSES} passes ignoring malformed drawing elements)"
+            "{} (after {MAX_PASSES} passes ignoring malformed drawing elements)",
+            rejection(&e)
         ),
     })
 }
@@ -161,10 +165,10 @@ fn culprits(text: &str, root: &Node) -> Vec<Culprit> {
         return Vec::new();
     }
     let wrap = |inner: &str| format!("{open}{inner}</{}>", root.name);
-    if let Err(message) = parse(&wrap("")) {
+    if let Err(e) = parse(&wrap("")) {
         return vec![Culprit {
             range: root.range.clone(),
-            message,
+            message: rejection(&e),
         }];
     }
     let mut out = Vec::new();
@@ -195,7 +199,7 @@ fn descend(document: &str, node: &Node, shift: isize) -> Vec<Culprit> {
     let drawing_ranges: Vec<_> = drawing.iter().map(|c| at(&c.range)).collect();
     let without_drawing = blanked(document, &drawing_ranges);
     match parse(&without_drawing) {
-        Err(message) => {
+        Err(e) => {
             for child in &other {
                 if parse(&blanked(&without_drawing, &[at(&child.range)])).is_ok() {
                     return descend(&without_drawing, child, shift);
@@ -203,7 +207,7 @@ fn descend(document: &str, node: &Node, shift: isize) -> Vec<Culprit> {
             }
             vec![Culprit {
                 range: node.range.clone(),
-                message,
+                message: rejection(&e),
             }]
         }
         Ok(_) => drawing

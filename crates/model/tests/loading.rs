@@ -88,7 +88,7 @@ fn refused(path: &Path, options: &LoadOptions) -> String {
 /// The locks a refusal asks for (the front ends word them: `--lock`, `lock=`).
 fn locks_asked(path: &Path, options: &LoadOptions) -> Vec<(String, f64)> {
     match robot::load(path, options) {
-        Err(RobotError::Unheld { locks, .. }) => locks,
+        Err(RobotError::Unheld(u)) => u.locks,
         other => panic!("not a refusal asking for locks: {other:?}"),
     }
 }
