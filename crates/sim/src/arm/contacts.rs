@@ -113,6 +113,12 @@ impl Arm {
         self.contact_force
     }
 
+    /// The pairs of shapes the narrow phase tracks: their bounding boxes overlap, touching or
+    /// not. Rapier creates a pair's contact manifolds when it appears (memory a step allocates).
+    pub fn contact_pair_count(&self) -> usize {
+        self.world.contact_pairs().count()
+    }
+
     /// Contacts of the last physics step on the arm: the normal and the friction impulse of
     /// every solver point, as a mean force over the step.
     pub fn contacts(&self) -> &[Contact] {

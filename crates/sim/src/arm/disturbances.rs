@@ -95,16 +95,13 @@ impl Arm {
     /// Attaches and detaches scheduled payloads whose time has come.
     pub(super) fn update_payloads(&mut self) {
         let t = self.time;
-        let changes: Vec<(usize, Option<Inertial>)> = self
-            .payload_schedule
-            .iter()
-            .filter_map(|p| {
-                let wanted = (t >= p.attach && t < p.detach).then_some(p.inertial);
-                (self.payloads[p.link].is_some() != wanted.is_some()).then_some((p.link, wanted))
-            })
-            .collect();
-        for (link, payload) in changes {
-            self.set_payload(link, payload);
+        // By index, not through a collected list: this runs every physics step.
+        for i in 0..self.payload_schedule.len() {
+            let p = &self.payload_schedule[i];
+            let wanted = (t >= p.attach && t < p.detach).then_some(p.inertial);
+            if self.payloads[p.link].is_some() != wanted.is_some() {
+                self.set_payload(p.link, wanted);
+            }
         }
     }
 
