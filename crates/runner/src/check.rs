@@ -8,7 +8,7 @@ use std::time::Instant;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::error::{Argument, Error, Text};
+use crate::error::{Argument, Error};
 use crate::metrics::Metrics;
 use crate::recording::Viewer;
 use crate::{run_scene_metrics, scene, RunOptions};
@@ -425,6 +425,7 @@ pub fn check(options: &CheckOptions, junit: Option<&Path>) -> Result<Checked, Er
     if let Some(path) = junit {
         junit_writable(path)?;
     }
+    crate::output::check_path(&options.out, Argument::Out)?;
     let (outcomes, interrupted) = run(options)?;
     if let Some(path) = junit {
         write_junit(path, &outcomes)?;
@@ -483,29 +484,19 @@ fn xml_escape(s: &str) -> String {
         .replace('"', "&quot;")
 }
 
-/// Writes the JUnit XML of `outcomes` to `path`: a new file, or one tddob wrote before (a
-/// `tddob check` test suite); never another file.
+/// Writes the JUnit XML of `outcomes` to `path`, whole: a new file, or one tddob wrote
+/// (its folder's marker lists it with its bytes); never another file.
 pub fn write_junit(path: &Path, outcomes: &[Outcome]) -> Result<(), Error> {
-    junit_writable(path)?;
-    crate::output::write_file(path, junit(outcomes).as_bytes())
+    crate::output::write_owned(path, junit(outcomes).as_bytes(), JUNIT, Argument::Junit)
 }
 
-/// Checks, before anything runs, that `--junit` may write `path`: a new file, or a JUnit
-/// report tddob wrote.
+/// What `--junit` writes, in messages.
+const JUNIT: &str = "JUnit report";
+
+/// Checks, before anything runs, that `--junit` may write `path`: its folder exists and takes
+/// a file, and nothing is there or a JUnit report tddob wrote.
 pub fn junit_writable(path: &Path) -> Result<(), Error> {
-    if std::fs::symlink_metadata(path).is_ok() {
-        let ours = tddob_model::files::read_file(path, 256 << 20)
-            .is_ok_and(|text| text.contains("<testsuite name=\"tddob check\""));
-        if !ours {
-            return Err(Error::refused(
-                path,
-                Text::default().and(Argument::Junit).then(
-                    ": exists and is not a JUnit report tddob wrote; tddob never overwrites it: choose another file",
-                ),
-            ));
-        }
-    }
-    Ok(())
+    crate::output::file_target(path, JUNIT, Argument::Junit).map(|_| ())
 }
 
 /// The results as JUnit XML.

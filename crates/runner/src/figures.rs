@@ -9,7 +9,7 @@ use plotters::coord::Shift;
 pub use plotters::prelude::SeriesLabelPosition;
 use plotters::prelude::*;
 
-use crate::error::{Argument, Cause, Error, Problem, Text as Sentence};
+use crate::error::{Argument, Cause, Error, Problem};
 
 /// One curve; an empty label keeps it out of the legend.
 #[derive(Clone, Debug, PartialEq)]
@@ -354,18 +354,10 @@ pub fn render_map(map: &Map, path: &Path) -> Result<(), Error> {
 
 use crate::output::FIGURE_SIGNATURE as SIGNATURE;
 
-/// Checks that a figure may be written at `path`: nothing is there, or a figure tddob wrote.
+/// Checks, before any work, that a figure may be written at `path`: nothing is there, or a
+/// figure tddob wrote ([`crate::output::file_target`]).
 pub fn may_overwrite(path: &Path) -> Result<(), Error> {
-    match std::fs::symlink_metadata(path) {
-        Ok(meta) if !meta.is_file() || !crate::output::signed_figure(path) => Err(Error::refused(
-            path,
-            Sentence::from(
-                "exists and is not a figure tddob wrote; tddob never overwrites it: choose another ",
-            )
-            .and(Argument::Out),
-        )),
-        _ => Ok(()),
-    }
+    crate::output::file_target(path, "figure", Argument::Out).map(|_| ())
 }
 
 fn render_with(
@@ -376,18 +368,18 @@ fn render_with(
 ) -> Result<(), Error> {
     may_overwrite(path)?;
     register_font();
-    match path.extension().and_then(|e| e.to_str()) {
+    let bytes = match path.extension().and_then(|e| e.to_str()) {
         Some("svg") => {
             let mut text = String::new();
             {
                 let root = SVGBackend::with_string(&mut text, size).into_drawing_area();
                 svg(&root).map_err(|e| figure_error(path, e))?;
             }
-            let signed = match text.split_once('\n') {
+            match text.split_once('\n') {
                 Some((first, rest)) => format!("{first}\n<!-- {SIGNATURE} -->\n{rest}"),
                 None => text,
-            };
-            std::fs::write(path, signed).map_err(|e| figure_error(path, e))
+            }
+            .into_bytes()
         }
         Some("png") => {
             let mut pixels = vec![0u8; (size.0 * size.1 * 3) as usize];
@@ -395,8 +387,8 @@ fn render_with(
                 let root = BitMapBackend::with_buffer(&mut pixels, size).into_drawing_area();
                 bitmap(&root).map_err(|e| figure_error(path, e))?;
             }
-            let file = std::fs::File::create(path).map_err(|e| figure_error(path, e))?;
-            let mut encoder = png::Encoder::new(std::io::BufWriter::new(file), size.0, size.1);
+            let mut png = Vec::new();
+            let mut encoder = png::Encoder::new(&mut png, size.0, size.1);
             encoder.set_color(png::ColorType::Rgb);
             encoder.set_depth(png::BitDepth::Eight);
             encoder
@@ -404,11 +396,14 @@ fn render_with(
                 .map_err(|e| figure_error(path, e))?;
             encoder
                 .write_header()
-                .and_then(|mut w| w.write_image_data(&pixels))
-                .map_err(|e| figure_error(path, e))
+                .and_then(|mut w| w.write_image_data(&pixels).and_then(|()| w.finish()))
+                .map_err(|e| figure_error(path, e))?;
+            png
         }
-        _ => Err(Error::refused(path, "a figure is written as .svg or .png")),
-    }
+        _ => return Err(Error::refused(path, "a figure is written as .svg or .png")),
+    };
+    // Staged beside it and renamed over it: a full disk leaves the old figure whole.
+    crate::output::write_owned(path, &bytes, "figure", Argument::Out)
 }
 
 /// Writes `stem.svg` and `stem.png`; returns both paths.

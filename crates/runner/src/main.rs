@@ -242,14 +242,18 @@ fn warn(message: &str) {
     err_line(&format!("warning: {}", one_line(message)));
 }
 
-/// Writes `text` to stdout; a failed write (a full disk, a closed pipe) is an I/O error
-/// naming stdout, never a panic.
+/// Writes `text` to stdout; a failed write (a full disk) is an I/O error naming stdout, never
+/// a panic. A reader that went away (`| head`, `| true`: a closed pipe) loses the text, not the
+/// command: its files are written before it, and its exit code stays the documented one.
 fn out_text(text: &str) -> Result<(), Error> {
     let mut stdout = std::io::stdout().lock();
-    stdout
+    match stdout
         .write_all(text.as_bytes())
         .and_then(|()| stdout.flush())
-        .map_err(|e| Error::output_io("stdout", Some("cannot write"), e))
+    {
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
+        done => done.map_err(|e| Error::output_io("stdout", Some("cannot write"), e)),
+    }
 }
 
 /// Each file written, on stderr.
@@ -405,6 +409,9 @@ fn analyze(args: AnalyzeArgs, stop: &StopToken) -> Result<(), Error> {
         samples: args.samples,
         stop: stop.clone(),
     };
+    if let Some(dir) = &args.out {
+        tddob::output::check_folder(dir)?;
+    }
     let report = tddob::analyze::run(&args.scene, &options)?;
     if let Some(dir) = &args.out {
         tddob::analyze::write(&report, dir)?;
@@ -438,8 +445,10 @@ fn paper(args: PaperArgs, stop: &StopToken) -> Result<(), Error> {
         recording: !args.no_recording,
         stop: stop.clone(),
     })?;
+    // The figure first: a stdout that cannot be written costs the table, never the figure.
+    let figure = tddob::plot::paper_figure(&args.out, &rows)?;
     out_text(&tddob::paper::table(&rows))?;
-    wrote(&tddob::plot::paper_figure(&args.out, &rows)?);
+    wrote(&figure);
     Ok(())
 }
 

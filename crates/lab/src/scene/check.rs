@@ -38,14 +38,18 @@ pub const MAX_WRENCH_DAMPING: f64 = 1e3;
 /// waypoints, windows).
 pub const MAX_ENTRIES: usize = 1_000;
 
-/// Keys whose value may be infinite: the end of something that never ends, or no limit.
-const INFINITE_OK: [&str; 3] = ["detach", "end", "torque_limit"];
+/// Fields of a list entry whose value may be infinite: the end of something that never ends.
+const INFINITE_OK: [&str; 2] = ["detach", "end"];
+/// A table whose value, or whose joints' values, may be infinite: no limit.
+const NO_LIMIT: &str = "controller.torque_limit";
 
 /// What is wrong where in a TOML tree: the field's dotted path, the kind, the sentence.
 type Fault = (String, Kind, String);
 
-/// Every float in the TOML tree is finite, except `+inf` under the `INFINITE_OK` keys
-/// (`detach`, `end`, `torque_limit`), and no list is longer than [`MAX_ENTRIES`].
+/// Every float in the TOML tree is finite, except `+inf` as a list entry's `detach` or `end`
+/// (`payload[0].detach`, `wrench[1].end`) and in `controller.torque_limit` (by joint too), and
+/// no list is longer than [`MAX_ENTRIES`]. The exception goes by the field's place, not its
+/// name: a joint named `end` in `plant.initial_position` is checked like any other.
 pub fn finite_numbers(table: &toml::Table) -> Result<(), Fault> {
     fn walk(value: &toml::Value, path: &str, infinite_ok: bool) -> Result<(), Fault> {
         match value {
@@ -60,12 +64,15 @@ pub fn finite_numbers(table: &toml::Table) -> Result<(), Fault> {
                 format!("must be finite, got {v}"),
             )),
             toml::Value::Table(t) => t.iter().try_for_each(|(k, v)| {
-                let path = if path.is_empty() {
+                let child = if path.is_empty() {
                     k.clone()
                 } else {
                     format!("{path}.{k}")
                 };
-                walk(v, &path, infinite_ok || INFINITE_OK.contains(&k.as_str()))
+                let ok = child == NO_LIMIT
+                    || path == NO_LIMIT
+                    || (path.ends_with(']') && INFINITE_OK.contains(&k.as_str()));
+                walk(v, &child, ok)
             }),
             toml::Value::Array(a) => {
                 if a.len() > MAX_ENTRIES {
@@ -80,14 +87,12 @@ pub fn finite_numbers(table: &toml::Table) -> Result<(), Fault> {
                 }
                 a.iter()
                     .enumerate()
-                    .try_for_each(|(i, v)| walk(v, &format!("{path}[{i}]"), infinite_ok))
+                    .try_for_each(|(i, v)| walk(v, &format!("{path}[{i}]"), false))
             }
             _ => Ok(()),
         }
     }
-    table
-        .iter()
-        .try_for_each(|(k, v)| walk(v, k, INFINITE_OK.contains(&k.as_str())))
+    table.iter().try_for_each(|(k, v)| walk(v, k, false))
 }
 
 /// The range checks of a typed scene that need no plant.

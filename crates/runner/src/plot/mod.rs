@@ -42,9 +42,18 @@ pub fn window(values: &[f64]) -> Result<Option<(f64, f64)>, Error> {
     }
 }
 
-fn read_metrics(dir: &Path) -> Option<Metrics> {
-    let text = tddob_model::files::read_file(&dir.join(crate::output::METRICS), 64 << 20).ok()?;
-    serde_json::from_str(&text).ok()
+/// The run's `metrics.json` (its title and events), or none when the folder holds none; one
+/// that cannot be read or parsed (truncated) is an error naming it, never a figure without them.
+fn read_metrics(dir: &Path) -> Result<Option<Metrics>, Error> {
+    let path = dir.join(crate::output::METRICS);
+    if std::fs::symlink_metadata(&path).is_err() {
+        return Ok(None);
+    }
+    let text = tddob_model::files::read_file(&path, 64 << 20)
+        .map_err(|e| Error::unread(&path, Some("cannot read a run's metrics"), e))?;
+    serde_json::from_str(&text)
+        .map(Some)
+        .map_err(|e| Error::malformed(&path, "not a run's metrics.json", e))
 }
 
 /// The joints asked for (each must exist), or the default choice.
@@ -161,7 +170,7 @@ fn markers(metrics: Option<&Metrics>, window: Option<(f64, f64)>) -> Vec<(f64, S
 fn run_panels(dir: &Path, options: &PlotOptions) -> Result<Vec<Figure>, Error> {
     let file = dir.join(crate::output::TRAJECTORY);
     let trajectory = read_trajectory(&file, options.window)?;
-    let metrics = read_metrics(dir);
+    let metrics = read_metrics(dir)?;
     let name = metrics
         .as_ref()
         .map_or_else(String::new, |m| format!("{} ({}): ", m.scene, m.variant));
@@ -256,7 +265,7 @@ fn compare_panels(dir: &Path, options: &PlotOptions) -> Result<Vec<Figure>, Erro
         format!(" (no sample in the window: {})", names.join(", "))
     };
     // Events of the scene (payloads), not of one controller (DOB on, detections).
-    let marks: Vec<(f64, String)> = markers(read_metrics(&runs[0]).as_ref(), w)
+    let marks: Vec<(f64, String)> = markers(read_metrics(&runs[0])?.as_ref(), w)
         .into_iter()
         .filter(|(_, text)| text.starts_with("payload"))
         .collect();
@@ -305,7 +314,8 @@ pub fn plot(dir: &Path, options: &PlotOptions) -> Result<Vec<PathBuf>, Error> {
     let defaults = ["plot.svg", "plot.png"];
     let targets = match &options.out {
         Some(path) => vec![path.clone()],
-        // A file there that tddob did not write is never overwritten (figures::render).
+        // A file there that tddob did not write is never overwritten; each figure is listed
+        // in its folder's marker (figures::render).
         None => defaults.iter().map(|n| dir.join(n)).collect(),
     };
     for t in &targets {
@@ -360,21 +370,6 @@ pub fn plot(dir: &Path, options: &PlotOptions) -> Result<Vec<PathBuf>, Error> {
             "not a run, comparison or sweep folder (no trajectory.csv, controller folders or summary.json)",
         ));
     }
-    // A figure written into a tddob output folder is listed in its marker, so that a later
-    // run there may replace it (`register` leaves any other folder alone).
-    match &options.out {
-        None => crate::output::register(dir, &defaults)?,
-        Some(path) => {
-            if let (Some(parent), Some(name)) = (path.parent(), path.file_name()) {
-                let parent = if parent.as_os_str().is_empty() {
-                    Path::new(".")
-                } else {
-                    parent
-                };
-                crate::output::register(parent, &[&name.to_string_lossy()])?;
-            }
-        }
-    }
     Ok(targets)
 }
 
@@ -409,7 +404,7 @@ pub fn paper_figure(out: &Path, rows: &[crate::paper::PaperRow]) -> Result<Vec<P
                 k,
             ));
             if marks.is_empty() {
-                marks = markers(read_metrics(&dir).as_ref(), None)
+                marks = markers(read_metrics(&dir)?.as_ref(), None)
                     .into_iter()
                     .filter(|(_, text)| text.starts_with("DOB on"))
                     .map(|(t, _)| (t, "DOB on".to_string()))
@@ -436,6 +431,5 @@ pub fn paper_figure(out: &Path, rows: &[crate::paper::PaperRow]) -> Result<Vec<P
     for t in &targets {
         figures::render(&panels, t)?;
     }
-    crate::output::register(out, &names)?;
     Ok(targets)
 }
