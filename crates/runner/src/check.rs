@@ -426,6 +426,9 @@ pub fn check(options: &CheckOptions, junit: Option<&Path>) -> Result<Checked, Er
         junit_writable(path)?;
     }
     crate::output::check_path(&options.out, Argument::Out)?;
+    if std::fs::symlink_metadata(&options.out).is_err() {
+        crate::output::can_create(&options.out, Argument::Out)?;
+    }
     let (outcomes, interrupted) = run(options)?;
     if let Some(path) = junit {
         write_junit(path, &outcomes)?;

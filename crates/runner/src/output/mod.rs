@@ -18,7 +18,7 @@ mod owner;
 mod place;
 
 pub use owner::owns_file;
-pub use place::{check_path, file_target, write_file, write_owned};
+pub use place::{can_create, check_path, file_target, write_file, write_owned};
 
 /// A run's rows, one per control sample.
 pub const TRAJECTORY: &str = "trajectory.csv";
@@ -99,6 +99,7 @@ pub struct Staged {
 pub fn check_folder(target: &Path) -> Result<PathBuf, Error> {
     check_path(target, Argument::Out)?;
     if std::fs::symlink_metadata(target).is_err() {
+        place::can_create(target, Argument::Out)?;
         return Ok(target.to_path_buf());
     }
     let real = target
@@ -125,12 +126,21 @@ impl Staged {
     /// a new one (never one left by a killed run).
     pub fn new(target: &Path) -> Result<Self, Error> {
         let shown = target.to_path_buf();
+        // Held while the target is looked at: a commit of another command is not half seen.
+        let parent = place::folder_of(target);
+        let held = match parent.is_dir() {
+            true => place::lock(parent)
+                .map_err(|e| Error::output_io(&shown, Some("cannot hold its folder"), e))?,
+            false => None,
+        };
         let target = check_folder(target)?;
+        let found = place::identity(&target);
+        drop(held);
         let create_error = |e| Error::output_io(&shown, Some("cannot create output folder"), e);
         std::fs::create_dir_all(place::folder_of(&target)).map_err(create_error)?;
         let staging = place::fresh_dir(&target, "tmp").map_err(create_error)?;
         let staged = Staged {
-            found: place::identity(&target),
+            found,
             target,
             shown,
             staging,

@@ -147,6 +147,26 @@ pub fn check_path(path: &Path, argument: Argument) -> Result<(), Error> {
     Ok(())
 }
 
+/// Checks, before any work, that the folder `path`, which does not exist, can be created: its
+/// nearest existing ancestor is a folder that takes a new entry (`/proc/x` is found now, not
+/// after the run).
+pub fn can_create(path: &Path, argument: Argument) -> Result<(), Error> {
+    let mut at = folder_of(path);
+    while std::fs::symlink_metadata(at).is_err() {
+        at = folder_of(at);
+    }
+    if !at.is_dir() {
+        return Err(Error::refused(
+            path,
+            Text::from(format!("{} is not a folder: give another ", at.display())).and(argument),
+        ));
+    }
+    let probe = fresh_dir(&at.join("probe"), "probe")
+        .map_err(|e| Error::output_io(path, Some("cannot create output folder"), e))?;
+    let _ = std::fs::remove_dir(probe);
+    Ok(())
+}
+
 /// Checks, before any work, that the file `path` may be written as a `what` (`figure`,
 /// `JUnit report`): its path leads somewhere, its folder exists and takes a new file, and
 /// nothing is there or a file tddob wrote (its folder's marker says so, not the file). A
