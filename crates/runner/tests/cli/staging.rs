@@ -223,3 +223,101 @@ fn two_merges_into_one_folder_take_turns_and_leave_no_old_folder() {
     }
     assert!(won >= ROUNDS, "{won} won, {lost} lost");
 }
+
+/// Fills the file system of `dir` until a write fails (ENOSPC), with the file `dir/filler`.
+fn fill(dir: &Path) {
+    use std::io::Write;
+    let mut filler = std::fs::File::create(dir.join("filler")).unwrap();
+    let block = vec![0u8; 4096];
+    while filler
+        .write_all(&block)
+        .and_then(|()| filler.flush())
+        .is_ok()
+    {}
+    let _ = filler.write_all(&[0u8; 1]);
+}
+
+#[test]
+fn a_real_full_disk_leaves_the_old_report_and_figure_whole() {
+    let dir = scratch("r4_tmpfs");
+    let disk = dir.join("disk");
+    std::fs::create_dir(&disk).unwrap();
+    let mounted = Command::new("mount")
+        .args(["-t", "tmpfs", "-o", "size=256k", "tmpfs"])
+        .arg(&disk)
+        .status()
+        .is_ok_and(|s| s.success());
+    if !mounted {
+        eprintln!("no tmpfs mount here (not root): the RLIMIT_FSIZE test stands in for it");
+        return;
+    }
+    let result = std::panic::catch_unwind(|| {
+        let junit = disk.join("r.xml");
+        let check = |out: &str| {
+            tddob(&[
+                "check",
+                PLANT2,
+                "scenes/paper/plant3-undamped.toml",
+                "--bless",
+                "--baselines",
+                dir.join("baselines").to_str().unwrap(),
+                "--out",
+                dir.join(out).to_str().unwrap(),
+                "--junit",
+                junit.to_str().unwrap(),
+            ])
+        };
+        assert!(check("check1").status.success());
+        let report = std::fs::read(&junit).unwrap();
+        let run = disk.join("run");
+        let o = tddob(&[
+            "run",
+            PLANT2,
+            "--set",
+            "duration=0.5",
+            "--no-recording",
+            "--out",
+            run.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{:?}", text(&o));
+        let o = tddob(&[
+            "plot",
+            run.to_str().unwrap(),
+            "--out",
+            disk.join("f.svg").to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{:?}", text(&o));
+        let figure = std::fs::read(disk.join("f.svg")).unwrap();
+        fill(&disk);
+        // Neither the report nor the figure fits now: each command fails with the disk's
+        // words, and what was there stays whole, with no staging file beside it.
+        let o = check("check2");
+        let (_, stderr) = text(&o);
+        assert_eq!(o.status.code(), Some(2), "{stderr}");
+        assert!(
+            stderr.contains("r.xml") && stderr.contains("No space left"),
+            "{stderr}"
+        );
+        assert_eq!(std::fs::read(&junit).unwrap(), report);
+        let o = tddob(&[
+            "plot",
+            run.to_str().unwrap(),
+            "--window",
+            "0.1,0.4",
+            "--out",
+            disk.join("f.svg").to_str().unwrap(),
+        ]);
+        let (_, stderr) = text(&o);
+        assert_eq!(o.status.code(), Some(2), "{stderr}");
+        assert!(
+            stderr.contains("f.svg") && stderr.contains("No space left"),
+            "{stderr}"
+        );
+        assert_eq!(std::fs::read(disk.join("f.svg")).unwrap(), figure);
+        assert_eq!(hidden_entries(&disk), [".tddob-output"]);
+    });
+    let _ = Command::new("umount").arg(&disk).status();
+    if let Err(panic) = result {
+        std::panic::resume_unwind(panic);
+    }
+}
