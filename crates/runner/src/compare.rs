@@ -163,7 +163,7 @@ fn run_staged(
     }
     if let Some(stream) = shared {
         if let Some(warning) = recording::flush(stream, &comparison)? {
-            eprintln!("warning: {}", crate::one_line(&warning));
+            crate::warn(&warning);
         }
     }
     match interrupted {

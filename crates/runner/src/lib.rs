@@ -187,6 +187,13 @@ impl RunReport {
     }
 }
 
+/// A warning on stderr, on one line; a stderr that cannot be written (a closed pipe) loses it,
+/// never the command (`eprintln!` would panic).
+pub(crate) fn warn(text: &str) {
+    use std::io::Write;
+    let _ = writeln!(std::io::stderr(), "warning: {}", one_line(text));
+}
+
 /// A message on one line: newlines and other control characters (which a path may hold)
 /// escaped, so that a message is always exactly one line.
 pub fn one_line(text: &str) -> String {

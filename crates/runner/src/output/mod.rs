@@ -228,11 +228,11 @@ impl Staged {
             if owner::refusal(&old).is_none() {
                 let _ = std::fs::remove_dir_all(&old);
             } else {
-                eprintln!(
-                    "warning: {}: the replaced output held files tddob did not write; kept in {}",
-                    crate::one_line(&self.shown.display().to_string()),
-                    crate::one_line(&old.display().to_string())
-                );
+                crate::warn(&format!(
+                    "{}: the replaced output held files tddob did not write; kept in {}",
+                    self.shown.display(),
+                    old.display()
+                ));
             }
         }
         Ok(self.target.clone())
