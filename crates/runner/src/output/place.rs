@@ -136,8 +136,12 @@ pub fn check_path(path: &Path, argument: Argument) -> Result<(), Error> {
             return Err(Error::refused(
                 path,
                 Text::from(format!(
-                    "{} does not exist, so the `..` after it leads nowhere: give another ",
-                    prefix.display()
+                    "{} {}, so the `..` after it leads nowhere: give another ",
+                    prefix.display(),
+                    match prefix.exists() {
+                        true => "is not a folder",
+                        false => "does not exist",
+                    }
                 ))
                 .and(argument),
             ));
