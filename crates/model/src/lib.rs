@@ -40,6 +40,11 @@ pub const MAX_LINKS: usize = 256;
 /// Bytes a mesh file may have.
 pub const MAX_MESH_BYTES: u64 = 256 << 20;
 
+/// Deepest nesting of elements in a URDF, checked in one pass before it is parsed: urdf-rs
+/// recurses once per level, and a file nested 100,000 deep would overflow the stack. A URDF
+/// needs about 6 levels (`robot link visual geometry mesh`); vendor extensions a few more.
+pub const MAX_XML_DEPTH: usize = 64;
+
 /// Why a URDF could not be loaded. Each names the file and the element, with its line where
 /// it is known (`FILE:LINE: …`).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -359,6 +364,15 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<RobotModel, RobotError
 /// symbolic links resolved) anchors relative mesh paths and the `package://` search, however
 /// the path was typed.
 pub fn parse(text: &str, path: &Path, options: &LoadOptions) -> Result<RobotModel, RobotError> {
+    if let Some(at) = xml::too_deep(text.as_bytes(), MAX_XML_DEPTH) {
+        return Err(RobotError::Parse {
+            path: path.to_path_buf(),
+            line: Some(outline::line_at(text, at)),
+            message: format!(
+                "elements nested deeper than {MAX_XML_DEPTH} levels (a URDF needs about 6)"
+            ),
+        });
+    }
     xacro::refuse(text, path)?;
     let (text, removed) = xml::strip_prefixed(text);
     let mut warnings: Vec<String> = removed.iter().map(|(p, r)| r.warning(p)).collect();

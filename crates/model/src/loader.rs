@@ -897,6 +897,9 @@ impl Loader<'_> {
     /// position: Rapier 0.36 has no exact joint coupling in reduced coordinates, and a leader
     /// that moved without its follower would not be the URDF's mechanism. `M(q)`, `g(q)` are
     /// then exact for the held configuration (Pinocchio's `buildReducedModel` of the same locks).
+    /// A chain (j3 mimics j2, which mimics j1) is followed to its first leader; a joint that
+    /// mimics itself, a cycle, an initial position given to a follower and a follower held
+    /// outside its limits are errors.
     fn hold_mimic_joints(
         &mut self,
         urdf: &urdf_rs::Robot,
@@ -904,7 +907,8 @@ impl Loader<'_> {
     ) -> Result<(), RobotError> {
         let position =
             |joints: &[JointModel], name: &str| joints.iter().position(|j| j.name == name);
-        let mut held = Vec::new();
+        // Every follower the loader holds, by name: its index and coupling.
+        let mut followers: BTreeMap<&str, (usize, Mimic)> = BTreeMap::new();
         for (f, joint) in urdf.joints.iter().enumerate() {
             let Some(m) = &joint.mimic else { continue };
             if !joints[f].kind.has_one_coordinate() || self.options.locked.contains_key(&joint.name)
@@ -920,23 +924,83 @@ impl Loader<'_> {
             if !(mimic.multiplier.is_finite() && mimic.offset.is_finite()) {
                 return Err(self.invalid(element, "multiplier and offset must be finite"));
             }
-            let l = position(joints, mimic.leader).ok_or_else(|| {
-                self.invalid(&element, format!("unknown leader joint `{}`", mimic.leader))
+            if mimic.leader == joint.name {
+                return Err(self.invalid(element, "the joint mimics itself"));
+            }
+            if position(joints, mimic.leader).is_none() {
+                return Err(
+                    self.invalid(&element, format!("unknown leader joint `{}`", mimic.leader))
+                );
+            }
+            if let Some(v) = self.options.initial.get(&joint.name) {
+                return Err(self.invalid(
+                    element,
+                    format!(
+                        "the joint follows `{}` (q = {}·q_{} + {}), so an initial position of its own ({v}) contradicts its leader's; give the leader's instead",
+                        mimic.leader, mimic.multiplier, mimic.leader, mimic.offset
+                    ),
+                ));
+            }
+            followers.insert(&joint.name, (f, mimic));
+        }
+        let mut held = Vec::new();
+        for joint in &urdf.joints {
+            let Some((name, (f, mimic))) = followers.get_key_value(joint.name.as_str()) else {
+                continue;
+            };
+            // Up the chain to the first leader that follows no one: each step is a new joint,
+            // so at most `followers` steps.
+            let mut chain = vec![*name];
+            let mut leader = mimic.leader;
+            while let Some((_, up)) = followers.get(leader) {
+                if chain.contains(&leader) {
+                    chain.push(leader);
+                    return Err(self.invalid(
+                        format!("joint {name} <mimic>"),
+                        format!("the mimic joints form a cycle: {}", chain.join(" → ")),
+                    ));
+                }
+                chain.push(leader);
+                leader = up.leader;
+            }
+            let l = position(joints, leader).ok_or_else(|| {
+                self.invalid(
+                    format!("joint {name} <mimic>"),
+                    format!("unknown leader joint `{leader}`"),
+                )
             })?;
-            let leader_at = joints[l].locked_at.unwrap_or_else(|| {
-                self.options
-                    .initial
-                    .get(mimic.leader)
-                    .copied()
-                    .unwrap_or_else(|| joints[l].default_position())
-            });
+            let (leader_at, from) = match joints[l].locked_at {
+                Some(v) => (v, "held"),
+                None => match self.options.initial.get(leader) {
+                    Some(v) => (*v, "its initial position"),
+                    None => (joints[l].default_position(), "its default position"),
+                },
+            };
             joints[l].locked_at = Some(leader_at);
-            let at = mimic.multiplier * leader_at + mimic.offset;
-            joints[f].locked_at = Some(at);
-            held.push(format!(
-                "{} at {at} (mimics {} at {leader_at})",
-                joint.name, mimic.leader
-            ));
+            // Down the chain from the leader: each follower from the joint it mimics.
+            let mut at = leader_at;
+            for follower in chain.iter().rev() {
+                let (_, m) = &followers[follower];
+                at = m.multiplier * at + m.offset;
+            }
+            if let Some([lo, hi]) = joints[*f].limits {
+                let slack = |v: f64| 1e-9 * (1.0 + v.abs());
+                if !(at >= lo - slack(lo) && at <= hi + slack(hi)) {
+                    let unit = if joints[*f].kind == JointKind::Prismatic {
+                        "m"
+                    } else {
+                        "rad"
+                    };
+                    return Err(self.invalid(
+                        format!("joint {name} <mimic>"),
+                        format!(
+                            "held at {at} {unit} by its leader `{leader}` at {leader_at} ({from}), outside the joint's limits [{lo}, {hi}] {unit}; move `{leader}`"
+                        ),
+                    ));
+                }
+            }
+            joints[*f].locked_at = Some(at);
+            held.push(format!("{name} at {at} (mimics {} at {leader_at})", leader));
         }
         if !held.is_empty() {
             self.warnings.push(format!(

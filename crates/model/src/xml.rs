@@ -129,6 +129,41 @@ pub(super) fn start_tag(b: &[u8], open: usize) -> Option<Tag<'_>> {
     }
 }
 
+/// The byte offset of the first start tag nested deeper than `max` elements, if one is: one
+/// pass without recursion, made before any parser reads the text (urdf-rs's and the outline's
+/// recurse, or drop recursively, once per level). A start tag it cannot read still opens a
+/// level, so text too malformed to scan is judged as deep as it looks.
+pub(super) fn too_deep(b: &[u8], max: usize) -> Option<usize> {
+    let mut depth = 0usize;
+    let mut i = 0;
+    while let Some(lt) = find(b, i, b"<") {
+        let rest = &b[lt..];
+        let past = |from: usize, close: &[u8]| find(b, from, close).map(|e| e + close.len());
+        i = if rest.starts_with(b"<!--") {
+            past(lt + 4, b"-->")?
+        } else if rest.starts_with(b"<![CDATA[") {
+            past(lt + 9, b"]]>")?
+        } else if rest.starts_with(b"<?") {
+            past(lt + 2, b"?>")?
+        } else if rest.starts_with(b"<!") {
+            past(lt + 2, b">")?
+        } else if rest.starts_with(b"</") {
+            depth = depth.saturating_sub(1);
+            lt + 2
+        } else {
+            let (empty, end) = start_tag(b, lt).map_or((false, lt + 1), |t| (t.empty, t.end));
+            if !empty {
+                depth += 1;
+                if depth > max {
+                    return Some(lt);
+                }
+            }
+            end
+        };
+    }
+    None
+}
+
 /// `text` with every prefixed element and attribute blanked out, and what was removed per
 /// prefix. Text that is not well-formed enough to scan is returned unchanged, for `urdf-rs` to
 /// report.
@@ -306,6 +341,22 @@ mod tests {
             assert_eq!(out.len(), mangled.len());
             assert_eq!(out.matches('\n').count(), mangled.matches('\n').count());
         }
+    }
+
+    #[test]
+    fn nesting_is_measured_without_recursion() {
+        let deep = |n: usize| format!("{}{}", "<a>".repeat(n), "</a>".repeat(n));
+        assert_eq!(too_deep(deep(3).as_bytes(), 3), None);
+        assert_eq!(too_deep(deep(4).as_bytes(), 3), Some(9));
+        // Siblings, empty tags, comments and end tags do not add up.
+        let flat = "<r><!-- <a><a><a> --><a/><a/><b x=\"<\"></b><b></b></r>";
+        assert_eq!(too_deep(flat.as_bytes(), 2), None);
+        // A million levels, unclosed or malformed, in one pass.
+        assert_eq!(
+            too_deep("<a>".repeat(1_000_000).as_bytes(), 64),
+            Some(64 * 3)
+        );
+        assert_eq!(too_deep("<".repeat(1_000_000).as_bytes(), 64), Some(64));
     }
 
     #[test]
