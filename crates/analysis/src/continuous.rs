@@ -91,13 +91,17 @@ fn add(a: &[f64], b: &[f64]) -> Vec<f64> {
         .collect()
 }
 
-/// True when every root of the polynomial (ascending coefficients) has a negative real part.
+/// True when every root of the polynomial (ascending coefficients) has a negative real part;
+/// false for the zero polynomial (every coefficient below 1e-300, as a subnormal m̂ makes it),
+/// which vanishes everywhere.
 fn hurwitz(p: &[f64]) -> bool {
     let mut p = p.to_vec();
     while p.last().is_some_and(|c| c.abs() < 1e-300) {
         p.pop();
     }
-    let n = p.len() - 1;
+    let Some(n) = p.len().checked_sub(1) else {
+        return false;
+    };
     if n == 0 {
         return true;
     }
@@ -160,4 +164,20 @@ pub fn stable_as_period_vanishes(plant: &LinearPlant, law: &JointLaw, m_hat: f64
         _ => true,
     };
     neutral && hurwitz(&polynomial)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::hurwitz;
+
+    #[test]
+    fn hurwitz_judges_roots_and_a_vanishing_polynomial_without_panicking() {
+        // (s + 1)(s + 2) is stable, s² − 1 is not.
+        assert!(hurwitz(&[2.0, 3.0, 1.0]));
+        assert!(!hurwitz(&[-1.0, 0.0, 1.0]));
+        // What a subnormal m̂ (5e-324) makes of every coefficient: the zero polynomial, which
+        // vanishes everywhere (it used to underflow `len() - 1`).
+        assert!(!hurwitz(&[4.9e-322, 9.9e-323, 5e-324]));
+        assert!(!hurwitz(&[]));
+    }
 }

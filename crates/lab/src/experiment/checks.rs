@@ -87,7 +87,8 @@ pub(super) fn plant(
         } else if spec.initial_position.contains_key(&joint.name) {
             "plant.initial_position"
         } else {
-            // Held by the loader (a mimic joint) where its leader puts it.
+            // Held by the loader (a mimic follower) where its leader puts it, and checked
+            // against its limits there.
             continue;
         };
         if outside(at, limits) {

@@ -9,8 +9,8 @@ use tddob_sim::Plant;
 
 use crate::error::{Error, Kind, Subject};
 use crate::scene::{
-    ControllerSpec, DerivedInertia, DiscretisationSpec, LoadedScene, NominalInertia, QFilterSpec,
-    Variant,
+    ControllerSpec, DerivedInertia, DiscretisationSpec, LoadedScene, NominalInertia, PerJoint,
+    QFilterSpec, Variant,
 };
 
 /// m̂ per joint: given, or `α·diag(M(q0))` with `α = 2/(λ_min + λ_max)` of `M⁻¹·diag(M)`, the
@@ -51,8 +51,38 @@ pub(super) fn nominal_inertia(
         }
     };
     let scale = scene.scene.controller.nominal_scale;
+    let range = MIN_NOMINAL_INERTIA..=MAX_NOMINAL_INERTIA;
+    // The value as given (or derived) first, then times the scale: each names its own field.
+    for (joint, m) in joints.iter().zip(&m_hat) {
+        let (field, what) = match &scene.scene.controller.nominal_inertia {
+            _ if range.contains(m) && range.contains(&(m * scale)) => continue,
+            NominalInertia::Given(v) if !range.contains(m) => match v {
+                PerJoint::Each(_) => (format!("{field}.{joint}"), format!("m̂ = {m:e}")),
+                PerJoint::All(_) => (field.to_string(), format!("m̂ = {m:e}")),
+            },
+            _ => (
+                "controller.nominal_scale".to_string(),
+                format!("m̂ = {m:e} × nominal_scale {scale:e}"),
+            ),
+        };
+        return Err(scene
+            .error(
+                field,
+                Kind::OutOfRange,
+                format!(
+                    "{what} kg·m² (kg) for `{joint}` is outside [{MIN_NOMINAL_INERTIA:e}, {MAX_NOMINAL_INERTIA:e}]: past it 1/m̂ or m̂·q̈ leaves the arithmetic's range"
+                ),
+            )
+            .about(Subject::Joint(joint.clone())));
+    }
     Ok(m_hat.iter().map(|m| m * scale).collect())
 }
+
+/// Smallest m̂ (times `nominal_scale`), kg·m² (kg): a gram at a millimetre is 1e-9 kg·m², and
+/// a subnormal m̂ such as 5e-324 has no reciprocal.
+pub const MIN_NOMINAL_INERTIA: f64 = 1e-9;
+/// Largest m̂ (times `nominal_scale`), kg·m² (kg): a thousand tonnes, far beyond any arm.
+pub const MAX_NOMINAL_INERTIA: f64 = 1e9;
 
 /// |τ| limits: the scene's, else the URDF effort limits, else none.
 pub(super) fn torque_limits(

@@ -31,6 +31,7 @@ pub use checks::input_files;
 pub use controller::{
     compensation, controller_from_parameters, joint_law, q_filter, LawParameterError, LawParameters,
 };
+pub use plant::MAX_SHAPE_PAIRS;
 pub use reference::reference_at;
 pub use sensors::{SensorState, Sensors};
 pub use step::{model_feedforward, run, step, RunState};

@@ -13,6 +13,11 @@ use crate::scene::{
     DisturbanceSpec, LinearPlantSpec, LoadedScene, ObstacleSpec, PlantSpec, UrdfSpec,
 };
 
+/// Most pairs of an arm's collision shape and an obstacle (shapes × obstacles), checked when the
+/// URDF is loaded, before any collider is built: Rapier tests each pair every physics step (a
+/// Panda has 11 shapes; 100,000 boxes took 133 s for 10 samples).
+pub const MAX_SHAPE_PAIRS: usize = 10_000;
+
 /// The plant and the payloads it carries (scene order).
 pub(super) fn build_plant(scene: &LoadedScene) -> Result<(Box<dyn Plant>, Vec<Payload>), Error> {
     let s = &scene.scene;
@@ -84,6 +89,18 @@ fn build_arm(scene: &LoadedScene, spec: &UrdfSpec) -> Result<(Arm, Vec<Payload>)
             },
         },
     )?;
+    let shapes: usize = model.links.iter().map(|l| l.collisions.len()).sum();
+    let pairs = shapes.saturating_mul(s.obstacle.len());
+    if spec.colliders && pairs > MAX_SHAPE_PAIRS {
+        return Err(scene.error(
+            "obstacle",
+            Kind::TooLarge,
+            format!(
+                "the arm's {shapes} collision shapes × {} obstacles = {pairs} pairs to test every physics step, more than the limit of {MAX_SHAPE_PAIRS}; simplify the URDF's <collision> elements, use fewer obstacles, or set plant.colliders = false",
+                s.obstacle.len()
+            ),
+        ));
+    }
     let ratio = s.control_period / spec.physics_dt;
     if (ratio - ratio.round()).abs() > 1e-9 * ratio {
         return Err(scene.error(
@@ -111,7 +128,8 @@ fn build_arm(scene: &LoadedScene, spec: &UrdfSpec) -> Result<(Arm, Vec<Payload>)
     let joints = arm.joint_names();
     let mut q0: Vec<f64> = arm.model.dofs().map(|j| j.default_position()).collect();
     for (name, value) in &spec.initial_position {
-        // A mimic joint or its leader is held where the loader put it: from this very value.
+        // A mimic leader is held where the loader put it: from this very value (a follower
+        // given one is the loader's error).
         let held = arm
             .model
             .joints

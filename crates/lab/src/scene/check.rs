@@ -2,6 +2,7 @@
 //! value in range, every size a scene controls bounded before anything runs. Checks that need
 //! the plant (joint and link names) are made where the plant is built.
 
+use super::contradictions;
 use super::{
     DiscretisationSpec, DisturbanceSpec, LoadedScene, NominalInertia, ObstacleSpec, PayloadSpec,
     PerJoint, PlantSpec, QFilterSpec, ReferenceSpec, Scene, UrdfSpec,
@@ -34,8 +35,9 @@ pub const MAX_BANDWIDTH_PERIOD: f64 = std::f64::consts::PI;
 /// Largest λ of the contact wrench's damped pseudo-inverse, N·m: far above it the damping,
 /// not the torques, sets the estimate (it shrinks to 0, and λ² overflows beyond ~1e154).
 pub const MAX_WRENCH_DAMPING: f64 = 1e3;
-/// Most entries in each list of a scene (disturbances, payloads, obstacles, wrenches,
-/// waypoints, windows).
+/// Most entries in each list and table of a scene (disturbances, payloads, obstacles,
+/// wrenches, waypoints, metric windows, per-joint values): each metric window adds a row of
+/// figures per joint to every output.
 pub const MAX_ENTRIES: usize = 1_000;
 
 /// Keys whose value may be infinite: the end of something that never ends, or no limit.
@@ -45,7 +47,7 @@ const INFINITE_OK: [&str; 3] = ["detach", "end", "torque_limit"];
 type Fault = (String, Kind, String);
 
 /// Every float in the TOML tree is finite, except `+inf` under the `INFINITE_OK` keys
-/// (`detach`, `end`, `torque_limit`), and no list is longer than [`MAX_ENTRIES`].
+/// (`detach`, `end`, `torque_limit`), and no list or table holds more than [`MAX_ENTRIES`].
 pub fn finite_numbers(table: &toml::Table) -> Result<(), Fault> {
     fn walk(value: &toml::Value, path: &str, infinite_ok: bool) -> Result<(), Fault> {
         match value {
@@ -58,6 +60,14 @@ pub fn finite_numbers(table: &toml::Table) -> Result<(), Fault> {
                 path.to_string(),
                 Kind::NotFinite,
                 format!("must be finite, got {v}"),
+            )),
+            toml::Value::Table(t) if t.len() > MAX_ENTRIES => Err((
+                path.to_string(),
+                Kind::TooLarge,
+                format!(
+                    "has {} entries, more than the limit of {MAX_ENTRIES}",
+                    t.len()
+                ),
             )),
             toml::Value::Table(t) => t.iter().try_for_each(|(k, v)| {
                 let path = if path.is_empty() {
@@ -146,6 +156,8 @@ pub fn ranges(scene: &LoadedScene) -> Result<(), Error> {
         }
         PlantSpec::Urdf(spec) => urdf(scene, spec, samples)?,
     }
+    contradictions::whole_periods(scene)?;
+    contradictions::locked_or_started(scene)?;
     sensors(scene)?;
     references(scene)?;
     controller(scene)?;
@@ -168,6 +180,7 @@ pub fn ranges(scene: &LoadedScene) -> Result<(), Error> {
             "end",
         )?;
     }
+    contradictions::events_on_samples(scene)?;
     estimator(scene)?;
     non_negative(
         scene,

@@ -15,6 +15,7 @@ use serde::Deserialize;
 use crate::error::{Error, Kind, Subject};
 
 pub mod check;
+pub mod contradictions;
 mod controller;
 mod estimator;
 mod parse;

@@ -188,10 +188,27 @@ enum OverrideError {
     NotADottedKey(String),
     #[error("`{part}` is not an index of a list of {len}")]
     NotAnIndex { part: String, len: usize },
+    #[error("`{part}` is not written as an index is (write `{canonical}`): two spellings of one entry would let one value replace the other unseen")]
+    NotCanonical { part: String, canonical: usize },
     #[error("`{0}` is not a table or list")]
     NotATable(String),
     #[error("`{0}` does not name a table entry")]
     NoEntry(String),
+}
+
+/// The list index `part` names: `None` when it is no number; an error when it is one written
+/// otherwise than `0`, `1`, `12` (`00`, `+1`, `012`), which would name the entry of another key.
+fn index(part: &str) -> Result<Option<usize>, OverrideError> {
+    let Ok(i) = part.parse::<usize>() else {
+        return Ok(None);
+    };
+    if part != i.to_string() {
+        return Err(OverrideError::NotCanonical {
+            part: part.to_string(),
+            canonical: i,
+        });
+    }
+    Ok(Some(i))
 }
 
 /// Applies one `dotted.key=value` override; the value is read as TOML (a number, boolean,
@@ -229,13 +246,12 @@ fn apply_override(table: &mut toml::Table, assignment: &str) -> Result<(), Overr
                     .or_insert_with(|| toml::Value::Table(toml::Table::new())),
                 toml::Value::Array(a) => {
                     let len = a.len();
-                    part.parse::<usize>()
-                        .ok()
-                        .and_then(|i| a.get_mut(i))
-                        .ok_or_else(|| OverrideError::NotAnIndex {
+                    index(part)?.and_then(|i| a.get_mut(i)).ok_or_else(|| {
+                        OverrideError::NotAnIndex {
                             part: part.to_string(),
                             len,
-                        })?
+                        }
+                    })?
                 }
                 _ => return Err(OverrideError::NotATable(part.to_string())),
             };
@@ -247,14 +263,12 @@ fn apply_override(table: &mut toml::Table, assignment: &str) -> Result<(), Overr
             }
             toml::Value::Array(a) => {
                 let len = a.len();
-                let slot = last
-                    .parse::<usize>()
-                    .ok()
-                    .and_then(|i| a.get_mut(i))
-                    .ok_or_else(|| OverrideError::NotAnIndex {
+                let slot = index(last)?.and_then(|i| a.get_mut(i)).ok_or_else(|| {
+                    OverrideError::NotAnIndex {
                         part: last.to_string(),
                         len,
-                    })?;
+                    }
+                })?;
                 *slot = value;
                 Ok(())
             }
@@ -360,6 +374,31 @@ nominal_inertia = 1.0
         assert_eq!(kind("controller.variant=\"td-magic\""), Kind::UnknownName);
         assert_eq!(kind("duration=\"long\""), Kind::WrongType);
         assert_eq!(kind("duration=nan"), Kind::NotFinite);
+    }
+
+    #[test]
+    fn a_list_index_is_written_one_way() {
+        const LISTS: &str = "\n[[disturbance]]\ntype = \"step\"\njoint = \"x\"\nvalue = 1.0\n";
+        let text = format!("{MINIMAL}{LISTS}");
+        let s = parse(
+            Path::new("m.toml"),
+            &text,
+            &["disturbance.0.value=2".into()],
+        )
+        .unwrap();
+        assert!(matches!(
+            s.scene.disturbance[0],
+            crate::scene::DisturbanceSpec::Step { value, .. } if value == 2.0
+        ));
+        for spelling in ["00", "+0", "01"] {
+            let set = format!("disturbance.{spelling}.value=2");
+            let e = parse(Path::new("m.toml"), &text, &[set.clone()]).unwrap_err();
+            assert!(
+                e.to_string()
+                    .contains(&format!("`{spelling}` is not written as an index is")),
+                "{set}: {e}"
+            );
+        }
     }
 
     #[test]
