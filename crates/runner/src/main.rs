@@ -452,6 +452,8 @@ fn json(value: &impl serde::Serialize) -> String {
 }
 
 fn main() -> ExitCode {
+    // Before any thread starts: what a run records does not depend on Rerun's variables.
+    tddob::recording::environment::clear();
     let cli = Cli::parse();
     // Ctrl-C and SIGTERM end the run at the next sample; the outputs are then flushed as at
     // the end.

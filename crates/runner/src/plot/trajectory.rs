@@ -11,6 +11,54 @@ use crate::error::{Argument, Error};
 /// Most points per column: four per pixel column of a figure.
 pub const MAX_POINTS: usize = 4000;
 
+/// Longest line of a trajectory read, bytes: a row of the widest arm tddob simulates (256
+/// joints, every signal, 24 characters a number) takes about 200 KiB. The CSV reader holds a
+/// whole record, so a longer line (one 1 GiB field, or 1 GiB of NULs without a newline) is
+/// refused when it passes the bound, before it is held.
+pub const MAX_LINE_BYTES: usize = 1 << 20;
+
+/// Most columns of a trajectory read: t and 32 signals for each of 256 joints. Each column
+/// keeps at most [`MAX_POINTS`] values, so a trajectory takes at most 8 KiB × this in memory.
+pub const MAX_COLUMNS: usize = 1 + 32 * tddob_model::MAX_LINKS;
+
+/// Most rows of a trajectory read: one per control sample of the longest run
+/// ([`tddob_lab::scene::check::MAX_SAMPLES`]) and the first.
+pub const MAX_ROWS: usize = 2_000_001;
+
+/// A reader that fails once a line passes [`MAX_LINE_BYTES`].
+struct LineCap<R> {
+    inner: R,
+    /// Bytes since the last newline.
+    line: usize,
+}
+
+impl<R: std::io::Read> std::io::Read for LineCap<R> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        let n = self.inner.read(buf)?;
+        let read = &buf[..n];
+        // Lines inside one read are shorter than the read; only the first and the last can
+        // continue a long one.
+        let (first, last) = (
+            read.iter().position(|&b| b == b'\n'),
+            read.iter().rposition(|&b| b == b'\n'),
+        );
+        let through = self.line + first.unwrap_or(n);
+        if through > MAX_LINE_BYTES {
+            return Err(std::io::Error::new(
+                std::io::ErrorKind::InvalidData,
+                format!(
+                    "a line is longer than the limit of {} MiB: not a tddob trajectory",
+                    MAX_LINE_BYTES >> 20
+                ),
+            ));
+        }
+        self.line = last.map_or(through, |l| n - 1 - l);
+        Ok(n)
+    }
+}
+
+type CsvReader = csv::Reader<LineCap<std::fs::File>>;
+
 /// A `trajectory.csv` in memory: column name → values (decimated as the module says).
 pub(super) struct Trajectory {
     pub t: Vec<f64>,
@@ -24,11 +72,15 @@ fn unreadable(path: &Path, e: csv::Error) -> Error {
 }
 
 /// The header, after checking the file is a tddob trajectory.
-fn header(path: &Path) -> Result<(csv::Reader<std::fs::File>, Vec<String>), Error> {
+fn header(path: &Path) -> Result<(CsvReader, Vec<String>), Error> {
     if let Some(why) = tddob_model::files::not_a_file(path) {
         return Err(Error::unread(path, None, why.into()));
     }
-    let mut reader = csv::Reader::from_path(path).map_err(|e| unreadable(path, e))?;
+    let file = std::fs::File::open(path).map_err(|e| Error::unread(path, None, e.into()))?;
+    let mut reader = csv::Reader::from_reader(LineCap {
+        inner: file,
+        line: 0,
+    });
     let header: Vec<String> = reader
         .headers()
         .map_err(|e| unreadable(path, e))?
@@ -41,12 +93,21 @@ fn header(path: &Path) -> Result<(csv::Reader<std::fs::File>, Vec<String>), Erro
             "not a tddob trajectory (first column is not t)",
         ));
     }
+    if header.len() > MAX_COLUMNS {
+        return Err(Error::bad_input(
+            path,
+            format!(
+                "{} columns, more than the limit of {MAX_COLUMNS}: not a tddob trajectory",
+                header.len()
+            ),
+        ));
+    }
     Ok((reader, header))
 }
 
 /// Every row's values, in order, each row checked to be numbers.
 fn rows<'a>(
-    reader: &'a mut csv::Reader<std::fs::File>,
+    reader: &'a mut CsvReader,
     header: &'a [String],
     path: &'a Path,
 ) -> impl Iterator<Item = Result<Vec<f64>, Error>> + 'a {
@@ -126,6 +187,14 @@ pub(super) fn read_trajectory(
     for row in rows(&mut reader, &names, path) {
         let row = row?;
         total += 1;
+        if total > MAX_ROWS {
+            return Err(Error::bad_input(
+                path,
+                format!(
+                    "more than {MAX_ROWS} rows, more than a run writes: not a tddob trajectory"
+                ),
+            ));
+        }
         let t = row.first().copied().unwrap_or(f64::NAN);
         first = first.or(Some(t));
         last = t;

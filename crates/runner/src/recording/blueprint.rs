@@ -270,6 +270,7 @@ fn point(v: &Vector3<f64>) -> [f32; 3] {
 pub fn send(rec: &RecordingStream, blueprint: &Blueprint, eyes: &[Eye]) -> Result<(), Cause> {
     let (memory, storage) = RecordingStreamBuilder::new(APPLICATION)
         .blueprint()
+        .enabled(true)
         .memory()?;
     let activation = BlueprintActivation {
         make_active: true,

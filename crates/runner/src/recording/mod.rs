@@ -9,10 +9,11 @@
 //!
 //! The files: `names.rs` (entity names, the timeline, the layout), `sink.rs` (the rows into
 //! entities), `stream.rs` (the stream and its file and viewer threads), `viewer.rs` (which
-//! viewer, if any), `world.rs` (the arm in 3D), `blueprint.rs` (the layouts) and `readback.rs`
-//! (reading a recording back).
+//! viewer, if any), `world.rs` (the arm in 3D), `blueprint.rs` (the layouts), `environment.rs` (Rerun's environment
+//! variables, kept out) and `readback.rs` (reading a recording back).
 
 pub mod blueprint;
+pub mod environment;
 pub mod names;
 pub mod readback;
 mod sink;

@@ -316,7 +316,20 @@ pub struct Stream {
 
 /// Opens the stream of `path` (and of `viewer`), named `name`, without a blueprint yet.
 pub fn open(path: &Path, name: &str, viewer: &Viewer) -> Result<Stream, Error> {
-    let builder = RecordingStreamBuilder::new(blueprint::APPLICATION).recording_name(name);
+    if let Some(file) = super::environment::redirected() {
+        return Err(recording_error(
+            path,
+            format!(
+                "{} is set ({}): Rerun would write every recording there instead; unset it",
+                super::environment::FORCE_SAVE,
+                file.to_string_lossy()
+            ),
+        ));
+    }
+    // Enabled whatever the `RERUN` variable says.
+    let builder = RecordingStreamBuilder::new(blueprint::APPLICATION)
+        .recording_name(name)
+        .enabled(true);
     let file = FileSink::new(path).map_err(|e| recording_error(path, e))?;
     let viewer = match viewer {
         Viewer::None => None,
@@ -347,6 +360,7 @@ pub fn open(path: &Path, name: &str, viewer: &Viewer) -> Result<Stream, Error> {
         .map_err(|e| recording_error(path, e))?;
     // Everything lives on sim_time; a wall-clock log_time timeline would only add noise.
     rec.set_log_time_enabled(false);
+    rec.set_log_tick_enabled(false);
     Ok(Stream { rec, state })
 }
 

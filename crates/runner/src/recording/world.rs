@@ -7,8 +7,8 @@
 
 use nalgebra::{Isometry3, Vector3};
 use rerun::{
-    Arrows3D, Asset3D, Boxes3D, Capsules3D, Cylinders3D, Ellipsoids3D, Points3D, Quaternion,
-    RecordingStream, Transform3D,
+    components::MediaType, Arrows3D, Asset3D, Boxes3D, Capsules3D, Cylinders3D, Ellipsoids3D,
+    Points3D, Quaternion, RecordingStream, Transform3D,
 };
 use tddob_lab::experiment::{ContactSample, WorldSample};
 use tddob_model::{Geometry, Shape};
@@ -19,6 +19,11 @@ use crate::error::Cause;
 
 /// Newtons per metre of drawn contact arrow.
 const FORCE_SCALE: f32 = 0.01;
+
+/// Most bytes of mesh files one recording holds: each visual's mesh is stored whole, once per
+/// visual that uses it (the Panda's visual meshes take 10 MB). Checked on the files' sizes
+/// before any is read, so 600 visuals of one mesh, or one 3 GiB mesh, are refused at once.
+pub const MAX_RECORDING_MESH_BYTES: u64 = 256 << 20;
 
 fn transform(pose: &Isometry3<f64>, scale: Option<&Vector3<f64>>) -> Transform3D {
     let t = pose.translation.vector;
@@ -55,9 +60,9 @@ fn log_shape(rec: &RecordingStream, entity: &str, shape: &Shape) -> Result<(), C
     rec.log_static(entity, &transform(&shape.origin, scale))?;
     match &shape.geometry {
         Geometry::Mesh { path, .. } => {
-            let asset = Asset3D::from_file_path(path).map_err(|err| {
-                std::io::Error::new(err.kind(), format!("{}: {err}", path.display()))
-            })?;
+            let bytes = tddob_model::read_bytes(path, tddob_model::MAX_MESH_BYTES)
+                .map_err(|err| format!("{}: {err}", path.display()))?;
+            let asset = Asset3D::from_file_contents(bytes, MediaType::guess_from_path(path));
             Ok(rec.log_static(entity, &asset)?)
         }
         Geometry::Box { size } => rec
@@ -88,18 +93,68 @@ fn log_shape(rec: &RecordingStream, entity: &str, shape: &Shape) -> Result<(), C
     }
 }
 
-/// Logs the arm's geometry and the obstacles once, as static data.
-pub fn log_static(rec: &RecordingStream, root: &str, arm: &Arm) -> Result<(), Cause> {
-    for link in &arm.model.links {
+/// The shapes drawn for each link: its visuals, or its collision shapes without any.
+fn drawn(arm: &Arm) -> impl Iterator<Item = (&str, &[Shape])> {
+    arm.model.links.iter().map(|link| {
         let shapes = if link.visuals.is_empty() {
             &link.collisions
         } else {
             &link.visuals
         };
+        (link.name.as_str(), shapes.as_slice())
+    })
+}
+
+/// The bytes of the mesh files the arm's drawing holds (a mesh as often as it is drawn),
+/// refused past [`MAX_RECORDING_MESH_BYTES`] (or a file past the loader's bound) from their
+/// sizes, before any is read.
+fn mesh_bytes(arm: &Arm) -> Result<u64, Cause> {
+    let (mut total, mut meshes) = (0u64, 0usize);
+    for (_, shapes) in drawn(arm) {
+        for shape in shapes {
+            let Geometry::Mesh {
+                path,
+                missing: None,
+                ..
+            } = &shape.geometry
+            else {
+                continue;
+            };
+            let size = std::fs::metadata(path)
+                .map_err(|err| format!("{}: {err}", path.display()))?
+                .len();
+            if size > tddob_model::MAX_MESH_BYTES {
+                return Err(format!(
+                    "{}: mesh of {} MiB, more than the limit of {} MiB",
+                    path.display(),
+                    size >> 20,
+                    tddob_model::MAX_MESH_BYTES >> 20
+                )
+                .into());
+            }
+            total += size;
+            meshes += 1;
+        }
+    }
+    if total > MAX_RECORDING_MESH_BYTES {
+        return Err(format!(
+            "the arm's {meshes} drawn meshes take {} MiB, more than the limit of {} MiB a recording holds",
+            total >> 20,
+            MAX_RECORDING_MESH_BYTES >> 20
+        )
+        .into());
+    }
+    Ok(total)
+}
+
+/// Logs the arm's geometry and the obstacles once, as static data.
+pub fn log_static(rec: &RecordingStream, root: &str, arm: &Arm) -> Result<(), Cause> {
+    mesh_bytes(arm)?;
+    for (link, shapes) in drawn(arm) {
         for (k, shape) in shapes.iter().enumerate() {
             log_shape(
                 rec,
-                &format!("{}/visual_{k}", link_entity(root, &link.name)),
+                &format!("{}/visual_{k}", link_entity(root, link)),
                 shape,
             )?;
         }

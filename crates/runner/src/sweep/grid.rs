@@ -146,11 +146,51 @@ pub fn check_grid(grid: &[Axis]) -> Result<usize, Error> {
             Text::from("the key is given twice; put every value in one ").and(Argument::Grid),
         ));
     }
+    if let Some((inner, outer)) = nested_keys(grid.iter().map(|a| a.key.as_str())) {
+        return Err(Error::argument(
+            Argument::Grid,
+            Some(inner.to_string()),
+            format!(
+                "the key lies inside `{outer}`, which is also an axis: each value of `{outer}` replaces the whole table, so one axis would set what the other already set; grid one of them"
+            ),
+        ));
+    }
     let pairs: Vec<(String, Vec<String>)> = grid
         .iter()
         .map(|a| (a.key.clone(), a.values.clone()))
         .collect();
     runs_of(&pairs).map_err(|m| Error::argument(Argument::Grid, None, m.to_string()))
+}
+
+/// True when the dotted key `inner` is `outer` or lies inside it (`a.b.c` inside `a.b`).
+pub fn within(inner: &str, outer: &str) -> bool {
+    inner
+        .strip_prefix(outer)
+        .is_some_and(|rest| rest.is_empty() || rest.starts_with('.'))
+}
+
+/// The first pair of different keys `(inner, outer)` of which one lies inside the other.
+fn nested_keys<'a>(keys: impl Iterator<Item = &'a str> + Clone) -> Option<(&'a str, &'a str)> {
+    keys.clone().find_map(|inner| {
+        keys.clone()
+            .find(|outer| *outer != inner && within(inner, outer))
+            .map(|outer| (inner, outer))
+    })
+}
+
+/// The first `--set` override (as given) whose key is an axis's, or lies inside one, or holds
+/// one: the grid and the override would both set it, and which one wins is the order they
+/// are applied in. Returns the override and the axis key.
+pub fn overridden_axis<'a>(
+    overrides: &'a [String],
+    grid: &'a [Axis],
+) -> Option<(&'a str, &'a str)> {
+    overrides.iter().find_map(|o| {
+        let key = o.split_once('=').map_or(o.as_str(), |(k, _)| k).trim();
+        grid.iter()
+            .find(|a| within(key, &a.key) || within(&a.key, key))
+            .map(|a| (o.as_str(), a.key.as_str()))
+    })
 }
 
 /// Parses `i/n` with `0 <= i < n <= MAX_RUNS`.
@@ -266,6 +306,38 @@ mod tests {
         assert!(e.to_string().contains("limit of 100000"), "{e}");
         assert_eq!(check_grid(&[axis("a"), axis("b")]).ok(), None);
         assert_eq!(check_grid(&[axis("a")]).ok(), Some(1000));
+    }
+
+    #[test]
+    fn an_axis_inside_another_or_under_an_override_is_refused() {
+        let axis = |text: &str| parse_axis(text).unwrap();
+        let e = check_grid(&[
+            axis("c.q.bandwidth=10,100"),
+            axis("c.q={type=\"identity\"}"),
+        ])
+        .unwrap_err();
+        assert!(e.to_string().contains("inside `c.q`"), "{e}");
+        // Siblings and keys that only share a prefix of letters are separate axes.
+        assert_eq!(
+            check_grid(&[axis("c.kp=1,2"), axis("c.kpx=1")]).ok(),
+            Some(2)
+        );
+        assert_eq!(
+            check_grid(&[axis("c.q.a=1"), axis("c.q.b=1,2")]).ok(),
+            Some(2)
+        );
+        let grid = [axis("c.q.bandwidth=10,100")];
+        for set in [
+            "c.q={type=\"identity\"}",
+            "c.q.bandwidth=5",
+            " c.q.bandwidth.x =1",
+        ] {
+            assert!(
+                overridden_axis(&[set.to_string()], &grid).is_some(),
+                "{set}"
+            );
+        }
+        assert_eq!(overridden_axis(&["c.kp=5".to_string()], &grid), None);
     }
 
     #[test]

@@ -11,7 +11,7 @@ use indicatif::ProgressBar;
 use rayon::prelude::*;
 
 use crate::check::flatten;
-use crate::error::{Argument, Error};
+use crate::error::{Argument, Error, Text};
 use crate::recording::Viewer;
 use crate::{run_scene_metrics, RunOptions};
 
@@ -25,7 +25,9 @@ pub use grid::{
 };
 pub use merge::merge;
 use summary::publish;
-pub use summary::{read_summary, write_summary, Summary, SweepHeader, SweepRow, MAX_SUMMARY_BYTES};
+pub use summary::{
+    read_summary, row_bytes_bound, write_summary, Summary, SweepHeader, SweepRow, MAX_SUMMARY_BYTES,
+};
 
 /// Options of a sweep.
 #[derive(Clone, Debug, PartialEq)]
@@ -71,14 +73,22 @@ fn run_one(
     })
 }
 
+/// What the builds of a sweep's grid points found: its input files with their SHA-256, and
+/// the most bytes a row of its summary may take, with the largest run's windows and joints.
+struct Checked {
+    inputs: BTreeMap<String, String>,
+    row: summary::SummaryTooLarge,
+}
+
 /// Every input file of the sweep with its SHA-256, and every grid point checked before the
 /// first run: each combination's scene is read and checked, and the plant is built for the
-/// fixed overrides and for each value of each axis (the input files are those builds').
+/// fixed overrides and for each value of each axis (the input files are those builds', the
+/// size of a summary row the largest of theirs).
 fn check_points(
     options: &SweepOptions,
     text: &str,
     runs: &[(usize, Vec<(String, String)>)],
-) -> Result<BTreeMap<String, String>, Error> {
+) -> Result<Checked, Error> {
     let with = |values: &[(String, String)]| {
         let mut overrides = options.overrides.clone();
         overrides.extend(values.iter().map(|(k, v)| format!("{k}={v}")));
@@ -99,11 +109,31 @@ fn check_points(
         e => Error::Lab(e),
     };
     let mut files = std::collections::BTreeSet::new();
+    // Each axis with its longest value: the widest grid values a row can hold.
+    let widest: Vec<(String, String)> = options
+        .grid
+        .iter()
+        .map(|a| {
+            let longest = a.values.iter().max_by_key(|v| v.len());
+            (a.key.clone(), longest.cloned().unwrap_or_default())
+        })
+        .collect();
+    let mut row = summary::SummaryTooLarge {
+        runs: runs.len() as u64,
+        row: 0,
+        windows: 0,
+        joints: 0,
+    };
     let mut build = |values: &[(String, String)]| -> Result<(), Error> {
         let loaded =
             crate::scene::parse(&options.scene, text, &with(values)).map_err(|e| at(values, e))?;
-        let (_, plant) = crate::experiment::build(&loaded).map_err(|e| at(values, e))?;
+        let (experiment, plant) = crate::experiment::build(&loaded).map_err(|e| at(values, e))?;
         files.extend(tddob_lab::experiment::input_files(&loaded, plant.as_ref()));
+        let windows: Vec<String> = experiment.windows.iter().map(|w| w.0.clone()).collect();
+        let bytes = summary::row_bytes_bound(&experiment.joints, &windows, &widest);
+        if bytes > row.row {
+            (row.row, row.windows, row.joints) = (bytes, windows.len(), experiment.joints.len());
+        }
         Ok(())
     };
     build(&first)?;
@@ -127,7 +157,7 @@ fn check_points(
         let bytes = read_input(&file)?;
         inputs.insert(file.display().to_string(), crate::scene::hash_bytes(&bytes));
     }
-    Ok(inputs)
+    Ok(Checked { inputs, row })
 }
 
 /// The bytes of an input file (bounded as the loaders bound it).
@@ -166,6 +196,17 @@ fn sweep_hash(text: &str, overrides: &[String], inputs: &BTreeMap<String, String
 /// those that finished is written, marked interrupted.
 pub fn run(options: &SweepOptions) -> Result<Vec<SweepRow>, Error> {
     check_grid(&options.grid)?;
+    if let Some((set, key)) = grid::overridden_axis(&options.overrides, &options.grid) {
+        return Err(Error::argument(
+            Argument::Set,
+            Some(set.to_string()),
+            Text::from(format!(
+                "sets `{key}`, or a table of it or in it, which is also an axis of "
+            ))
+            .and(Argument::Grid)
+            .then("; give it once"),
+        ));
+    }
     if let Some((i, n)) = options.shard {
         if n == 0 || i >= n || n > MAX_RUNS {
             return Err(Error::argument(
@@ -184,7 +225,7 @@ pub fn run(options: &SweepOptions) -> Result<Vec<SweepRow>, Error> {
     if let Some((i, n)) = options.shard {
         runs.retain(|(index, _)| index % n == i);
     }
-    let inputs = check_points(options, &text, &runs)?;
+    let Checked { inputs, row } = check_points(options, &text, &runs)?;
     let mut header = SweepHeader {
         scene: options.scene.clone(),
         scene_hash: sweep_hash(&text, &options.overrides, &inputs),
@@ -199,6 +240,10 @@ pub fn run(options: &SweepOptions) -> Result<Vec<SweepRow>, Error> {
         shard: options.shard,
         interrupted: false,
     };
+    let header_bytes = serde_json::to_string_pretty(&header).map_or(0, |j| j.len() as u64);
+    if header_bytes.saturating_add(row.runs.saturating_mul(row.row)) > MAX_SUMMARY_BYTES {
+        return Err(Error::argument(Argument::Grid, None, row.to_string()));
+    }
     let staged = crate::output::Staged::new(&options.out)?;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(options.jobs.clamp(1, crate::max_jobs()))

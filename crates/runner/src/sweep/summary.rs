@@ -8,8 +8,58 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::Error;
 
-/// Largest `summary.json` read, bytes.
+/// Largest `summary.json`, bytes: the one bound of the sweep that writes it (refused before
+/// the first run when its runs × windows could pass it, and never written past it) and of
+/// `plot` and `merge` that read it.
 pub const MAX_SUMMARY_BYTES: u64 = 256 << 20;
+
+/// Metrics of one joint in one window of a summary row (`start`, `end`, `samples`,
+/// `rms_error`, `max_abs_error`, `sensor_noise.torque_rms`, `sensor_noise.error_rms`).
+const WINDOW_KEYS: u64 = 7;
+/// Metrics of one joint outside its windows (peaks, fractions, estimation errors, the
+/// predicted noise), at most.
+const JOINT_KEYS: u64 = 16;
+/// Bytes of one pretty-printed metric line beyond its joint's and window's names: indent,
+/// quotes, the longest fixed part of a key (`joints..windows..sensor_noise.torque_rms`), the
+/// longest f64 (24 characters) and punctuation.
+const LINE_BYTES: u64 = 80;
+/// Bytes of a row's metrics that name no joint (the run's figures, its prediction and
+/// estimator), at most.
+const ROW_BYTES: u64 = 4 << 10;
+
+/// The most bytes one row of `summary.json` takes for a run of `joints` with metric `windows`
+/// and grid `values` (key, value): every metric line, its names escaped as JSON escapes them.
+pub fn row_bytes_bound(joints: &[String], windows: &[String], values: &[(String, String)]) -> u64 {
+    let len = |s: &str| serde_json::to_string(s).map_or(6 * s.len() as u64, |j| j.len() as u64);
+    let window_names: u64 = windows.iter().map(|w| len(w)).sum();
+    let count = windows.len() as u64;
+    let per_joint = |j: &str| {
+        let j = len(j);
+        // Each window's metrics, a contact wrench's error per window, and the joint's own.
+        WINDOW_KEYS * (count * (j + LINE_BYTES) + window_names)
+            + count * (j + LINE_BYTES)
+            + window_names
+            + JOINT_KEYS * (j + LINE_BYTES)
+    };
+    let grid: u64 = values
+        .iter()
+        .map(|(k, v)| 2 * (len(k) + LINE_BYTES) + len(v))
+        .sum();
+    ROW_BYTES + grid + joints.iter().map(|j| per_joint(j)).sum::<u64>()
+}
+
+/// A summary that could pass [`MAX_SUMMARY_BYTES`]: its runs and the bytes a row may take.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error(
+    "the summary of {runs} runs × up to {row} bytes a run ({windows} metric windows of {joints} joints) could reach {} MiB, more than the limit of {} MiB that plot and merge read; use fewer runs or metrics.windows",
+    .runs.saturating_mul(*.row) >> 20, MAX_SUMMARY_BYTES >> 20
+)]
+pub struct SummaryTooLarge {
+    pub runs: u64,
+    pub row: u64,
+    pub windows: usize,
+    pub joints: usize,
+}
 
 /// One run of a sweep, as stored in `summary.json`.
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
@@ -67,6 +117,17 @@ pub fn write_summary(out: &Path, summary: &Summary) -> Result<(), Error> {
     let rows = &summary.runs;
     let json_path = out.join(crate::output::SUMMARY_JSON);
     let json = serde_json::to_string_pretty(summary).expect("summary serialises");
+    if json.len() as u64 + 1 > MAX_SUMMARY_BYTES {
+        // The bound above is checked before the runs; this one keeps it whatever slipped past.
+        return Err(Error::bad_input(
+            &json_path,
+            format!(
+                "the summary takes {} MiB, more than the limit of {} MiB that plot and merge read",
+                json.len() >> 20,
+                MAX_SUMMARY_BYTES >> 20
+            ),
+        ));
+    }
     std::fs::write(&json_path, json + "\n").map_err(|e| Error::output_io(&json_path, None, e))?;
     let csv_path = out.join(crate::output::SUMMARY_CSV);
     let failed = |e: csv::Error| Error::output_io(&csv_path, None, e.into());

@@ -1,9 +1,13 @@
 //! The `tddob` binary end to end, one test binary by subject: what a run writes, the bad-input
-//! catalogue, regression checks, sweeps and merges, output folders, signals, and the files a
-//! command reads. The helpers that spawn the binary are in `support`.
+//! catalogue, size bounds, Rerun's environment, events between samples, regression checks,
+//! sweeps and merges, output folders, signals, and the files a command reads. The helpers that
+//! spawn the binary are in `support`.
 
 mod bad_input;
+mod bounds;
 mod check;
+mod environment;
+mod events;
 mod files;
 mod outputs;
 mod run;
