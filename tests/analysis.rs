@@ -159,7 +159,11 @@ fn predicted_disturbance_to_error_gain_is_the_simulated_one() {
                 "controller.switch_on_time=0".to_string(),
                 "reference={}".into(),
                 "metrics.windows={}".into(),
-                format!("duration={}", settle + 4.0 / f),
+                // A whole number of periods (10 ms), at least the settling time and 4 cycles.
+                format!(
+                    "duration={:.2}",
+                    ((settle + 4.0 / f) * 100.0).ceil() / 100.0
+                ),
                 format!(
                     "disturbance=[{{type=\"sine\", joint=\"y\", amplitude=1.0, frequency={f}}}]"
                 ),

@@ -392,7 +392,7 @@ nominal_inertia = 1.0
         ));
         for spelling in ["00", "+0", "01"] {
             let set = format!("disturbance.{spelling}.value=2");
-            let e = parse(Path::new("m.toml"), &text, &[set.clone()]).unwrap_err();
+            let e = parse(Path::new("m.toml"), &text, std::slice::from_ref(&set)).unwrap_err();
             assert!(
                 e.to_string()
                     .contains(&format!("`{spelling}` is not written as an index is")),

@@ -23,7 +23,7 @@ pub const MAX_COLUMNS: usize = 1 + 32 * tddob_model::MAX_LINKS;
 
 /// Most rows of a trajectory read: one per control sample of the longest run
 /// ([`tddob_lab::scene::check::MAX_SAMPLES`]) and the first.
-pub const MAX_ROWS: usize = 2_000_001;
+pub const MAX_ROWS: usize = tddob_lab::scene::check::MAX_SAMPLES as usize + 1;
 
 /// A reader that fails once a line passes [`MAX_LINE_BYTES`].
 struct LineCap<R> {
