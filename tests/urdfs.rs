@@ -132,7 +132,23 @@ fn a_rod_with_a_zero_moment_is_raised_to_the_floor_and_holds() {
     assert!(outcome.divergence.is_none(), "{:?}", outcome.divergence);
     let worst = rows.worst_error();
     assert!(worst < 1e-3, "max |e| = {worst}");
-    let (_, outcome) = run_text(&path, &text, &["plant.inertia_floor=1e-300"]);
+    // As written, the roll joint moves no inertia: the m̂ derived from M(q0) (2e-302) is
+    // refused, and with m̂ given the arm diverges at once.
+    let as_written = ["plant.inertia_floor=1e-300".to_string()];
+    let loaded = tddob_lab::scene::parse(&path, &text, &as_written).unwrap();
+    let e = tddob_lab::build(&loaded)
+        .err()
+        .expect("m̂ out of range")
+        .to_string();
+    assert!(
+        e.contains("controller.nominal_inertia") && e.contains("`roll`"),
+        "{e}"
+    );
+    let given = [
+        "plant.inertia_floor=1e-300",
+        "controller.nominal_inertia=1.0",
+    ];
+    let (_, outcome) = run_text(&path, &text, &given);
     let (time, _) = outcome.divergence.expect("as written the arm diverges");
     assert!(time < 0.05, "diverged at {time} s");
 }

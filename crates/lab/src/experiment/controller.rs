@@ -60,6 +60,11 @@ pub(super) fn nominal_inertia(
                 PerJoint::Each(_) => (format!("{field}.{joint}"), format!("m̂ = {m:e}")),
                 PerJoint::All(_) => (field.to_string(), format!("m̂ = {m:e}")),
             },
+            // The URDF's inertia seen by the joint is itself out of range: give numbers.
+            NominalInertia::Derived(_) if !range.contains(m) => (
+                field.to_string(),
+                format!("m̂ = {m:e} derived from M(q0) (give numbers)"),
+            ),
             _ => (
                 "controller.nominal_scale".to_string(),
                 format!("m̂ = {m:e} × nominal_scale {scale:e}"),

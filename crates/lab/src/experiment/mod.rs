@@ -31,7 +31,7 @@ pub use checks::input_files;
 pub use controller::{
     compensation, controller_from_parameters, joint_law, q_filter, LawParameterError, LawParameters,
 };
-pub use plant::MAX_SHAPE_PAIRS;
+pub use plant::{MAX_COLLISION_MESH_BYTES, MAX_SHAPE_PAIRS};
 pub use reference::reference_at;
 pub use sensors::{SensorState, Sensors};
 pub use step::{model_feedforward, run, step, RunState};

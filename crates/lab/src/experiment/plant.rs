@@ -18,6 +18,11 @@ use crate::scene::{
 /// Panda has 11 shapes; 100,000 boxes took 133 s for 10 samples).
 pub const MAX_SHAPE_PAIRS: usize = 10_000;
 
+/// Most bytes of collision mesh files read to build an arm's colliders (a mesh as often as a
+/// shape uses it), checked on the files' sizes before any is read: each is read whole for its
+/// convex hull. The Panda's take 4 MB.
+pub const MAX_COLLISION_MESH_BYTES: u64 = 256 << 20;
+
 /// The plant and the payloads it carries (scene order).
 pub(super) fn build_plant(scene: &LoadedScene) -> Result<(Box<dyn Plant>, Vec<Payload>), Error> {
     let s = &scene.scene;
@@ -100,6 +105,9 @@ fn build_arm(scene: &LoadedScene, spec: &UrdfSpec) -> Result<(Arm, Vec<Payload>)
                 s.obstacle.len()
             ),
         ));
+    }
+    if spec.colliders && !s.obstacle.is_empty() {
+        collision_mesh_bytes(scene, &model)?;
     }
     let ratio = s.control_period / spec.physics_dt;
     if (ratio - ratio.round()).abs() > 1e-9 * ratio {
@@ -197,6 +205,41 @@ fn build_arm(scene: &LoadedScene, spec: &UrdfSpec) -> Result<(Arm, Vec<Payload>)
         });
     }
     Ok((arm, payloads))
+}
+
+/// The bytes of the collision meshes the colliders are built from, refused past
+/// [`MAX_COLLISION_MESH_BYTES`] from the files' sizes.
+fn collision_mesh_bytes(
+    scene: &LoadedScene,
+    model: &tddob_model::RobotModel,
+) -> Result<u64, Error> {
+    let (mut total, mut meshes) = (0u64, 0usize);
+    for link in &model.links {
+        for shape in &link.collisions {
+            if let tddob_model::Geometry::Mesh {
+                path,
+                missing: None,
+                ..
+            } = &shape.geometry
+            {
+                // A file that cannot be read is the mesh reader's error, named there.
+                total += std::fs::metadata(path).map_or(0, |m| m.len());
+                meshes += 1;
+            }
+        }
+    }
+    if total > MAX_COLLISION_MESH_BYTES {
+        return Err(scene.error(
+            "obstacle",
+            Kind::TooLarge,
+            format!(
+                "the arm's {meshes} collision meshes take {} MiB, more than the limit of {} MiB read to build colliders; simplify them, or set plant.colliders = false",
+                total >> 20,
+                MAX_COLLISION_MESH_BYTES >> 20
+            ),
+        ));
+    }
+    Ok(total)
 }
 
 fn obstacle(spec: &ObstacleSpec) -> Obstacle {

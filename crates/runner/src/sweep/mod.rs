@@ -119,7 +119,7 @@ fn check_points(
         })
         .collect();
     let mut row = summary::SummaryTooLarge {
-        runs: runs.len() as u64,
+        runs: 0,
         row: 0,
         windows: 0,
         joints: 0,
@@ -222,10 +222,11 @@ pub fn run(options: &SweepOptions) -> Result<Vec<SweepRow>, Error> {
             source,
         })?;
     let mut runs = combinations(&options.grid);
+    let grid_runs = runs.len() as u64;
     if let Some((i, n)) = options.shard {
         runs.retain(|(index, _)| index % n == i);
     }
-    let Checked { inputs, row } = check_points(options, &text, &runs)?;
+    let Checked { inputs, mut row } = check_points(options, &text, &runs)?;
     let mut header = SweepHeader {
         scene: options.scene.clone(),
         scene_hash: sweep_hash(&text, &options.overrides, &inputs),
@@ -240,6 +241,8 @@ pub fn run(options: &SweepOptions) -> Result<Vec<SweepRow>, Error> {
         shard: options.shard,
         interrupted: false,
     };
+    // The whole grid's: the shards' merged summary must be readable too.
+    row.runs = grid_runs;
     let header_bytes = serde_json::to_string_pretty(&header).map_or(0, |j| j.len() as u64);
     if header_bytes.saturating_add(row.runs.saturating_mul(row.row)) > MAX_SUMMARY_BYTES {
         return Err(Error::argument(Argument::Grid, None, row.to_string()));

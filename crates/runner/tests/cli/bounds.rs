@@ -177,7 +177,7 @@ fn planar_with(dir: &std::path::Path, extra: &str) -> String {
 }
 
 #[test]
-fn collision_shapes_times_obstacles_are_bounded_at_load() {
+fn collision_shapes_times_obstacles_and_their_meshes_are_bounded_at_load() {
     let dir = scratch("shape_bound");
     let boxes =
         "<collision><geometry><box size=\"0.01 0.01 0.01\"/></geometry></collision>".repeat(10_000);
@@ -200,6 +200,28 @@ fn collision_shapes_times_obstacles_are_bounded_at_load() {
             "obstacle",
             "10002 collision shapes × 1 obstacles",
             "limit of 10000",
+        ],
+    );
+    // 300 collision shapes of one 1 MiB mesh: 300 MiB to read for their hulls.
+    sparse(&dir.join("c.stl"), b"solid c\n", 1 << 20);
+    let mesh = "<collision><geometry><mesh filename=\"c.stl\"/></geometry></collision>";
+    let urdf = planar_with(&dir, &mesh.repeat(300));
+    let o = within_2_gib(&[
+        "run",
+        PLANAR,
+        "--set",
+        &urdf,
+        "--set",
+        obstacle,
+        "--out",
+        dir.join("run").to_str().unwrap(),
+    ]);
+    refused(
+        &o,
+        &[
+            "obstacle",
+            "300 collision meshes take 300 MiB",
+            "limit of 256 MiB",
         ],
     );
 }
