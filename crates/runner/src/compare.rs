@@ -29,6 +29,11 @@ fn open_comparison(
     set.push(format!("controller.variant={}", controllers[0]));
     let loaded = crate::scene::load(scene, &set)?;
     let (experiment, plant) = crate::experiment::build(&loaded)?;
+    if let Some(arm) = plant.arm() {
+        // Each controller's arm is drawn in the one comparison.
+        recording::world::mesh_bytes(arm, controllers.len())
+            .map_err(|e| recording::recording_error(path, e))?;
+    }
     let stream = recording::open(
         path,
         &format!("{} comparison", loaded.name()),

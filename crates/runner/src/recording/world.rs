@@ -105,10 +105,11 @@ fn drawn(arm: &Arm) -> impl Iterator<Item = (&str, &[Shape])> {
     })
 }
 
-/// The bytes of the mesh files the arm's drawing holds (a mesh as often as it is drawn),
-/// refused past [`MAX_RECORDING_MESH_BYTES`] (or a file past the loader's bound) from their
-/// sizes, before any is read.
-fn mesh_bytes(arm: &Arm) -> Result<u64, Cause> {
+/// The bytes of the mesh files `copies` drawings of the arm hold in one recording (a mesh as
+/// often as it is drawn; a comparison draws the arm once per controller), refused past
+/// [`MAX_RECORDING_MESH_BYTES`] (or a file past the loader's bound) from their sizes, before
+/// any is read.
+pub fn mesh_bytes(arm: &Arm, copies: usize) -> Result<u64, Cause> {
     let (mut total, mut meshes) = (0u64, 0usize);
     for (_, shapes) in drawn(arm) {
         for shape in shapes {
@@ -136,9 +137,15 @@ fn mesh_bytes(arm: &Arm) -> Result<u64, Cause> {
             meshes += 1;
         }
     }
+    let total = total.saturating_mul(copies as u64);
     if total > MAX_RECORDING_MESH_BYTES {
+        let times = if copies > 1 {
+            format!(" (the arm drawn {copies} times)")
+        } else {
+            String::new()
+        };
         return Err(format!(
-            "the arm's {meshes} drawn meshes take {} MiB, more than the limit of {} MiB a recording holds",
+            "the arm's {meshes} drawn meshes take {} MiB{times}, more than the limit of {} MiB a recording holds",
             total >> 20,
             MAX_RECORDING_MESH_BYTES >> 20
         )
@@ -149,7 +156,7 @@ fn mesh_bytes(arm: &Arm) -> Result<u64, Cause> {
 
 /// Logs the arm's geometry and the obstacles once, as static data.
 pub fn log_static(rec: &RecordingStream, root: &str, arm: &Arm) -> Result<(), Cause> {
-    mesh_bytes(arm)?;
+    mesh_bytes(arm, 1)?;
     for (link, shapes) in drawn(arm) {
         for (k, shape) in shapes.iter().enumerate() {
             log_shape(

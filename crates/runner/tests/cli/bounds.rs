@@ -261,6 +261,26 @@ fn the_meshes_a_recording_holds_are_bounded_before_one_is_read() {
     // Without a recording no mesh is read.
     let o = run(&["--no-recording"]);
     assert!(o.status.success(), "{:?}", text(&o));
+    // A comparison draws the arm once per controller in one recording: 100 visuals × 3.
+    let urdf_100 = planar_with(&dir, &visual.repeat(100));
+    let out = dir.join("compare");
+    let o = within_2_gib(&[
+        "compare",
+        PLANAR,
+        "--controllers",
+        "pd,td-delayed,td-direct",
+        "--set",
+        &urdf_100,
+        "--set",
+        "duration=0.1",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    refused(
+        &o,
+        &["take 300 MiB (the arm drawn 3 times)", "limit of 256 MiB"],
+    );
+    assert!(!out.exists());
     // One visual mesh of 3 GiB.
     sparse(&dir.join("m.stl"), b"solid m\n", 3 << 30);
     let urdf_one = planar_with(&dir, visual);
