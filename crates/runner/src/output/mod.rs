@@ -14,6 +14,7 @@ use std::path::{Path, PathBuf};
 
 use crate::error::{Argument, Error, Problem, Text};
 
+mod fresh;
 mod owner;
 mod place;
 
@@ -127,18 +128,18 @@ impl Staged {
     pub fn new(target: &Path) -> Result<Self, Error> {
         let shown = target.to_path_buf();
         // Held while the target is looked at: a commit of another command is not half seen.
-        let parent = place::folder_of(target);
+        let parent = fresh::folder_of(target);
         let held = match parent.is_dir() {
-            true => place::lock(parent)
+            true => fresh::lock(parent)
                 .map_err(|e| Error::output_io(&shown, Some("cannot hold its folder"), e))?,
             false => None,
         };
         let target = check_folder(target)?;
-        let found = place::identity(&target);
+        let found = fresh::identity(&target);
         drop(held);
         let create_error = |e| Error::output_io(&shown, Some("cannot create output folder"), e);
-        std::fs::create_dir_all(place::folder_of(&target)).map_err(create_error)?;
-        let staging = place::fresh_dir(&target, "tmp").map_err(create_error)?;
+        std::fs::create_dir_all(fresh::folder_of(&target)).map_err(create_error)?;
+        let staging = fresh::fresh_dir(&target, "tmp").map_err(create_error)?;
         let staged = Staged {
             found,
             target,
@@ -181,8 +182,8 @@ impl Staged {
     pub fn commit(mut self) -> Result<PathBuf, Error> {
         self.write_manifest()?;
         let io = |e| Error::output_io(&self.shown, None, e);
-        let _held = place::lock(place::folder_of(&self.target)).map_err(io)?;
-        let now = place::identity(&self.target);
+        let _held = fresh::lock(fresh::folder_of(&self.target)).map_err(io)?;
+        let now = fresh::identity(&self.target);
         if now.is_some() && now != self.found {
             return Err(Error::refused(
                 &self.shown,
@@ -207,7 +208,7 @@ impl Staged {
         }
         let old = if had_old {
             // A new empty folder, which the rename replaces: its name is no one else's.
-            let old = place::fresh_dir(&self.target, "old").map_err(io)?;
+            let old = fresh::fresh_dir(&self.target, "old").map_err(io)?;
             if let Err(e) = std::fs::rename(&self.target, &old) {
                 let _ = std::fs::remove_dir(&old);
                 return Err(io(e));

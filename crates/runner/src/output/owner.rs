@@ -242,7 +242,7 @@ pub(super) fn write_marker(
         digests,
     };
     let json = serde_json::to_string_pretty(&manifest).expect("a manifest serialises");
-    super::place::replace_whole(&dir.join(MARKER), (json + "\n").as_bytes())
+    super::fresh::replace_whole(&dir.join(MARKER), (json + "\n").as_bytes())
 }
 
 /// The digests `dir`'s marker holds (none without a marker).
