@@ -68,6 +68,41 @@ pub struct ExternalTorqueState {
     pub collision: bool,
 }
 
+impl ExternalTorqueState {
+    /// The state as plain numbers, for a snapshot: per joint its filter
+    /// ([`FilterState::to_array`]), then the estimates, then 1 (0) for a collision (none).
+    pub fn to_values(&self) -> Vec<f64> {
+        let mut out: Vec<f64> = self
+            .filters
+            .iter()
+            .flat_map(FilterState::to_array)
+            .collect();
+        out.extend(&self.estimate);
+        out.push(if self.collision { 1.0 } else { 0.0 });
+        out
+    }
+
+    /// Takes back the values of [`ExternalTorqueState::to_values`] of a state of as many
+    /// joints; false (and the state unchanged) for another length.
+    pub fn restore(&mut self, values: &[f64]) -> bool {
+        let n = self.filters.len();
+        if values.len() != n * FilterState::LEN + n + 1 || self.estimate.len() != n {
+            return false;
+        }
+        let (filters, rest) = values.split_at(n * FilterState::LEN);
+        for (f, a) in self
+            .filters
+            .iter_mut()
+            .zip(filters.chunks_exact(FilterState::LEN))
+        {
+            *f = FilterState::from_array([a[0], a[1], a[2]]);
+        }
+        self.estimate.copy_from_slice(&rest[..n]);
+        self.collision = rest[n] != 0.0;
+        true
+    }
+}
+
 impl ExternalTorqueObserver {
     /// An observer of bandwidth `gain[j]` (rad/s, K_O) per joint, discretised at `period` s;
     /// `threshold` (N·m) turns on collision detection.

@@ -196,16 +196,32 @@ fn finite(urdf: &Path, what: Text, values: &[f64]) -> Result<(), Error> {
 
 /// Loads the URDF and evaluates the model at `q` and `qd` (DOF order; zero if empty).
 pub fn inspect(options: &InspectOptions) -> Result<Report, Error> {
+    report(&options.urdf, load(options)?, &options.q, &options.qd)
+}
+
+/// Loads the URDF of `options` with its package paths, locks and inertia policy (its `q` and
+/// `qd` are not read).
+pub fn load(options: &InspectOptions) -> Result<robot::RobotModel, Error> {
     let urdf = options.urdf.as_path();
     let load = options.load_options()?;
     if let Some(why) = tddob_model::files::not_a_file(urdf) {
         return Err(Error::unread(urdf, Some("cannot read URDF"), why.into()));
     }
-    let model = robot::load(urdf, &load)?;
+    Ok(robot::load(urdf, &load)?)
+}
+
+/// The report of `model`, loaded from `urdf` ([`load`]), at `q` and `qd` (DOF order; zero if
+/// empty).
+pub fn report(
+    urdf: &Path,
+    model: robot::RobotModel,
+    q: &[f64],
+    qd: &[f64],
+) -> Result<Report, Error> {
     let n = model.dofs().count();
     let names = model.dof_names();
-    let q = dof_vector(Argument::Q, &options.q, &names)?;
-    let qd = dof_vector(Argument::Qd, &options.qd, &names)?;
+    let q = dof_vector(Argument::Q, q, &names)?;
+    let qd = dof_vector(Argument::Qd, qd, &names)?;
     let joints = model
         .joints
         .iter()

@@ -107,6 +107,53 @@ struct Scratch {
     data: Option<DynamicsData>,
 }
 
+impl EstimatorState {
+    /// What carries from one update to the next as plain numbers, for a snapshot (the scratch
+    /// is rewritten by every update and is not in it): 1 (0) when primed, per joint the last
+    /// measurement's q, q̇, q̈ and τ_ext, the momentum terms before and now (p, then its rate,
+    /// per joint each), then the observer's [`ExternalTorqueState::to_values`].
+    pub fn to_values(&self) -> Vec<f64> {
+        let mut out = vec![if self.primed { 1.0 } else { 0.0 }];
+        for s in &self.previous {
+            out.extend([s.position, s.velocity, s.acceleration, s.external_torque]);
+        }
+        for m in [&self.before, &self.now] {
+            out.extend(&m.momentum);
+            out.extend(&m.momentum_rate);
+        }
+        out.extend(self.observer.to_values());
+        out
+    }
+
+    /// Takes back the values of [`EstimatorState::to_values`] of a state of the same
+    /// estimator; false (the state then unspecified: start it again) for other values.
+    pub fn restore(&mut self, values: &[f64]) -> bool {
+        let n = self.previous.len();
+        let head = 1 + 4 * n + 4 * n;
+        if values.len() < head
+            || [&self.before, &self.now]
+                .iter()
+                .any(|m| m.momentum.len() != n || m.momentum_rate.len() != n)
+        {
+            return false;
+        }
+        self.primed = values[0] != 0.0;
+        for (s, v) in self.previous.iter_mut().zip(values[1..].chunks_exact(4)) {
+            s.position = v[0];
+            s.velocity = v[1];
+            s.acceleration = v[2];
+            s.external_torque = v[3];
+        }
+        let mut at = 1 + 4 * n;
+        for m in [&mut self.before, &mut self.now] {
+            m.momentum.copy_from_slice(&values[at..at + n]);
+            m.momentum_rate.copy_from_slice(&values[at + n..at + 2 * n]);
+            at += 2 * n;
+        }
+        self.observer.restore(&values[head..])
+    }
+}
+
 pub(super) fn build_estimator(
     scene: &LoadedScene,
     joints: &[String],
