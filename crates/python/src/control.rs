@@ -8,7 +8,9 @@ use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyInt};
 
-use tddob_control::{ControllerState, JointCommand, JointSample, QFilter, Reference};
+use tddob_control::{
+    ControllerState, JointCommand, JointLawState, JointSample, QFilter, Reference,
+};
 use tddob_lab::experiment::estimator::{Estimator as LabEstimator, EstimatorState};
 use tddob_lab::experiment::{
     controller_from_parameters, model_feedforward, reference_at, ArmModel, LawParameterError,
@@ -17,7 +19,7 @@ use tddob_lab::experiment::{
 use tddob_lab::scene::{self, QFilterSpec, ReferenceSpec, Variant};
 use tddob_lab::{Error, Measurement};
 
-use crate::convert::{array, count, limits, named, overrides, py_to_json, vector};
+use crate::convert::{array, count, limits, named, overrides, path, py_to_json, vector};
 use crate::{detached, error, guarded};
 
 /// Joints a controller may have (as a URDF may have links).
@@ -25,19 +27,101 @@ const MAX_JOINTS: usize = tddob_model::MAX_LINKS;
 
 type Array<'py> = Bound<'py, PyArray1<f64>>;
 
+/// Where a copy comes from: the scene (its absolute path, so that a pickle loads in another
+/// working folder) and its overrides, as given to `from_scene`.
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) struct SceneRecipe {
+    pub scene: PathBuf,
+    pub overrides: Vec<String>,
+}
+
+impl SceneRecipe {
+    /// The recipe of `scene` with `set=`.
+    pub fn of(scene: &Bound<'_, PyAny>, set: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
+        let scene = path(scene, "scene")?;
+        Ok(SceneRecipe {
+            // A path that cannot be made absolute fails at loading, in the lab's words.
+            scene: std::path::absolute(&scene).unwrap_or(scene),
+            overrides: overrides(set)?,
+        })
+    }
+
+    /// `{"scene": str, "set": [str]}`, the arguments of `from_scene`.
+    pub fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        // A str (an OsStr: a file name that is no UTF-8 stays surrogate-escaped).
+        d.set_item("scene", self.scene.as_os_str())?;
+        d.set_item("set", &self.overrides)?;
+        Ok(d)
+    }
+}
+
 /// The scene's experiment, built on a worker thread with the GIL released.
 pub(crate) fn build_experiment(
     py: Python<'_>,
-    scene: PathBuf,
-    set: Option<&Bound<'_, PyAny>>,
+    recipe: &SceneRecipe,
 ) -> PyResult<tddob_lab::Experiment> {
-    let overrides = overrides(set)?;
+    let recipe = recipe.clone();
     detached(py, move |_| -> Result<_, Error> {
-        let loaded = scene::load(&scene, &overrides)?;
+        let loaded = scene::load(&recipe.scene, &recipe.overrides)?;
         let (experiment, _plant) = tddob_lab::build(&loaded)?;
         Ok(experiment)
     })?
     .map_err(error)
+}
+
+/// The item `name` of a state dict; a `ValueError` naming it when it is missing.
+pub(crate) fn state_item<'py>(
+    state: &Bound<'py, PyAny>,
+    name: &str,
+) -> PyResult<Bound<'py, PyAny>> {
+    state
+        .get_item(name)
+        .map_err(|_| PyValueError::new_err(format!("state: no {name:?}")))
+}
+
+/// The int `k` of a state dict: the samples stepped.
+pub(crate) fn state_k(state: &Bound<'_, PyAny>) -> PyResult<usize> {
+    state_item(state, "k")?
+        .extract()
+        .map_err(|_| PyTypeError::new_err("state[\"k\"]: expected an int >= 0"))
+}
+
+/// A float list `name` of a state dict, of `n` values.
+pub(crate) fn state_floats(state: &Bound<'_, PyAny>, name: &str, n: usize) -> PyResult<Vec<f64>> {
+    let value = state_item(state, name)?;
+    let values: Vec<f64> = value
+        .extract()
+        .map_err(|_| PyTypeError::new_err(format!("state[{name:?}]: expected a list of floats")))?;
+    if values.len() != n {
+        return Err(PyValueError::new_err(format!(
+            "state[{name:?}]: expected {n} values, got {} (a state of another controller?)",
+            values.len()
+        )));
+    }
+    Ok(values)
+}
+
+/// The parameters of `Controller(...)` as given (converted), to build it again.
+#[derive(Clone, Debug)]
+struct ParameterRecipe {
+    variant: String,
+    kp: Vec<f64>,
+    kd: Vec<f64>,
+    nominal_inertia: Vec<f64>,
+    q_filter: Option<serde_json::Value>,
+    period: f64,
+    torque_limit: Vec<f64>,
+    switch_on: (f64, f64),
+    joints: Vec<String>,
+    wraps_position: Vec<bool>,
+}
+
+/// How a controller was built.
+#[derive(Clone, Debug)]
+enum Recipe {
+    Scene(SceneRecipe),
+    Parameters(ParameterRecipe),
 }
 
 fn variant_of(name: &str) -> PyResult<Variant> {
@@ -50,16 +134,25 @@ fn variant_of(name: &str) -> PyResult<Variant> {
     })
 }
 
-/// `q_filter=`: None, `"identity"`, or `{"type": "low-pass", "order": 1|2, "bandwidth": ω,
-/// "discretisation": "exact"|"tustin"}` as in a scene's `[controller.q_filter]`.
-fn q_filter_of(value: Option<&Bound<'_, PyAny>>) -> PyResult<QFilter> {
-    let spec: QFilterSpec = match value.filter(|v| !v.is_none()) {
+/// `q_filter=` as JSON: None, `"identity"`, or `{"type": "low-pass", "order": 1|2,
+/// "bandwidth": ω, "discretisation": "exact"|"tustin"}` as in a scene's
+/// `[controller.q_filter]`.
+fn q_filter_json(value: Option<&Bound<'_, PyAny>>) -> PyResult<Option<serde_json::Value>> {
+    value
+        .filter(|v| !v.is_none())
+        .map(|v| py_to_json(v).map_err(|e| named(v.py(), e, "q_filter")))
+        .transpose()
+}
+
+/// The Q filter of [`q_filter_json`]'s value.
+fn q_filter_of(value: &Option<serde_json::Value>) -> PyResult<QFilter> {
+    let spec: QFilterSpec = match value {
         None => QFilterSpec::Identity,
-        Some(v) => {
-            let mut json = py_to_json(v).map_err(|e| named(v.py(), e, "q_filter"))?;
-            if let serde_json::Value::String(s) = &json {
-                json = serde_json::json!({ "type": s });
-            }
+        Some(json) => {
+            let json = match json {
+                serde_json::Value::String(s) => serde_json::json!({ "type": s }),
+                other => other.clone(),
+            };
             serde_json::from_value(json)
                 .map_err(|e| PyValueError::new_err(format!("q_filter: {e}")))?
         }
@@ -109,7 +202,9 @@ struct SceneParts {
 /// The control law of one scene's controller (or given by parameters), one sample per
 /// `step()`: `tddob_control::Controller::step`, bit for bit.
 #[pyclass(module = "tddob")]
+#[derive(Clone)]
 pub struct Controller {
+    recipe: Recipe,
     law: tddob_control::Controller,
     variant: Variant,
     period: f64,
@@ -222,9 +317,10 @@ impl Controller {
                 wraps.len()
             )));
         }
+        let q_filter = q_filter_json(q_filter)?;
         let parameters = LawParameters {
             variant,
-            q_filter: q_filter_of(q_filter)?,
+            q_filter: q_filter_of(&q_filter)?,
             kp: &kp,
             kd: &kd,
             nominal_inertia: &m_hat,
@@ -234,7 +330,20 @@ impl Controller {
             period,
         };
         let law = controller_from_parameters(&parameters).map_err(|e| law_error(e, &joints))?;
+        let recipe = Recipe::Parameters(ParameterRecipe {
+            variant: variant.name(),
+            kp: kp.clone(),
+            kd: kd.clone(),
+            nominal_inertia: m_hat.clone(),
+            q_filter,
+            period,
+            torque_limit: limit.clone(),
+            switch_on: (switch_on_time, switch_on_ramp),
+            joints: joints.clone(),
+            wraps_position: wraps.clone(),
+        });
         Ok(Controller {
+            recipe,
             law,
             variant,
             period,
@@ -258,12 +367,14 @@ impl Controller {
     #[pyo3(signature = (scene, set=None))]
     fn from_scene(
         py: Python<'_>,
-        scene: PathBuf,
+        scene: &Bound<'_, PyAny>,
         set: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
-        let e = build_experiment(py, scene, set)?;
+        let recipe = SceneRecipe::of(scene, set)?;
+        let e = build_experiment(py, &recipe)?;
         let n = e.joints.len();
         Ok(Controller {
+            recipe: Recipe::Scene(recipe),
             variant: e.variant,
             period: e.period,
             torque: vec![0.0; n],
@@ -438,6 +549,163 @@ impl Controller {
             array(py, r.iter().map(|r| r.velocity).collect()),
             array(py, r.iter().map(|r| r.acceleration).collect()),
         ))
+    }
+
+    /// A copy of the law, its state included: it steps on as this one would.
+    fn __copy__(&self) -> Self {
+        self.clone()
+    }
+
+    fn __deepcopy__(&self, _memo: &Bound<'_, PyAny>) -> Self {
+        self.clone()
+    }
+
+    /// The controller as plain Python values (what `pickle` stores): `recipe` (the
+    /// arguments it was built with: `{"scene", "set"}` of `from_scene`, or `{"parameters":
+    /// {...}}` of `Controller(...)`), and its changing part: `k`, `torque` (the last, N·m),
+    /// `last` (per joint ū, d̂, τ commanded, τ, saturated), `law` (per joint the law's state,
+    /// None before the first sample) and `estimator` (the compensation's, or None).
+    #[pyo3(name = "get_state")]
+    fn snapshot<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        d.set_item("kind", "Controller")?;
+        let recipe = match &self.recipe {
+            Recipe::Scene(r) => r.to_dict(py)?,
+            Recipe::Parameters(p) => {
+                let kwargs = PyDict::new(py);
+                kwargs.set_item("variant", &p.variant)?;
+                kwargs.set_item("kp", &p.kp)?;
+                kwargs.set_item("kd", &p.kd)?;
+                kwargs.set_item("nominal_inertia", &p.nominal_inertia)?;
+                kwargs.set_item(
+                    "q_filter",
+                    p.q_filter
+                        .as_ref()
+                        .map(|q| crate::convert::json_to_py(py, q))
+                        .transpose()?,
+                )?;
+                kwargs.set_item("period", p.period)?;
+                kwargs.set_item("torque_limit", &p.torque_limit)?;
+                kwargs.set_item("switch_on_time", p.switch_on.0)?;
+                kwargs.set_item("switch_on_ramp", p.switch_on.1)?;
+                kwargs.set_item("joints", &p.joints)?;
+                kwargs.set_item("wraps_position", &p.wraps_position)?;
+                let r = PyDict::new(py);
+                r.set_item("parameters", kwargs)?;
+                r
+            }
+        };
+        d.set_item("recipe", recipe)?;
+        d.set_item("k", self.k)?;
+        d.set_item("torque", &self.torque)?;
+        let last: Vec<Vec<f64>> = self
+            .last
+            .iter()
+            .map(|c| {
+                vec![
+                    c.outer_loop,
+                    c.disturbance_estimate,
+                    c.commanded_torque,
+                    c.torque,
+                    if c.saturated { 1.0 } else { 0.0 },
+                ]
+            })
+            .collect();
+        d.set_item("last", last)?;
+        let law: Option<Vec<Vec<f64>>> = self
+            .state
+            .as_ref()
+            .map(|s| s.joints.iter().map(|j| j.to_array().to_vec()).collect());
+        d.set_item("law", law)?;
+        d.set_item(
+            "estimator",
+            self.estimator.as_ref().map(EstimatorState::to_values),
+        )?;
+        Ok(d)
+    }
+
+    /// Takes back the changing part of `get_state()` (of this controller or of one built
+    /// with the same recipe; the recipe itself is not read): it then steps on as the one
+    /// whose state it was.
+    #[pyo3(name = "set_state")]
+    fn restore(&mut self, state: &Bound<'_, PyAny>) -> PyResult<()> {
+        let n = self.joints.len();
+        let k = state_k(state)?;
+        let torque = state_floats(state, "torque", n)?;
+        let rows = |name: &str, width: usize| -> PyResult<Option<Vec<Vec<f64>>>> {
+            let value = state_item(state, name)?;
+            if value.is_none() {
+                return Ok(None);
+            }
+            let rows: Vec<Vec<f64>> = value.extract().map_err(|_| {
+                PyTypeError::new_err(format!("state[{name:?}]: expected lists of floats"))
+            })?;
+            if rows.len() != n || rows.iter().any(|r| r.len() != width) {
+                return Err(PyValueError::new_err(format!(
+                    "state[{name:?}]: expected {n} lists of {width} values (a state of another controller?)"
+                )));
+            }
+            Ok(Some(rows))
+        };
+        let last = rows("last", 5)?.unwrap_or_default();
+        let law = rows("law", JointLawState::LEN)?;
+        let estimator = state
+            .get_item("estimator")
+            .ok()
+            .filter(|v| !v.is_none())
+            .map(|v| {
+                v.extract::<Vec<f64>>().map_err(|_| {
+                    PyTypeError::new_err("state[\"estimator\"]: expected a list of floats")
+                })
+            })
+            .transpose()?;
+        let estimator = match (
+            estimator,
+            self.scene.as_ref().and_then(|s| s.compensation.as_ref()),
+        ) {
+            (None, _) => None,
+            (Some(values), Some((lab, _))) => {
+                let mut restored = lab.initial_state();
+                if !restored.restore(&values) {
+                    return Err(PyValueError::new_err(
+                        "state[\"estimator\"]: not the state of this controller's estimator",
+                    ));
+                }
+                Some(restored)
+            }
+            (Some(_), None) => {
+                return Err(PyValueError::new_err(
+                    "state[\"estimator\"]: this controller has no estimator compensation",
+                ))
+            }
+        };
+        self.k = k;
+        self.torque = torque;
+        self.last = last
+            .iter()
+            .map(|r| JointCommand {
+                outer_loop: r[0],
+                disturbance_estimate: r[1],
+                commanded_torque: r[2],
+                torque: r[3],
+                saturated: r[4] != 0.0,
+            })
+            .collect();
+        if self.last.is_empty() {
+            self.last = vec![JointCommand::default(); n];
+        }
+        self.state = law.map(|rows| ControllerState {
+            joints: rows
+                .iter()
+                .map(|r| {
+                    let mut a = [0.0; JointLawState::LEN];
+                    a.copy_from_slice(r);
+                    JointLawState::from_array(a)
+                })
+                .collect(),
+        });
+        self.estimator = estimator;
+        Ok(())
     }
 
     /// Back to before the first sample (the next `step()` starts the law again at t = 0).

@@ -1,9 +1,11 @@
 //! Python ⇄ Rust: overrides, JSON values, vectors and trajectories.
 
+use std::path::PathBuf;
+
 use numpy::{PyArray1, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyMapping, PyString, PyTuple};
+use pyo3::types::{PyBool, PyBytes, PyDict, PyFloat, PyInt, PyList, PyMapping, PyString, PyTuple};
 use pyo3::IntoPyObjectExt;
 
 use tddob_lab::signals::csv_signals;
@@ -62,7 +64,8 @@ fn toml_at(value: &Bound<'_, PyAny>, nested: bool, depth: usize) -> PyResult<Str
     if let Ok(m) = value.cast::<PyMapping>() {
         let mut parts = Vec::new();
         for item in m.items()?.iter() {
-            let (k, v): (String, Bound<'_, PyAny>) = item.extract()?;
+            let (k, v): (Bound<'_, PyAny>, Bound<'_, PyAny>) = item.extract()?;
+            let k = key(&k, "a table", "field names")?;
             parts.push(format!(
                 "{} = {}",
                 serde_json::to_string(&k).expect("a string serialises"),
@@ -100,8 +103,118 @@ pub fn named(py: Python<'_>, e: PyErr, name: &str) -> PyErr {
     }
 }
 
+/// The name of `value`'s type, for messages.
+pub fn type_name(value: &Bound<'_, PyAny>) -> String {
+    value
+        .get_type()
+        .name()
+        .map_or_else(|_| "?".into(), |n| n.to_string())
+}
+
+/// A path argument `name`: a `str` or an `os.PathLike` of one (`pathlib.Path`). Anything
+/// else, bytes included, is a `TypeError` naming the argument.
+pub fn path(value: &Bound<'_, PyAny>, name: &str) -> PyResult<PathBuf> {
+    let py = value.py();
+    let bad = |what: String| {
+        PyTypeError::new_err(format!(
+            "{name}: expected a path (a str or an os.PathLike such as pathlib.Path), got {what}"
+        ))
+    };
+    let text = py
+        .import("os")?
+        .getattr("fspath")?
+        .call1((value,))
+        .map_err(|_| bad(type_name(value)))?;
+    if !text.is_instance_of::<PyString>() {
+        return Err(bad(format!(
+            "{} (decode it first: os.fsdecode(path))",
+            type_name(&text)
+        )));
+    }
+    // Through OsString: a file name that is no UTF-8 (surrogate-escaped) stays as it is.
+    text.extract::<PathBuf>().map_err(|_| bad(type_name(value)))
+}
+
+/// An optional path argument: None is none.
+pub fn optional_path(value: Option<&Bound<'_, PyAny>>, name: &str) -> PyResult<Option<PathBuf>> {
+    value
+        .filter(|v| !v.is_none())
+        .map(|v| path(v, name))
+        .transpose()
+}
+
+/// Paths: one path, or a list of them (`package_paths`).
+pub fn paths(value: Option<&Bound<'_, PyAny>>, name: &str) -> PyResult<Vec<PathBuf>> {
+    let Some(value) = value.filter(|v| !v.is_none()) else {
+        return Ok(Vec::new());
+    };
+    if value.is_instance_of::<PyString>() || value.hasattr("__fspath__")? {
+        return Ok(vec![path(value, name)?]);
+    }
+    if value.is_instance_of::<PyBytes>() || !value.hasattr("__iter__")? {
+        return Err(PyTypeError::new_err(format!(
+            "{name}: expected a list of paths, got {}",
+            type_name(value)
+        )));
+    }
+    value
+        .try_iter()?
+        .enumerate()
+        .map(|(i, item)| path(&item?, &format!("{name}[{i}]")))
+        .collect()
+}
+
+/// Strings: one string (split at commas), or a list of them (`controllers`).
+pub fn strings(value: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec<String>> {
+    if let Ok(s) = value.cast::<PyString>() {
+        return Ok(s
+            .to_cow()?
+            .split(',')
+            .map(|c| c.trim().to_string())
+            .filter(|c| !c.is_empty())
+            .collect());
+    }
+    if value.is_instance_of::<PyBytes>() || !value.hasattr("__iter__")? {
+        return Err(PyTypeError::new_err(format!(
+            "{name}: expected a list of str, got {}",
+            type_name(value)
+        )));
+    }
+    value
+        .try_iter()?
+        .enumerate()
+        .map(|(i, item)| {
+            let item = item?;
+            item.cast::<PyString>()
+                .map_err(|_| {
+                    PyTypeError::new_err(format!(
+                        "{name}[{i}]: expected a str, got {}",
+                        type_name(&item)
+                    ))
+                })?
+                .to_cow()
+                .map(|c| c.into_owned())
+        })
+        .collect()
+}
+
+/// A key of a dict argument `name`: a `str`, else a `TypeError` naming the argument.
+pub fn key(key: &Bound<'_, PyAny>, name: &str, what: &str) -> PyResult<String> {
+    match key.cast::<PyString>() {
+        Ok(s) => Ok(s.to_cow()?.into_owned()),
+        Err(_) => Err(PyTypeError::new_err(format!(
+            "{name}: keys must be str ({what}), got {} {}",
+            type_name(key),
+            key.repr().map_or_else(|_| "?".into(), |r| r.to_string())
+        ))),
+    }
+}
+
 /// `set=`: a mapping `{"controller.kp": 50}` or a sequence of `"key=value"` strings, as the
-/// CLI's `--set` overrides.
+/// CLI's `--set` overrides. A nested mapping merges into the scene's table key by key:
+/// `{"controller": {"kp": 50}}` is `controller.kp=50` (the rest of `[controller]` stays); a
+/// table is replaced whole by its TOML text as a string (`{"controller.q_filter":
+/// "{ type = \"identity\" }"}`).
 pub fn overrides(set: Option<&Bound<'_, PyAny>>) -> PyResult<Vec<String>> {
     let Some(set) = set.filter(|s| !s.is_none()) else {
         return Ok(Vec::new());
@@ -111,24 +224,74 @@ pub fn overrides(set: Option<&Bound<'_, PyAny>>) -> PyResult<Vec<String>> {
     }
     if let Ok(m) = set.cast::<PyMapping>() {
         let mut out = Vec::new();
-        for item in m.items()?.iter() {
-            let (k, v): (String, Bound<'_, PyAny>) = item.extract()?;
-            let text =
-                toml_text(&v, false).map_err(|e| named(set.py(), e, &format!("set {k:?}")))?;
-            out.push(format!("{k}={text}"));
-        }
+        merged(m, "", &mut out, 0)?;
         return Ok(out);
     }
+    if set.is_instance_of::<PyBytes>() || !set.hasattr("__iter__")? {
+        return Err(PyTypeError::new_err(format!(
+            "set: give a dict {{key: value}} or a list of \"key=value\" strings, got {}",
+            type_name(set)
+        )));
+    }
     set.try_iter()?
-        .map(|item| item?.extract::<String>())
-        .collect::<PyResult<Vec<String>>>()
-        .map_err(|_| {
-            PyTypeError::new_err("set: give a dict {key: value} or a list of \"key=value\" strings")
+        .enumerate()
+        .map(|(i, item)| {
+            let item = item?;
+            item.cast::<PyString>()
+                .map_err(|_| {
+                    PyTypeError::new_err(format!(
+                        "set[{i}]: expected a \"key=value\" string, got {}",
+                        type_name(&item)
+                    ))
+                })?
+                .to_cow()
+                .map(|c| c.into_owned())
         })
+        .collect()
 }
 
-/// One grid axis's values as the CLI's `--grid key=v1,v2` text values.
-pub fn grid_values(values: &Bound<'_, PyAny>) -> PyResult<Vec<String>> {
+/// The overrides of the mapping `m` under the dotted key `prefix`, nested mappings merged.
+fn merged(
+    m: &Bound<'_, PyMapping>,
+    prefix: &str,
+    out: &mut Vec<String>,
+    depth: usize,
+) -> PyResult<()> {
+    if depth > MAX_NESTING {
+        return Err(too_deep());
+    }
+    let name = if prefix.is_empty() {
+        "set".to_string()
+    } else {
+        format!("set {prefix:?}")
+    };
+    for item in m.items()?.iter() {
+        let (k, v): (Bound<'_, PyAny>, Bound<'_, PyAny>) = item.extract()?;
+        let k = key(&k, &name, "override names such as \"controller.kp\"")?;
+        let dotted = if prefix.is_empty() {
+            k
+        } else {
+            format!("{prefix}.{k}")
+        };
+        if let Ok(inner) = v.cast::<PyMapping>() {
+            if inner.len()? == 0 {
+                return Err(PyValueError::new_err(format!(
+                    "set {dotted:?}: an empty dict changes nothing (a dict merges into the scene's table; to replace the table, give its TOML text as a str)"
+                )));
+            }
+            merged(inner, &dotted, out, depth + 1)?;
+            continue;
+        }
+        let text =
+            toml_text(&v, false).map_err(|e| named(m.py(), e, &format!("set {dotted:?}")))?;
+        out.push(format!("{dotted}={text}"));
+    }
+    Ok(())
+}
+
+/// One grid axis's values (`grid={key: values}`) as the CLI's `--grid key=v1,v2` text values:
+/// a list (or any iterable but a mapping) of values, or a str of comma-separated ones.
+pub fn grid_values(key: &str, values: &Bound<'_, PyAny>) -> PyResult<Vec<String>> {
     if let Ok(s) = values.cast::<PyString>() {
         return Ok(s
             .to_cow()?
@@ -137,9 +300,21 @@ pub fn grid_values(values: &Bound<'_, PyAny>) -> PyResult<Vec<String>> {
             .filter(|v| !v.is_empty())
             .collect());
     }
+    if values.is_instance_of::<PyBytes>()
+        || values.cast::<PyMapping>().is_ok()
+        || !values.hasattr("__iter__")?
+    {
+        return Err(PyTypeError::new_err(format!(
+            "grid {key:?}: give a list of values, e.g. [50, 100], got {}",
+            type_name(values)
+        )));
+    }
     values
         .try_iter()?
-        .map(|v| toml_text(&v?, false).map_err(|e| named(values.py(), e, "grid")))
+        .enumerate()
+        .map(|(i, v)| {
+            toml_text(&v?, false).map_err(|e| named(values.py(), e, &format!("grid {key:?}[{i}]")))
+        })
         .collect()
 }
 
@@ -299,8 +474,19 @@ impl Trajectory {
 
     /// `{"t": array, "q.<joint>": array, ...}` in the CSV's column order.
     pub fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        self.to_dict_with(py, &self.header)
+    }
+
+    /// [`Trajectory::to_dict`] with the column names `header` (rows recorded without one),
+    /// every column present (empty if none was recorded).
+    pub fn to_dict_with<'py>(
+        &self,
+        py: Python<'py>,
+        header: &[String],
+    ) -> PyResult<Bound<'py, PyDict>> {
         let dict = PyDict::new(py);
-        for (name, column) in self.header.iter().zip(&self.columns) {
+        for (i, name) in header.iter().enumerate() {
+            let column = self.columns.get(i).map_or(&[][..], Vec::as_slice);
             dict.set_item(name, PyArray1::from_slice(py, column))?;
         }
         Ok(dict)
@@ -357,8 +543,8 @@ fn json_at(value: &Bound<'_, PyAny>, depth: usize) -> PyResult<serde_json::Value
     if let Ok(m) = value.cast::<PyMapping>() {
         let mut map = serde_json::Map::new();
         for item in m.items()?.iter() {
-            let (k, v): (String, Bound<'_, PyAny>) = item.extract()?;
-            map.insert(k, json_at(&v, depth + 1)?);
+            let (k, v): (Bound<'_, PyAny>, Bound<'_, PyAny>) = item.extract()?;
+            map.insert(key(&k, "a dict", "field names")?, json_at(&v, depth + 1)?);
         }
         return Ok(Value::Object(map));
     }

@@ -1,24 +1,26 @@
 //! `tddob.Estimator`: the external-torque estimator of the Rust crates, one sample per call,
 //! for any plant driven from Python.
 
-use std::path::PathBuf;
-
 use numpy::PyArray1;
+use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
+use pyo3::types::PyDict;
 
 use tddob_control::JointSample;
 use tddob_lab::experiment::estimator::{Estimator as LabEstimator, EstimatorState};
 use tddob_lab::experiment::NominalModel;
 use tddob_lab::Measurement;
 
-use crate::control::build_experiment;
+use crate::control::{build_experiment, state_floats, state_item, SceneRecipe};
 use crate::convert::{array, vector};
 use crate::guarded;
 
 /// A scene's `[estimator]`: the external-torque observer (`momentum` or `td-dob`) with the
 /// nominal URDF model (or the linear plant's m, b, k), one sample per `update()`.
 #[pyclass(module = "tddob")]
+#[derive(Clone)]
 pub struct Estimator {
+    recipe: SceneRecipe,
     estimator: LabEstimator,
     nominal: NominalModel,
     state: EstimatorState,
@@ -33,11 +35,13 @@ impl Estimator {
     #[pyo3(signature = (scene, set=None))]
     fn from_scene(
         py: Python<'_>,
-        scene: PathBuf,
+        scene: &Bound<'_, PyAny>,
         set: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
-        let e = build_experiment(py, scene, set)?;
+        let recipe = SceneRecipe::of(scene, set)?;
+        let e = build_experiment(py, &recipe)?;
         Ok(Estimator {
+            recipe,
             state: e.estimator.initial_state(),
             estimator: e.estimator,
             nominal: e.nominal,
@@ -100,6 +104,48 @@ impl Estimator {
     #[getter]
     fn joints(&self) -> Vec<String> {
         self.joints.clone()
+    }
+
+    /// A copy, its state included: it updates on as this one would.
+    fn __copy__(&self) -> Self {
+        self.clone()
+    }
+
+    fn __deepcopy__(&self, _memo: &Bound<'_, PyAny>) -> Self {
+        self.clone()
+    }
+
+    /// The estimator as plain Python values (what `pickle` stores): `recipe` (`{"scene",
+    /// "set"}` of `from_scene`), `state` (the observer's changing part as floats) and
+    /// `detected`.
+    #[pyo3(name = "get_state")]
+    fn snapshot<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        d.set_item("kind", "Estimator")?;
+        d.set_item("recipe", self.recipe.to_dict(py)?)?;
+        d.set_item("state", self.state.to_values())?;
+        d.set_item("detected", self.detected)?;
+        Ok(d)
+    }
+
+    /// Takes back the changing part of `get_state()` (of this estimator or of one built from
+    /// the same scene): it then updates on as the one whose state it was.
+    #[pyo3(name = "set_state")]
+    fn restore(&mut self, state: &Bound<'_, PyAny>) -> PyResult<()> {
+        let n = self.state.to_values().len();
+        let values = state_floats(state, "state", n)?;
+        let detected: bool = state_item(state, "detected")?
+            .extract()
+            .map_err(|_| PyTypeError::new_err("state[\"detected\"]: expected a bool"))?;
+        let mut restored = self.estimator.initial_state();
+        if !restored.restore(&values) {
+            return Err(PyValueError::new_err(
+                "state[\"state\"]: not the state of this estimator",
+            ));
+        }
+        self.state = restored;
+        self.detected = detected;
+        Ok(())
     }
 
     fn reset(&mut self) {

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use std::sync::{Mutex, MutexGuard, TryLockError};
 
 use numpy::PyArray1;
-use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
@@ -14,12 +14,17 @@ use tddob_lab::analysis::{self, Forecast};
 use tddob_lab::experiment::{NoiseTwin, Outcome};
 use tddob_lab::metrics::MetricsSink;
 use tddob_lab::signals::csv_signals;
-use tddob_lab::{scene, Error, Row, RowSink, RunState};
+use tddob_lab::{scene, Error, Row, RowSink, RunState, StopToken};
 use tddob_sim::Plant;
 
-use crate::convert::{array, count, overrides, to_py, Trajectory};
+use crate::control::{state_item, state_k, SceneRecipe};
+use crate::convert::{array, count, path, to_py, Trajectory};
 use crate::studies::diverged;
-use crate::{detached, error, guarded};
+use crate::{detached, error, guarded, warn};
+
+/// `run(n)` with at most this many periods steps on the calling thread, the GIL held, as
+/// `step()` does (a worker thread costs more than a period of a small scene).
+const INLINE_STEPS: usize = 16;
 
 struct Inner {
     experiment: tddob_lab::Experiment,
@@ -53,6 +58,21 @@ impl Inner {
         })
     }
 
+    /// The experiment of `recipe` stepped to sample `k` (or to its end, or until `stop`): what
+    /// a copy is, bit for bit, as a run is deterministic.
+    fn replay(recipe: &SceneRecipe, k: usize, stop: &StopToken) -> Result<Inner, Error> {
+        let mut inner = Inner::build(&recipe.scene, &recipe.overrides)?;
+        inner.advance(k, stop);
+        Ok(inner)
+    }
+
+    /// Steps on to sample `k` (or to the end, or until `stop`).
+    fn advance(&mut self, k: usize, stop: &StopToken) {
+        while self.state.k < k && !self.state.finished(&self.experiment) && !stop.is_stopped() {
+            self.step();
+        }
+    }
+
     /// One period: the row into the trajectory and the metrics, the twin beside it.
     fn step(&mut self) -> &Row {
         self.state.outputs =
@@ -74,7 +94,10 @@ impl Inner {
 #[pyclass(frozen, module = "tddob")]
 pub struct Experiment {
     inner: Mutex<Inner>,
+    /// The scene as given, for messages.
     scene: PathBuf,
+    /// The scene (absolute) and overrides: what a copy is built from.
+    recipe: SceneRecipe,
     joints: Vec<String>,
 }
 
@@ -121,15 +144,100 @@ impl Experiment {
     /// Builds the scene (with `set` overrides, as `--set`) at t = 0.
     #[new]
     #[pyo3(signature = (scene, set=None))]
-    fn new(py: Python<'_>, scene: PathBuf, set: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
-        let overrides = overrides(set)?;
-        let path = scene.clone();
-        let inner = detached(py, move |_| Inner::build(&path, &overrides))?.map_err(error)?;
+    fn new(
+        py: Python<'_>,
+        scene: &Bound<'_, PyAny>,
+        set: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
+        let recipe = SceneRecipe::of(scene, set)?;
+        let scene = path(scene, "scene")?;
+        let given = recipe.clone();
+        let inner =
+            detached(py, move |_| Inner::build(&given.scene, &given.overrides))?.map_err(error)?;
+        let warnings: Vec<String> = inner
+            .experiment
+            .warnings
+            .iter()
+            .chain(&inner.forecast.warnings)
+            .cloned()
+            .collect();
+        warn(py, &warnings, 1)?;
         Ok(Experiment {
             joints: inner.experiment.joints.clone(),
             inner: Mutex::new(inner),
             scene,
+            recipe,
         })
+    }
+
+    /// A copy at the same sample that steps on bit for bit as this one: the scene built
+    /// again with its overrides and stepped as many samples (Rapier's world is not copied),
+    /// with the GIL released. It costs as many steps as this one has taken.
+    fn __copy__(&self, py: Python<'_>) -> PyResult<Self> {
+        let k = self.lock()?.state.k;
+        let recipe = self.recipe.clone();
+        let inner = detached(py, move |stop| Inner::replay(&recipe, k, stop))?.map_err(error)?;
+        Ok(Experiment {
+            joints: self.joints.clone(),
+            inner: Mutex::new(inner),
+            scene: self.scene.clone(),
+            recipe: self.recipe.clone(),
+        })
+    }
+
+    fn __deepcopy__(&self, py: Python<'_>, _memo: &Bound<'_, PyAny>) -> PyResult<Self> {
+        self.__copy__(py)
+    }
+
+    /// `{"kind", "recipe": {"scene", "set"}, "k"}`: the scene (absolute path), the overrides
+    /// and the samples stepped. `pickle` stores this, and loading it builds the scene and
+    /// steps it again to `k`, bit for bit (the scene file must be unchanged).
+    #[pyo3(name = "get_state")]
+    fn snapshot<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        d.set_item("kind", "Experiment")?;
+        d.set_item("recipe", self.recipe.to_dict(py)?)?;
+        d.set_item("k", self.lock()?.state.k)?;
+        Ok(d)
+    }
+
+    /// Back (or on) to the sample `k` of `get_state()`, of this experiment's scene and
+    /// overrides: forward it steps on; back, the scene is built again and stepped to `k`.
+    #[pyo3(name = "set_state")]
+    fn restore(&self, py: Python<'_>, state: &Bound<'_, PyAny>) -> PyResult<()> {
+        let k = state_k(state)?;
+        let recipe = state_item(state, "recipe")?;
+        let scene: PathBuf = recipe
+            .get_item("scene")
+            .and_then(|s| s.extract())
+            .map_err(|_| PyTypeError::new_err("state[\"recipe\"][\"scene\"]: expected a path"))?;
+        let overrides: Vec<String> =
+            recipe
+                .get_item("set")
+                .and_then(|s| s.extract())
+                .map_err(|_| {
+                    PyTypeError::new_err("state[\"recipe\"][\"set\"]: expected a list of str")
+                })?;
+        if scene != self.recipe.scene || overrides != self.recipe.overrides {
+            return Err(PyValueError::new_err(format!(
+                "state: of the scene {} with set={overrides:?}, not this experiment's ({} with set={:?})",
+                scene.display(),
+                self.recipe.scene.display(),
+                self.recipe.overrides
+            )));
+        }
+        let mut inner = self.lock()?;
+        let inner: &mut Inner = &mut inner;
+        let recipe = self.recipe.clone();
+        detached(py, move |stop| -> Result<(), Error> {
+            if k < inner.state.k {
+                *inner = Inner::replay(&recipe, k, stop)?;
+            } else {
+                inner.advance(k, stop);
+            }
+            Ok(())
+        })?
+        .map_err(error)
     }
 
     /// One control period at t = k·T; returns its row (see the class doc). Raises
@@ -161,8 +269,9 @@ impl Experiment {
         let mut inner = self.lock()?;
         let (rows, divergence) = {
             let inner: &mut Inner = &mut inner;
-            detached(py, move |stop| {
-                let mut rows = Trajectory::new(inner.trajectory.header.clone());
+            let mut work = move |stop: &StopToken| {
+                // The header is the experiment's: the rows' columns alone are collected.
+                let mut rows = Trajectory::default();
                 let mut divergence = None;
                 let mut count = 0;
                 while !inner.state.finished(&inner.experiment)
@@ -175,9 +284,14 @@ impl Experiment {
                     count += 1;
                 }
                 (rows, divergence)
-            })?
+            };
+            match n {
+                // A few periods cost about as many `step()`s: no worker thread, GIL held.
+                Some(n) if n <= INLINE_STEPS => guarded(move || Ok(work(&StopToken::new())))?,
+                _ => detached(py, work)?,
+            }
         };
-        let dict = rows.to_dict(py)?;
+        let dict = rows.to_dict_with(py, &inner.trajectory.header)?;
         if let Some(d) = divergence {
             let warnings = inner.experiment.warnings.clone();
             drop(inner);
@@ -233,8 +347,8 @@ impl Experiment {
     /// `qdd` — the accelerometer —, `tau_ext`); the plant's true state `truth` (same keys);
     /// `torque`, the torque commanded over the last period (the estimator's input);
     /// `tau_ext_hat`, the estimator's estimate; `divergence` (message or None).
-    #[getter]
-    fn state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+    #[getter(state)]
+    fn current<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let inner = self.lock()?;
         let s = &inner.state;
         let d = PyDict::new(py);

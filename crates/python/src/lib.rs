@@ -14,13 +14,16 @@ use std::panic::AssertUnwindSafe;
 use std::time::Duration;
 use tddob_lab::StopToken;
 
-use pyo3::exceptions::{PyKeyboardInterrupt, PyOSError, PyRuntimeError, PyValueError};
+use pyo3::exceptions::{
+    PyKeyboardInterrupt, PyOSError, PyRuntimeError, PyUserWarning, PyValueError,
+};
 use pyo3::prelude::*;
 
 mod control;
 mod convert;
 mod estimator;
 mod experiment;
+mod model;
 mod studies;
 
 use tddob::error::{Argument, Names};
@@ -54,6 +57,27 @@ pyo3::create_exception!(
     PyRuntimeError,
     "A bug: the input reached a case tddob does not check yet (a Rust panic, caught)."
 );
+
+pyo3::create_exception!(
+    tddob,
+    TddobWarning,
+    PyUserWarning,
+    "What tddob warns about (the CLI's `warning:` lines): an unstable predicted loop, a \
+     saturating torque limit, a repaired URDF inertia. Issued through Python's `warnings` \
+     module by every call that returns `.warnings`, which still holds them."
+);
+
+/// Issues each of `warnings` as a `tddob.TddobWarning`, `stacklevel` frames up (1: the
+/// caller of the native call).
+pub(crate) fn warn(py: Python<'_>, warnings: &[String], stacklevel: i32) -> PyResult<()> {
+    let category = py.get_type::<TddobWarning>();
+    for w in warnings {
+        // A message has no NUL byte; one would end it early, so it is a space.
+        let text = std::ffi::CString::new(w.replace('\0', " ")).unwrap_or_default();
+        PyErr::warn(py, &category, &text, stacklevel)?;
+    }
+    Ok(())
+}
 
 /// How often a waiting call looks at Python's signal handlers.
 const POLL: Duration = Duration::from_millis(20);
@@ -227,6 +251,7 @@ fn _tddob(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("DivergedError", py.get_type::<DivergedError>())?;
     m.add("OutputError", py.get_type::<OutputError>())?;
     m.add("InternalError", py.get_type::<InternalError>())?;
+    m.add("TddobWarning", py.get_type::<TddobWarning>())?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add_function(wrap_pyfunction!(studies::run_scene, m)?)?;
     m.add_function(wrap_pyfunction!(studies::compare, m)?)?;
@@ -238,5 +263,6 @@ fn _tddob(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<experiment::Experiment>()?;
     m.add_class::<control::Controller>()?;
     m.add_class::<estimator::Estimator>()?;
+    m.add_class::<model::Model>()?;
     Ok(())
 }

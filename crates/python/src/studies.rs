@@ -4,9 +4,9 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use numpy::PyArray2;
-use pyo3::exceptions::PyValueError;
+use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyList, PyMapping, PyString};
+use pyo3::types::{PyBool, PyDict, PyList, PyMapping};
 
 use tddob::recording::Viewer;
 use tddob::RunOptions;
@@ -14,7 +14,11 @@ use tddob_lab::experiment::{NoiseTwin, Outcome};
 use tddob_lab::metrics::{Metrics, MetricsSink};
 use tddob_lab::{analysis, scene, StopToken};
 
-use crate::convert::{array, count, grid_values, overrides, to_py, Trajectory};
+use crate::convert::{
+    array, count, grid_values, key, optional_path, overrides, path, paths, strings, to_py,
+    type_name, Trajectory,
+};
+use crate::model::Model;
 use crate::{detached, error, usage, DivergedError, Error, Keywords};
 
 /// A folder of our own under the system's temporary folder, removed on drop.
@@ -149,11 +153,13 @@ pub(crate) fn diverged(
 #[pyo3(name = "_run", signature = (scene, set=None, out=None, recording=false))]
 pub fn run_scene<'py>(
     py: Python<'py>,
-    scene: PathBuf,
+    scene: &Bound<'py, PyAny>,
     set: Option<&Bound<'py, PyAny>>,
-    out: Option<PathBuf>,
+    out: Option<&Bound<'py, PyAny>>,
     recording: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
+    let scene = path(scene, "scene")?;
+    let out = optional_path(out, "out")?;
     let overrides = overrides(set)?;
     if recording && out.is_none() {
         return Err(PyValueError::new_err(
@@ -202,22 +208,16 @@ pub fn run_scene<'py>(
 #[pyo3(signature = (scene, controllers, set=None, out=None, recording=false))]
 pub fn compare<'py>(
     py: Python<'py>,
-    scene: PathBuf,
+    scene: &Bound<'py, PyAny>,
     controllers: &Bound<'py, PyAny>,
     set: Option<&Bound<'py, PyAny>>,
-    out: Option<PathBuf>,
+    out: Option<&Bound<'py, PyAny>>,
     recording: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
+    let scene = path(scene, "scene")?;
+    let out = optional_path(out, "out")?;
     let overrides = overrides(set)?;
-    let controllers: Vec<String> = if let Ok(s) = controllers.cast::<PyString>() {
-        s.to_cow()?
-            .split(',')
-            .map(|c| c.trim().to_string())
-            .filter(|c| !c.is_empty())
-            .collect()
-    } else {
-        controllers.extract()?
-    };
+    let controllers = strings(controllers, "controllers")?;
     let entries = detached(py, move |stop| -> Result<_, Error> {
         let temp;
         let folder = match &out {
@@ -238,30 +238,36 @@ pub fn compare<'py>(
     Ok(result)
 }
 
-/// A scene over a grid of overrides, in parallel on `jobs` threads: one dict per run as in
-/// `summary.json`'s `runs` (`run`, `values`, `diverged`, `max_abs_error`, `rms_error`,
-/// `metrics` flattened).
+/// A scene over a grid of overrides, in parallel on `jobs` threads: `{"rows", "warnings"}`,
+/// one row per run as in `summary.json`'s `runs` (`run`, `values`, `diverged`,
+/// `max_abs_error`, `rms_error`, `metrics` flattened), and the runs' warnings, each once with
+/// the runs it came from (`runs 0, 2: ...`).
 #[pyfunction]
-#[pyo3(signature = (scene, grid, set=None, jobs=None, out=None, shard=None))]
+#[pyo3(name = "_sweep", signature = (scene, grid, set=None, jobs=None, out=None, shard=None))]
+#[allow(clippy::too_many_arguments)]
 pub fn sweep<'py>(
     py: Python<'py>,
-    scene: PathBuf,
+    scene: &Bound<'py, PyAny>,
     grid: &Bound<'py, PyAny>,
     set: Option<&Bound<'py, PyAny>>,
     jobs: Option<&Bound<'py, PyAny>>,
-    out: Option<PathBuf>,
+    out: Option<&Bound<'py, PyAny>>,
     shard: Option<&Bound<'py, PyAny>>,
-) -> PyResult<Bound<'py, PyList>> {
+) -> PyResult<Bound<'py, PyDict>> {
+    let scene = path(scene, "scene")?;
+    let out = optional_path(out, "out")?;
     let overrides = overrides(set)?;
     let mut axes = Vec::new();
     let grid = grid.cast::<PyMapping>().map_err(|_| {
-        PyValueError::new_err(
-            "grid: give a dict {key: [values]}, e.g. {\"controller.kp\": [50, 100]}",
-        )
+        PyTypeError::new_err(format!(
+            "grid: give a dict {{key: [values]}}, e.g. {{\"controller.kp\": [50, 100]}}, got {}",
+            type_name(grid)
+        ))
     })?;
     for item in grid.items()?.iter() {
-        let (key, values): (String, Bound<'py, PyAny>) = item.extract()?;
-        let values = grid_values(&values)?;
+        let (raw, values): (Bound<'py, PyAny>, Bound<'py, PyAny>) = item.extract()?;
+        let key = key(&raw, "grid", "override names such as \"controller.kp\"")?;
+        let values = grid_values(&key, &values)?;
         if key.trim().is_empty() || values.is_empty() {
             return Err(usage(format!(
                 "grid {}: needs a key and at least one value",
@@ -295,22 +301,63 @@ pub fn sweep<'py>(
                 temp.path().join("sweep")
             }
         };
-        tddob::sweep::run(&tddob::sweep::SweepOptions {
+        let rows = tddob::sweep::run(&tddob::sweep::SweepOptions {
             scene,
             grid: axes,
             overrides,
             jobs,
             shard,
-            out: folder,
+            out: folder.clone(),
             stop: stop.clone(),
-        })
+        })?;
+        let warnings = sweep_warnings(&folder, &rows);
+        Ok((rows, warnings))
     })?
     .map_err(error)?;
+    let (rows, warnings) = rows;
     let list = PyList::empty(py);
     for row in &rows {
         list.append(to_py(py, row)?)?;
     }
-    Ok(list)
+    let result = PyDict::new(py);
+    result.set_item("rows", list)?;
+    result.set_item("warnings", warnings)?;
+    Ok(result)
+}
+
+/// The warnings of a sweep's runs (each run's `metrics.json` in `folder/runNNNNN/`), each
+/// text once with the runs that gave it: `run 3: ...`, `runs 0, 1: ...`.
+fn sweep_warnings(folder: &Path, rows: &[tddob::sweep::SweepRow]) -> Vec<String> {
+    #[derive(serde::Deserialize)]
+    struct Warned {
+        #[serde(default)]
+        warnings: Vec<String>,
+    }
+    let mut seen: Vec<(String, Vec<usize>)> = Vec::new();
+    for row in rows {
+        let file = folder
+            .join(format!("run{:05}", row.run))
+            .join(tddob::output::METRICS);
+        let Some(warned) = std::fs::read(&file)
+            .ok()
+            .and_then(|bytes| serde_json::from_slice::<Warned>(&bytes).ok())
+        else {
+            continue;
+        };
+        for w in warned.warnings {
+            match seen.iter_mut().find(|(text, _)| *text == w) {
+                Some((_, runs)) => runs.push(row.run),
+                None => seen.push((w, vec![row.run])),
+            }
+        }
+    }
+    seen.into_iter()
+        .map(|(text, runs)| {
+            let list: Vec<String> = runs.iter().map(usize::to_string).collect();
+            let label = if runs.len() == 1 { "run" } else { "runs" };
+            format!("{label} {}: {text}", list.join(", "))
+        })
+        .collect()
 }
 
 /// `shard=(i, n)`: this process runs the grid's runs `i, i + n, i + 2n, ...`.
@@ -336,14 +383,17 @@ fn shard_of(value: &Bound<'_, PyAny>) -> PyResult<(usize, usize)> {
 
 /// The analysis of a scene, as `tddob analyze --json` prints it.
 /// `samples`: the configurations analysed, at most 1000 (0 is taken as 1).
+/// Returns `{"report", "warnings"}`: the warnings a run of the scene would give (its build's
+/// and the analysis's), which the report itself does not hold.
 #[pyfunction]
-#[pyo3(signature = (scene, set=None, samples=None), text_signature = "(scene, set=None, samples=20)")]
+#[pyo3(name = "_analyze", signature = (scene, set=None, samples=None), text_signature = "(scene, set=None, samples=20)")]
 pub fn analyze<'py>(
     py: Python<'py>,
-    scene: PathBuf,
+    scene: &Bound<'py, PyAny>,
     set: Option<&Bound<'py, PyAny>>,
     samples: Option<&Bound<'py, PyAny>>,
-) -> PyResult<Bound<'py, PyAny>> {
+) -> PyResult<Bound<'py, PyDict>> {
+    let scene = path(scene, "scene")?;
     let overrides = overrides(set)?;
     let samples = match samples.filter(|s| !s.is_none()) {
         Some(s) => count(s, "samples", (0, usize::MAX), usage)?,
@@ -351,45 +401,66 @@ pub fn analyze<'py>(
     };
     // The analysis runs on a thread of its own, so that Ctrl-C raises at once, as it ends the
     // CLI's.
-    let report = detached(py, move |stop| {
+    let (report, warnings) = detached(py, move |stop| -> Result<_, Error> {
         let options = tddob::analyze::AnalyzeOptions {
             overrides,
             samples,
             stop: stop.clone(),
         };
-        tddob::analyze::run(&scene, &options)
+        let report = tddob::analyze::run(&scene, &options)?;
+        let loaded = scene::load(&scene, &options.overrides)?;
+        let (experiment, _plant) = tddob_lab::build(&loaded)?;
+        let mut warnings = experiment.warnings.clone();
+        warnings.extend(analysis::forecast(&experiment).warnings);
+        Ok((report, warnings))
     })?
     .map_err(error)?;
-    to_py(py, &report)
+    let result = PyDict::new(py);
+    result.set_item("report", to_py(py, &report)?)?;
+    result.set_item("warnings", warnings)?;
+    Ok(result)
 }
 
 /// `--lock` entries from a dict `{joint: value}` or `"JOINT=VALUE"` strings.
-fn locks(lock: Option<&Bound<'_, PyAny>>) -> PyResult<Vec<String>> {
+pub(crate) fn locks(lock: Option<&Bound<'_, PyAny>>) -> PyResult<Vec<String>> {
     let Some(lock) = lock.filter(|l| !l.is_none()) else {
         return Ok(Vec::new());
     };
     if let Ok(m) = lock.cast::<PyMapping>() {
         let mut out = Vec::new();
         for item in m.items()?.iter() {
-            let (k, v): (String, f64) = item.extract()?;
+            let (k, v): (Bound<'_, PyAny>, Bound<'_, PyAny>) = item.extract()?;
+            let k = key(&k, "lock", "joint names")?;
+            let v: f64 = if v.is_instance_of::<PyBool>() {
+                None
+            } else {
+                v.extract().ok()
+            }
+            .ok_or_else(|| {
+                PyTypeError::new_err(format!(
+                    "lock {k:?}: expected a number (the position to hold, rad or m), got {}",
+                    type_name(&v)
+                ))
+            })?;
             out.push(format!("{k}={v:?}"));
         }
         return Ok(out);
     }
-    lock.extract()
+    strings(lock, "lock")
 }
 
 /// The URDF model as the simulator sees it (`tddob inspect --json`), with the dynamic terms
-/// also as numpy arrays: `M` (n×n), `g`, `c` = C(q,q̇)q̇ and `free_acceleration`.
+/// also as numpy arrays: `M` (n×n), `g`, `c` = C(q,q̇)q̇ and `free_acceleration`. `urdf` is a
+/// path or a `tddob.Model` (loaded once: not parsed again).
 #[pyfunction]
-#[pyo3(signature = (urdf, q=None, qd=None, package_paths=Vec::new(), lock=None, inertia_repair="degenerate", inertia_floor=tddob_model::inertia::DEFAULT_INERTIA_FLOOR))]
+#[pyo3(signature = (urdf, q=None, qd=None, package_paths=None, lock=None, inertia_repair="degenerate", inertia_floor=tddob_model::inertia::DEFAULT_INERTIA_FLOOR))]
 #[allow(clippy::too_many_arguments)]
 pub fn inspect<'py>(
     py: Python<'py>,
-    urdf: PathBuf,
+    urdf: &Bound<'py, PyAny>,
     q: Option<&Bound<'py, PyAny>>,
     qd: Option<&Bound<'py, PyAny>>,
-    package_paths: Vec<PathBuf>,
+    package_paths: Option<&Bound<'py, PyAny>>,
     lock: Option<&Bound<'py, PyAny>>,
     inertia_repair: &str,
     inertia_floor: f64,
@@ -402,16 +473,38 @@ pub fn inspect<'py>(
         .map(|v| crate::convert::vector(v, 0, "qd"))
         .transpose()?
         .unwrap_or_default();
-    let options = tddob::inspect::InspectOptions {
-        urdf,
-        package_paths,
-        locks: locks(lock)?,
-        q,
-        qd,
-        inertia_repair: inertia_repair.to_string(),
-        inertia_floor,
-    };
-    let report = detached(py, move |_| tddob::inspect::inspect(&options))?.map_err(error)?;
+    let report = if let Ok(model) = urdf.cast::<Model>() {
+        // Loaded once: the loading keywords are the Model's.
+        let given = [
+            ("package_paths", package_paths.is_some_and(|p| !p.is_none())),
+            ("lock", lock.is_some_and(|l| !l.is_none())),
+            ("inertia_repair", inertia_repair != "degenerate"),
+            (
+                "inertia_floor",
+                inertia_floor != tddob_model::inertia::DEFAULT_INERTIA_FLOOR,
+            ),
+        ];
+        if let Some((name, _)) = given.iter().find(|(_, given)| *given) {
+            return Err(PyValueError::new_err(format!(
+                "{name}: a Model was loaded with its own; give it to tddob.Model(...)"
+            )));
+        }
+        let model = model.get();
+        let (urdf, robot) = (model.urdf.clone(), model.robot.clone());
+        detached(py, move |_| tddob::inspect::report(&urdf, robot, &q, &qd))?
+    } else {
+        let options = tddob::inspect::InspectOptions {
+            urdf: path(urdf, "urdf")?,
+            package_paths: paths(package_paths, "package_paths")?,
+            locks: locks(lock)?,
+            q,
+            qd,
+            inertia_repair: inertia_repair.to_string(),
+            inertia_floor,
+        };
+        detached(py, move |_| tddob::inspect::inspect(&options))?
+    }
+    .map_err(error)?;
     let dict = to_py(py, &report)?.cast_into::<PyDict>()?;
     let m = PyArray2::from_vec2(py, &report.mass_matrix)
         .map_err(|e| PyValueError::new_err(e.to_string()))?;

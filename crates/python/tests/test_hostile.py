@@ -107,7 +107,7 @@ def test_numpy_ints_are_counts():
     assert len(experiment_run(np.int32(4))["t"]) == 4
     assert law(joints=np.int64(3)).joints == ["j0", "j1", "j2"]
     assert len(sweep_with(jobs=np.int64(1))) == 1
-    assert tddob.analyze(PAPER, samples=np.int16(2)) == tddob.analyze(PAPER, samples=2)
+    assert tddob.analyze(PAPER, samples=np.int16(2)).json == tddob.analyze(PAPER, samples=2).json
 
 
 @pytest.mark.parametrize("shard", [(-1, 2), (0, -2), (2, 2), (0, 0), (0, 10**6), (0, 2**70), "0/2", (0,)])
@@ -138,7 +138,7 @@ def test_a_deeply_nested_value_is_an_error_not_a_crash(depth):
         lambda: tddob.Controller("td-delayed", kp=1.0, kd=1.0, nominal_inertia=1.0,
                                  period=0.001, q_filter={"type": deep}),
     ]
-    for call, name in zip(calls, ['set "description"'] * 3 + ["grid", "q_filter"]):
+    for call, name in zip(calls, ['set "description"'] * 3 + [r'grid "controller\.kp"\[0\]', "q_filter"]):
         with pytest.raises(ValueError, match=f"^{name}: a value nested deeper than 64"):
             call()
     # 64 deep is a value (here a wrong one for `description`, refused as such).

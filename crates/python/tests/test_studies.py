@@ -56,7 +56,7 @@ def test_sweep_rows_are_the_summarys(cli, tmp_path):
 def test_analyze_is_the_json_report(cli):
     for scene in (PAPER, PANDA):
         printed = json.loads(cli("analyze", scene, "--json").stdout)
-        assert tddob.analyze(scene) == printed, scene.name
+        assert tddob.analyze(scene).json == printed, scene.name
     report = tddob.analyze(PAPER, set={"controller.nominal_scale": 3.0})
     assert report["stable"] is False and report["spectral_radius"] > 1.0
 

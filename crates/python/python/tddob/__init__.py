@@ -9,6 +9,10 @@ The Rust lab and runner of the ``tddob`` CLI, with numpy in and out:
 - ``Controller`` and ``Estimator``: the Rust control law and external-torque estimator, one
   sample per call, for a plant simulated elsewhere (MuJoCo, hardware, ...).
 
+What a call warns about (an unstable predicted loop, a torque limit that will saturate, a
+repaired URDF inertia) is issued as a ``TddobWarning`` (a ``UserWarning``) through Python's
+``warnings`` module, and kept in the result's ``.warnings``.
+
 Long calls release the GIL and stop at the next sample on Ctrl-C (``KeyboardInterrupt``).
 The interrupt is process-wide: Ctrl-C during a call on the main thread also stops the
 ``run``, ``compare`` and ``sweep`` calls other threads have in progress then (each raises
@@ -21,13 +25,15 @@ trajectory attached) when the simulation leaves its bounds. A bad argument (``sa
 
 from __future__ import annotations
 
-import os
-from typing import Any, Dict, List, Mapping, Optional, Sequence, Union
-
 import contextlib
-import functools
+import copyreg
+import os
 import signal as _signal
 import threading
+import warnings as _warnings
+from typing import Any, Dict, Iterator, List, Mapping, Optional, Sequence, Tuple, Union
+
+import numpy as np
 
 from . import _tddob
 from ._tddob import (
@@ -36,62 +42,31 @@ from ._tddob import (
     Estimator,
     Experiment,
     InternalError,
+    Model,
     OutputError,
     SceneError,
+    TddobWarning,
     csv_header,
-    inspect,
     signals,
 )
-
-
-@contextlib.contextmanager
-def _terminable():
-    """SIGTERM (what Slurm and Kubernetes send) ends a long call as Ctrl-C does: at the next
-    sample, with its outputs written, then ``SystemExit(143)``. Only where Python would have
-    died of it: the main thread, and no SIGTERM handler of the caller's own."""
-    if (
-        threading.current_thread() is not threading.main_thread()
-        or _signal.getsignal(_signal.SIGTERM) is not _signal.SIG_DFL
-    ):
-        yield
-        return
-
-    def terminate(signum, frame):
-        raise SystemExit(128 + signum)
-
-    _signal.signal(_signal.SIGTERM, terminate)
-    try:
-        yield
-    finally:
-        _signal.signal(_signal.SIGTERM, _signal.SIG_DFL)
-
-
-def _long(function):
-    """A long call of the Rust module under :func:`_terminable`."""
-
-    @functools.wraps(function)
-    def call(*args, **kwargs):
-        with _terminable():
-            return function(*args, **kwargs)
-
-    return call
-
-
-analyze = _long(_tddob.analyze)
-compare = _long(_tddob.compare)
-sweep = _long(_tddob.sweep)
 
 __version__ = _tddob.__version__
 
 __all__ = [
+    "Analysis",
+    "Comparison",
     "Controller",
     "DivergedError",
     "Estimator",
     "Experiment",
     "InternalError",
+    "Model",
     "OutputError",
     "Run",
     "SceneError",
+    "Signal",
+    "Sweep",
+    "TddobWarning",
     "analyze",
     "compare",
     "csv_header",
@@ -102,6 +77,119 @@ __all__ = [
 ]
 
 PathLike = Union[str, "os.PathLike[str]"]
+Overrides = Optional[Union[Mapping[str, Any], Sequence[str], str]]
+
+
+@contextlib.contextmanager
+def _terminable() -> Iterator[None]:
+    """SIGTERM (what Slurm and Kubernetes send) ends a long call as Ctrl-C does: at the next
+    sample, with its outputs written, then ``SystemExit(143)``. Only where Python would have
+    died of it: the main thread, and no SIGTERM handler of the caller's own."""
+    if (
+        threading.current_thread() is not threading.main_thread()
+        or _signal.getsignal(_signal.SIGTERM) is not _signal.SIG_DFL
+    ):
+        yield
+        return
+
+    def terminate(signum: int, frame: Any) -> None:
+        raise SystemExit(128 + signum)
+
+    _signal.signal(_signal.SIGTERM, terminate)
+    try:
+        yield
+    finally:
+        _signal.signal(_signal.SIGTERM, _signal.SIG_DFL)
+
+
+def _rebuild(state: Dict[str, Any]) -> Any:
+    """What ``pickle`` loads a Controller, an Estimator or an Experiment with: built again
+    from ``state["recipe"]``, then ``set_state(state)`` (an Experiment steps again to its
+    sample ``k``, bit for bit)."""
+    kind, recipe = state["kind"], state["recipe"]
+    obj: Any
+    if kind == "Experiment":
+        obj = Experiment(recipe["scene"], set=recipe["set"])
+    elif kind == "Estimator":
+        obj = Estimator.from_scene(recipe["scene"], set=recipe["set"])
+    elif "parameters" in recipe:
+        obj = Controller(**recipe["parameters"])
+    else:
+        obj = Controller.from_scene(recipe["scene"], set=recipe["set"])
+    obj.set_state(state)
+    return obj
+
+
+def _reduce(obj: Any) -> Any:
+    return (_rebuild, (obj.get_state(),))
+
+
+for _kind in (Controller, Estimator, Experiment):
+    copyreg.pickle(_kind, _reduce)
+
+
+def _warn(warnings: Sequence[str]) -> None:
+    """Each warning as a ``TddobWarning``, attributed to the caller of the public call."""
+    for w in warnings:
+        # 1: here, 2: the public function, 3: its caller.
+        _warnings.warn(w, TddobWarning, stacklevel=3)
+
+
+def _pandas() -> Any:
+    try:
+        import pandas as pd
+    except ImportError as e:  # pragma: no cover - depends on the environment
+        raise ImportError("to_pandas() needs pandas: pip install pandas") from e
+    return pd
+
+
+def _flat(value: Mapping[str, Any], prefix: str = "") -> Dict[str, Any]:
+    """A nested dict as one level, its keys joined by dots (lists kept as values)."""
+    out: Dict[str, Any] = {}
+    for k, v in value.items():
+        name = f"{prefix}{k}"
+        if isinstance(v, Mapping):
+            out.update(_flat(v, name + "."))
+        else:
+            out[name] = v
+    return out
+
+
+def _number(text: str) -> Any:
+    """A grid value's text as the number it is, else the text."""
+    try:
+        return int(text)
+    except ValueError:
+        pass
+    try:
+        return float(text)
+    except ValueError:
+        return text
+
+
+class Signal(np.ndarray):  # type: ignore[type-arg]
+    """One per-joint signal of a run as an (N, n) float64 array, a column per joint.
+
+    ``joints`` names the columns (and ``name`` the signal) of the array as returned by
+    :meth:`Run.signal`; an array sliced from it keeps them as they were, so name columns
+    from the original."""
+
+    joints: List[str]
+    name: str
+
+    def __new__(cls, values: Any, joints: Sequence[str], name: str) -> "Signal":
+        array = np.asarray(values, dtype=np.float64).view(cls)
+        array.joints = list(joints)
+        array.name = name
+        return array
+
+    def __array_finalize__(self, obj: Any) -> None:
+        self.joints = list(getattr(obj, "joints", []))
+        self.name = getattr(obj, "name", "")
+
+    def __reduce__(self) -> Any:
+        # A pickled Signal is the plain array with its names.
+        return (Signal, (np.asarray(self), self.joints, self.name))
 
 
 class Run:
@@ -116,7 +204,8 @@ class Run:
             ``{"torque_rms", "error_rms"}``, what the sensor noise caused, measured against a
             noise-free twin of the run; ``metrics["prediction"]["noise"][joint]`` is what the
             analysis predicts for them.
-        warnings: what the build, the analysis and the outputs warned about.
+        warnings: what the build, the analysis and the outputs warned about (each also
+            issued as a ``TddobWarning`` by :func:`run`).
         out: the output folder written, or None.
     """
 
@@ -137,15 +226,22 @@ class Run:
     @property
     def joints(self) -> List[str]:
         """Joint names, in column order."""
-        return list(self.metrics["joints"].keys()) if self.metrics else []
+        return [c[2:] for c in self.trajectory if c.startswith("q.")]
 
-    def to_pandas(self):
+    def signal(self, name: str) -> Signal:
+        """The per-joint signal ``name`` (``q``, ``e``, ``tau``, ... as in :func:`signals`)
+        as an (N, n) :class:`Signal`, a column per joint, named by ``.joints``."""
+        joints = self.joints
+        first = f".{joints[0]}" if joints else ""
+        known = [c[: -len(first)] for c in self.trajectory if first and c.endswith(first)]
+        if name not in known:
+            raise ValueError(f"signal: unknown {name!r}; expected one of {', '.join(known)}")
+        columns = [f"{name}.{j}" for j in joints]
+        return Signal(np.column_stack([self.trajectory[c] for c in columns]), joints, name)
+
+    def to_pandas(self) -> Any:
         """The trajectory as a ``pandas.DataFrame`` indexed by ``t`` (needs pandas)."""
-        try:
-            import pandas as pd
-        except ImportError as e:  # pragma: no cover - depends on the environment
-            raise ImportError("Run.to_pandas() needs pandas: pip install pandas") from e
-        frame = pd.DataFrame(self.trajectory)
+        frame = _pandas().DataFrame(self.trajectory)
         return frame.set_index("t", drop=False)
 
     def __len__(self) -> int:
@@ -157,9 +253,100 @@ class Run:
         return f"Run(scene={scene!r}, rows={len(self)}, out={self.out!r})"
 
 
+class Comparison(Dict[str, Optional[Dict[str, Any]]]):
+    """What :func:`compare` returns: ``{variant: metrics, or None if it diverged}`` (a dict),
+    with ``warnings`` (each variant's, prefixed by its name) and :meth:`to_pandas`."""
+
+    warnings: List[str]
+
+    def __init__(self, results: Mapping[str, Optional[Dict[str, Any]]]) -> None:
+        super().__init__(results)
+        self.warnings = [
+            f"{variant}: {w}"
+            for variant, metrics in results.items()
+            if metrics
+            for w in metrics.get("warnings", [])
+        ]
+
+    def to_pandas(self) -> Any:
+        """One row per variant (the index, ``controller``), the metrics as flat columns
+        (``joints.<joint>.windows.<window>.rms_error``, ...); a diverged variant's row has
+        ``diverged`` True and nothing else (needs pandas)."""
+        rows = []
+        for variant, metrics in self.items():
+            row = {"controller": variant}
+            row.update(_flat(metrics) if metrics else {"diverged": True})
+            rows.append(row)
+        return _pandas().DataFrame(rows).set_index("controller")
+
+
+class Sweep(List[Dict[str, Any]]):
+    """What :func:`sweep` returns: one dict per run (a list, as ``summary.json``'s runs),
+    with ``warnings`` (``run 3: ...``, ``runs 0, 1: ...``) and :meth:`to_pandas`."""
+
+    warnings: List[str]
+
+    def __init__(self, rows: Sequence[Dict[str, Any]], warnings: Sequence[str] = ()) -> None:
+        super().__init__(rows)
+        self.warnings = list(warnings)
+
+    def to_pandas(self) -> Any:
+        """One row per run (index ``run``): a column per grid key with its value (a number
+        where the text is one), then ``diverged``, ``max_abs_error``, ``rms_error`` and the
+        flattened metrics (needs pandas)."""
+        rows = []
+        for r in self:
+            row: Dict[str, Any] = {"run": r["run"]}
+            row.update({k: _number(v) for k, v in r["values"].items()})
+            row.update({k: v for k, v in r.items() if k not in ("run", "values", "metrics")})
+            row.update(r["metrics"])
+            rows.append(row)
+        return _pandas().DataFrame(rows).set_index("run")
+
+
+def _arrays(value: Any) -> Any:
+    """Every list of numbers (of equal-length lists of numbers) as a float64 array."""
+    if isinstance(value, dict):
+        return {k: _arrays(v) for k, v in value.items()}
+    if isinstance(value, list) and value:
+        if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+            return np.array(value, dtype=np.float64)
+        if all(
+            isinstance(v, list)
+            and v
+            and len(v) == len(value[0])
+            and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v)
+            for v in value
+        ):
+            return np.array(value, dtype=np.float64)
+        return [_arrays(v) for v in value]
+    return value
+
+
+class Analysis(Dict[str, Any]):
+    """What :func:`analyze` returns: the report of ``tddob analyze --json`` (a dict) with
+    numpy values: ``eigenvalues`` a complex128 array, and every other list of numbers a
+    float64 array (``frequency_response`` curves, ``nominal_scale_ranges`` (k, 2), ...).
+    ``json`` is the report as the CLI prints it; ``warnings`` what a run of the scene
+    would warn of."""
+
+    json: Dict[str, Any]
+    warnings: List[str]
+
+    def __init__(self, report: Dict[str, Any], warnings: Sequence[str] = ()) -> None:
+        converted = _arrays({k: v for k, v in report.items() if k != "eigenvalues"})
+        pairs = report.get("eigenvalues", [])
+        converted["eigenvalues"] = np.array(
+            [complex(re, im) for re, im in pairs], dtype=np.complex128
+        )
+        super().__init__(converted)
+        self.json = report
+        self.warnings = list(warnings)
+
+
 def run(
     scene: PathLike,
-    set: Optional[Union[Mapping[str, Any], Sequence[str]]] = None,
+    set: Overrides = None,
     out: Optional[PathLike] = None,
     recording: bool = False,
 ) -> Run:
@@ -167,11 +354,15 @@ def run(
 
     Args:
         scene: the scene file (TOML).
-        set: overrides as ``--set``: ``{"controller.kp": 50}`` or ``["controller.kp=50"]``.
+        set: overrides as ``--set``: ``{"controller.kp": 50}``, ``{"controller": {"kp":
+            50}}`` (a nested dict merges into the table) or ``["controller.kp=50"]``.
         out: an output folder: the CLI's outputs are written there (``trajectory.csv``,
             ``metrics.json``, and ``recording.rrd`` with ``recording=True``). Without it
             nothing is written.
         recording: also write the Rerun recording (needs ``out``).
+
+    Warns:
+        TddobWarning: each of ``Run.warnings``.
 
     Raises:
         SceneError: the scene, an override or a file it names is wrong (the CLI's message;
@@ -183,5 +374,87 @@ def run(
             written.
     """
     with _terminable():
-        r = _tddob._run(scene, set=set, out=out, recording=recording)
+        try:
+            r = _tddob._run(scene, set=set, out=out, recording=recording)
+        except DivergedError as e:
+            # What the analysis predicted of the loop that diverged: the first thing to read.
+            _warn(getattr(e, "warnings", []))
+            raise
+    _warn(r["warnings"])
     return Run(r["trajectory"], r["metrics"], r["warnings"], r["out"])
+
+
+def compare(
+    scene: PathLike,
+    controllers: Union[Sequence[str], str],
+    set: Overrides = None,
+    out: Optional[PathLike] = None,
+    recording: bool = False,
+) -> Comparison:
+    """The scene under each controller variant, as ``tddob compare``: a :class:`Comparison`,
+    ``{variant: metrics, or None if it diverged}``. Without ``out`` the runs go to a
+    temporary folder, removed afterwards. Warns each of ``.warnings`` (``TddobWarning``)."""
+    with _terminable():
+        result = Comparison(
+            _tddob.compare(scene, controllers, set=set, out=out, recording=recording)
+        )
+    _warn(result.warnings)
+    return result
+
+
+def sweep(
+    scene: PathLike,
+    grid: Mapping[str, Union[Sequence[Any], str]],
+    set: Overrides = None,
+    jobs: Optional[int] = None,
+    out: Optional[PathLike] = None,
+    shard: Optional[Tuple[int, int]] = None,
+) -> Sweep:
+    """The scene over a grid of overrides on ``jobs`` (>= 1, default: the cores) threads, as
+    ``tddob sweep``: a :class:`Sweep`, ``summary.json``'s runs, their ``metrics`` flattened
+    (with the twin, e.g. ``joints.y.windows.settled.sensor_noise.torque_rms``).
+    ``grid={key: [values]}`` (or ``{key: "v1,v2"}``); ``shard=(i, n)``, ``0 <= i < n``: only
+    the runs ``i, i + n, ...``. A bad ``jobs`` or ``shard`` is ``SceneError`` naming it.
+    Warns each of ``.warnings`` (``TddobWarning``)."""
+    with _terminable():
+        r = _tddob._sweep(scene, grid, set=set, jobs=jobs, out=out, shard=shard)
+    result = Sweep(r["rows"], r["warnings"])
+    _warn(result.warnings)
+    return result
+
+
+def analyze(scene: PathLike, set: Overrides = None, samples: int = 20) -> Analysis:
+    """The analysis of a scene as ``tddob analyze --json`` prints it, as an :class:`Analysis`
+    (numpy arrays, complex eigenvalues; ``.json`` the CLI's report); ``samples``: 0 to 1000
+    configurations (``SceneError`` naming it otherwise). Warns what a run would
+    (``TddobWarning``, also in ``.warnings``)."""
+    with _terminable():
+        r = _tddob._analyze(scene, set=set, samples=samples)
+    result = Analysis(r["report"], r["warnings"])
+    _warn(result.warnings)
+    return result
+
+
+def inspect(
+    urdf: PathLike,
+    q: Optional[Any] = None,
+    qd: Optional[Any] = None,
+    package_paths: Optional[Sequence[PathLike]] = None,
+    lock: Optional[Union[Mapping[str, float], Sequence[str]]] = None,
+    inertia_repair: str = "degenerate",
+    inertia_floor: float = 1e-6,
+) -> Dict[str, Any]:
+    """The URDF model as the simulator sees it, ``tddob inspect --json``, with ``M`` (n×n),
+    ``g``, ``c`` = C(q,q̇)q̇ and ``free_acceleration`` as numpy arrays. Warns each of its
+    ``warnings`` (``TddobWarning``)."""
+    report: Dict[str, Any] = _tddob.inspect(
+        urdf,
+        q=q,
+        qd=qd,
+        package_paths=package_paths,
+        lock=lock,
+        inertia_repair=inertia_repair,
+        inertia_floor=inertia_floor,
+    )
+    _warn(report.get("warnings", []))
+    return report
