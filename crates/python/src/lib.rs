@@ -253,6 +253,9 @@ fn _tddob(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("InternalError", py.get_type::<InternalError>())?;
     m.add("TddobWarning", py.get_type::<TddobWarning>())?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    // The checkout this module was built from (crates/python in it): `tddob.scene` finds the
+    // repository's scenes there, from any working folder.
+    m.add("_built_from", env!("CARGO_MANIFEST_DIR"))?;
     m.add_function(wrap_pyfunction!(studies::run_scene, m)?)?;
     m.add_function(wrap_pyfunction!(studies::compare, m)?)?;
     m.add_function(wrap_pyfunction!(studies::sweep, m)?)?;

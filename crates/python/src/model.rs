@@ -47,7 +47,7 @@ impl Model {
     /// Loads `urdf` as `tddob.inspect` does, with the same keywords; warns what the loader
     /// repaired or ignored (`TddobWarning`, also in `warnings`).
     #[new]
-    #[pyo3(signature = (urdf, package_paths=None, lock=None, inertia_repair="degenerate", inertia_floor=tddob_model::inertia::DEFAULT_INERTIA_FLOOR))]
+    #[pyo3(signature = (urdf, package_paths=None, lock=None, inertia_repair="degenerate", inertia_floor=tddob_model::inertia::DEFAULT_INERTIA_FLOOR), text_signature = "(urdf, package_paths=None, lock=None, inertia_repair='degenerate', inertia_floor=1e-06)")]
     fn new(
         py: Python<'_>,
         urdf: &Bound<'_, PyAny>,

@@ -453,7 +453,7 @@ pub(crate) fn locks(lock: Option<&Bound<'_, PyAny>>) -> PyResult<Vec<String>> {
 /// also as numpy arrays: `M` (n×n), `g`, `c` = C(q,q̇)q̇ and `free_acceleration`. `urdf` is a
 /// path or a `tddob.Model` (loaded once: not parsed again).
 #[pyfunction]
-#[pyo3(signature = (urdf, q=None, qd=None, package_paths=None, lock=None, inertia_repair="degenerate", inertia_floor=tddob_model::inertia::DEFAULT_INERTIA_FLOOR))]
+#[pyo3(signature = (urdf, q=None, qd=None, package_paths=None, lock=None, inertia_repair="degenerate", inertia_floor=tddob_model::inertia::DEFAULT_INERTIA_FLOOR), text_signature = "(urdf, q=None, qd=None, package_paths=None, lock=None, inertia_repair='degenerate', inertia_floor=1e-06)")]
 #[allow(clippy::too_many_arguments)]
 pub fn inspect<'py>(
     py: Python<'py>,

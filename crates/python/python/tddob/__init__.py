@@ -28,6 +28,7 @@ from __future__ import annotations
 import contextlib
 import copyreg
 import os
+import pathlib
 import signal as _signal
 import threading
 import warnings as _warnings
@@ -72,6 +73,7 @@ __all__ = [
     "csv_header",
     "inspect",
     "run",
+    "scene",
     "signals",
     "sweep",
 ]
@@ -100,6 +102,33 @@ def _terminable() -> Iterator[None]:
         yield
     finally:
         _signal.signal(_signal.SIGTERM, _signal.SIG_DFL)
+
+
+#: The repository this module was built from (``pip install ./crates/python`` in a checkout).
+REPOSITORY = pathlib.Path(_tddob._built_from).parents[1]
+
+
+def scene(name: PathLike) -> pathlib.Path:
+    """The absolute path of the repository's scene ``name``, relative to its ``scenes/``
+    folder (``scene("arms/panda-payload.toml")``), so a call works from any working folder (a
+    notebook's). Every other relative path (a scene given to :func:`run`, ``out=``) is
+    relative to the working folder, as ``open()``'s; a scene's own paths (``plant.urdf``)
+    are relative to the scene file. The repository is the checkout the module was built
+    from (``REPOSITORY``): a wheel moved to a machine without it has no scenes to find.
+
+    Raises:
+        ValueError: no such scene there (the message names the folder searched).
+    """
+    folder = REPOSITORY / "scenes"
+    path = folder / os.fspath(name)
+    if not path.is_file():
+        if not folder.is_dir():
+            raise ValueError(
+                f"scene: {name!r}: the repository this module was built from ({REPOSITORY}) has no "
+                "scenes/ folder any more; give the scene file's path instead"
+            )
+        raise ValueError(f"scene: {name!r}: no such scene in {folder}")
+    return path.resolve()
 
 
 def _rebuild(state: Dict[str, Any]) -> Any:
