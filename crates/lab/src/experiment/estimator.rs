@@ -126,11 +126,11 @@ impl EstimatorState {
     }
 
     /// Takes back the values of [`EstimatorState::to_values`] of a state of the same
-    /// estimator; false (the state then unspecified: start it again) for other values.
+    /// estimator; false, and the state unchanged, for values of another length.
     pub fn restore(&mut self, values: &[f64]) -> bool {
         let n = self.previous.len();
         let head = 1 + 4 * n + 4 * n;
-        if values.len() < head
+        if values.len() != head + self.observer.to_values().len()
             || [&self.before, &self.now]
                 .iter()
                 .any(|m| m.momentum.len() != n || m.momentum_rate.len() != n)
