@@ -8,6 +8,12 @@ The Rust lab and runner of the ``tddob`` CLI, with numpy in and out:
 - ``Experiment(scene)``: one control period per ``step()``, the state readable in between.
 - ``Controller`` and ``Estimator``: the Rust control law and external-torque estimator, one
   sample per call, for a plant simulated elsewhere (MuJoCo, hardware, ...).
+- ``Model(urdf)``: a URDF loaded once, its M(q), g(q), C(q, q̇) and RNEA.
+- ``scene(name)``: a scene of the repository, by a path that works from any working folder.
+
+``Controller``, ``Estimator`` and ``Experiment`` copy (``copy.deepcopy``), pickle and
+snapshot (``get_state()``/``set_state()``); a copied Experiment steps on bit for bit (it is the
+scene built again and stepped as many samples: Rapier's world is not copied).
 
 What a call warns about (an unstable predicted loop, a torque limit that will saturate, a
 repaired URDF inertia) is issued as a ``TddobWarning`` (a ``UserWarning``) through Python's
