@@ -63,3 +63,9 @@ def assert_same_trajectory(trajectory, header, columns):
         # Bit for bit: same values, and same signs of zero.
         assert np.array_equal(a, b), name
         assert np.array_equal(np.signbit(a), np.signbit(b)), name
+
+
+def pytest_configure(config):
+    # Scenes warn (an unstable prediction, an ignored URDF tag) as tddob.TddobWarning; the tests
+    # that are about warnings catch them with pytest.warns, the rest need not show them.
+    config.addinivalue_line("filterwarnings", "ignore::tddob.TddobWarning")
