@@ -8,7 +8,8 @@
 //! Known edges, documented rather than mended: the interrupt is the lab's one process-wide
 //! flag, so Ctrl-C during a call on the main thread also stops the `run`, `compare` and
 //! `sweep` calls other Python threads have in progress then (see `detached`); and
-//! `Experiment.step` holds the GIL for its one control period (short: `run(n)` releases it).
+//! `Experiment.step` holds the GIL for its one control period (short: `run(n)` releases it
+//! past 16 periods).
 
 use std::panic::AssertUnwindSafe;
 use std::time::Duration;

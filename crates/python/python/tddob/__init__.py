@@ -22,7 +22,7 @@ repaired URDF inertia) is issued as a ``TddobWarning`` (a ``UserWarning``) throu
 Long calls release the GIL and stop at the next sample on Ctrl-C (``KeyboardInterrupt``).
 The interrupt is process-wide: Ctrl-C during a call on the main thread also stops the
 ``run``, ``compare`` and ``sweep`` calls other threads have in progress then (each raises
-``KeyboardInterrupt``). ``Experiment.step()`` holds the GIL for its one period.
+``KeyboardInterrupt``). ``Experiment.step()`` holds the GIL for its one period (``run(n)`` too for n <= 16).
 Errors carry the CLI's one-line messages, its flags named as the keyword arguments:
 ``SceneError`` (a ``ValueError``) for bad input, ``DivergedError`` (with the partial
 trajectory attached) when the simulation leaves its bounds. A bad argument (``samples=-1``,
