@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use crate::support::{root, scratch, tddob, text};
+use crate::support::{root, scratch, tddob, text, PLANT2};
 use serde::Deserialize;
 
 /// A bad scene or command line.
@@ -36,8 +36,6 @@ struct Catalogue {
     scene: Vec<SceneCase>,
     urdf: Vec<UrdfCase>,
 }
-
-const PLANT2: &str = "scenes/paper/plant2-damped.toml";
 
 fn catalogue() -> Catalogue {
     let text = std::fs::read_to_string(

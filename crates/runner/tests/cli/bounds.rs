@@ -7,9 +7,8 @@ use std::io::Write;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use crate::support::{refused, root, scratch, tddob, text};
+use crate::support::{refused, root, scratch, tddob, text, PLANT2};
 
-const PLANT2: &str = "scenes/paper/plant2-damped.toml";
 const PLANAR: &str = "scenes/arms/planar-paper.toml";
 
 /// `tddob ARGS` under a 2 GiB address-space limit; it must end within 30 s.

@@ -4,9 +4,7 @@
 
 use std::process::Command;
 
-use crate::support::{root, scratch, text};
-
-const PLANT2: &str = "scenes/paper/plant2-damped.toml";
+use crate::support::{root, scratch, text, PLANT2};
 
 /// The entities of a run of plant 2 (2 s) recorded with the environment variable `var`.
 fn recorded_with(dir: &std::path::Path, var: Option<(&str, &str)>) -> Vec<String> {

@@ -2,11 +2,9 @@
 //! FIFO never hangs a command, `plot` of nothing is an error, a default name from a file stem
 //! is checked like a written one, and a DOB that never switches on is said.
 
-use crate::support::{refused, scratch, tddob, tddob_within, text};
+use crate::support::{refused, scratch, tddob, tddob_within, text, PLANT2};
 use std::path::Path;
 use std::time::Duration;
-
-const PLANT2: &str = "scenes/paper/plant2-damped.toml";
 
 /// A FIFO at `path` that nobody ever writes to.
 fn fifo(path: &Path) {

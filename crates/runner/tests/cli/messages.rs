@@ -2,11 +2,9 @@
 //! that are data are in the bad-input catalogue): a run of tddob's inside a comparison is
 //! tddob's, a closed stdout costs only the text, and a truncated `metrics.json` is said.
 
-use crate::support::{refused, scratch, tddob, text};
+use crate::support::{refused, scratch, short_run, tddob, text, PLANT2};
 use std::path::Path;
 use std::process::{Command, Stdio};
-
-const PLANT2: &str = "scenes/paper/plant2-damped.toml";
 
 /// `tddob compare` of plant 2 (1 s) under pd and td-delayed into `out`.
 fn compare(out: &Path, recording: bool) -> std::process::Output {
@@ -143,15 +141,7 @@ fn a_closed_stdout_costs_the_text_never_the_files_or_the_exit_code() {
 fn a_truncated_metrics_file_is_refused_by_plot_naming_it() {
     let dir = scratch("r4_truncated_metrics");
     let run = dir.join("run");
-    let o = tddob(&[
-        "run",
-        PLANT2,
-        "--set",
-        "duration=1",
-        "--out",
-        run.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{:?}", text(&o));
+    short_run(&run);
     let metrics = std::fs::read_to_string(run.join("metrics.json")).unwrap();
     std::fs::write(run.join("metrics.json"), &metrics[..metrics.len() / 2]).unwrap();
     let o = tddob(&["plot", run.to_str().unwrap()]);

@@ -5,11 +5,12 @@
 //! removed or overwritten, a viewer never costs a run or holds it up, and a message is one
 //! line that never names a hidden staging folder.
 
-use crate::support::{hidden_entries, refused, root, scratch, snapshot, tddob, tddob_within, text};
+use crate::support::{
+    hidden_entries, refused, root, scratch, short_run, snapshot, tddob, tddob_within, text, PLANT2,
+};
 use std::process::Command;
 use std::time::Duration;
 
-const PLANT2: &str = "scenes/paper/plant2-damped.toml";
 const PANDA: &str = "scenes/arms/panda-payload.toml";
 
 #[test]
@@ -375,15 +376,7 @@ fn figures_and_reports_never_overwrite_a_users_file() {
         assert!(o.status.success(), "{:?}", text(&o));
     }
     // A rerun replaces a folder holding tddob's plots.
-    let o = tddob(&[
-        "run",
-        PLANT2,
-        "--set",
-        "duration=1",
-        "--out",
-        run.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{:?}", text(&o));
+    short_run(&run);
     // A user's figure of the same name, or named by --out: never overwritten.
     std::fs::write(run.join("plot.svg"), "mine").unwrap();
     refused(&tddob(&["plot", run.to_str().unwrap()]), &["plot.svg"]);

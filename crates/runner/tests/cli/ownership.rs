@@ -1,10 +1,8 @@
 //! Reliability, round 4 (issue 27), class 1: whether tddob wrote a file is decided by the marker
 //! of its folder, never by what the file says; a symbolic link at an output is written through.
 
-use crate::support::{refused, scratch, tddob, text};
+use crate::support::{refused, scratch, short_run, tddob, text, PLANT2};
 use std::path::Path;
-
-const PLANT2: &str = "scenes/paper/plant2-damped.toml";
 
 /// `tddob check PLANT2 --bless` into `dir`, with `--junit junit`.
 fn check_with_junit(dir: &Path, junit: &Path) -> std::process::Output {
@@ -21,19 +19,6 @@ fn check_with_junit(dir: &Path, junit: &Path) -> std::process::Output {
     ])
 }
 
-/// A run of plant 2 (1 s) into `out`.
-fn run(out: &Path) {
-    let o = tddob(&[
-        "run",
-        PLANT2,
-        "--set",
-        "duration=1",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{:?}", text(&o));
-}
-
 #[test]
 fn a_signature_inside_a_file_is_not_ownership() {
     let dir = scratch("r4_signature");
@@ -47,7 +32,7 @@ fn a_signature_inside_a_file_is_not_ownership() {
     assert!(!dir.join("baselines").exists());
     // An SVG of the user's that says "written by tddob" is not one of tddob's figures.
     let out = dir.join("run");
-    run(&out);
+    short_run(&out);
     let mine = dir.join("mine.svg");
     let svg = "<svg><!-- written by tddob --></svg>\n";
     std::fs::write(&mine, svg).unwrap();
@@ -145,7 +130,7 @@ fn a_symbolic_link_at_an_output_is_written_through_never_replaced() {
     let link = dir.join("figure.svg");
     std::os::unix::fs::symlink(&thesis, &link).unwrap();
     let out = dir.join("run");
-    run(&out);
+    short_run(&out);
     let o = tddob(&[
         "plot",
         out.to_str().unwrap(),

@@ -2,10 +2,8 @@
 //! messages themselves are in the bad-input catalogue): nothing runs, nothing is blessed or
 //! created, and a mount point is refused at the start, not after the run.
 
-use crate::support::{hidden_entries, refused, scratch, tddob, text};
+use crate::support::{hidden_entries, refused, scratch, tddob, text, PLANT2};
 use std::process::Command;
-
-const PLANT2: &str = "scenes/paper/plant2-damped.toml";
 
 #[test]
 fn an_output_path_that_cannot_end_as_asked_is_refused_before_any_work() {

@@ -1,8 +1,6 @@
 //! The `tddob` binary end to end: outputs of a run, and clear errors on bad input.
 
-use crate::support::{root, scratch, tddob};
-
-const PLANT2: &str = "scenes/paper/plant2-damped.toml";
+use crate::support::{root, scratch, tddob, PLANT2};
 
 #[test]
 fn run_writes_trajectory_metrics_and_recording() {

@@ -3,12 +3,11 @@
 //! like runs; two commands replacing one output take turns, and one of them says it lost.
 
 use crate::support::{
-    ended, hidden_entries, scratch, send_signal, spawn_tddob, tddob, text, wait_for_file,
+    ended, hidden_entries, scratch, send_signal, short_run, spawn_tddob, tddob, text,
+    wait_for_file, PLANT2,
 };
 use std::path::Path;
 use std::process::Command;
-
-const PLANT2: &str = "scenes/paper/plant2-damped.toml";
 
 /// The run folders (`run00000/`, ...) of a sweep folder, sorted.
 fn run_folders(sweep: &Path) -> Vec<String> {
@@ -112,15 +111,7 @@ fn a_stale_staging_folder_of_a_reused_pid_is_never_adopted() {
 fn a_full_disk_leaves_the_old_figure_whole() {
     let dir = scratch("r4_full_disk_plot");
     let out = dir.join("run");
-    let o = tddob(&[
-        "run",
-        PLANT2,
-        "--set",
-        "duration=1",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{:?}", text(&o));
+    short_run(&out);
     let o = tddob(&["plot", out.to_str().unwrap()]);
     assert!(o.status.success(), "{:?}", text(&o));
     let svg = std::fs::read(out.join("plot.svg")).unwrap();

@@ -180,3 +180,19 @@ pub fn ended(child: std::process::Child) -> (Option<i32>, String) {
         String::from_utf8_lossy(&o.stderr).into_owned(),
     )
 }
+
+/// The scene most CLI tests run: the paper's plant 2, linear and fast.
+pub const PLANT2: &str = "scenes/paper/plant2-damped.toml";
+
+/// A run of [`PLANT2`] (1 s) into `out`, which must succeed.
+pub fn short_run(out: &Path) {
+    let o = tddob(&[
+        "run",
+        PLANT2,
+        "--set",
+        "duration=1",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{:?}", text(&o));
+}

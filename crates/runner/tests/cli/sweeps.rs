@@ -6,11 +6,9 @@
 //! the header), a merged summary is whole, grids are bounded and checked before the first
 //! run, and `check` runs each scene once under one name.
 
-use crate::support::{refused, scratch, tddob, text};
+use crate::support::{refused, scratch, tddob, text, PLANT2};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
-
-const PLANT2: &str = "scenes/paper/plant2-damped.toml";
 
 #[test]
 fn sweep_shards_merge_into_the_full_sweep_and_find_the_stability_boundary() {
