@@ -180,6 +180,12 @@ pub fn strings(value: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec<String>> {
             type_name(value)
         )));
     }
+    str_items(value, name, "a str")
+}
+
+/// The items of the iterable `value`, each a `str`, else a `TypeError` naming `name[i]` and
+/// what was `expected`.
+fn str_items(value: &Bound<'_, PyAny>, name: &str, expected: &str) -> PyResult<Vec<String>> {
     value
         .try_iter()?
         .enumerate()
@@ -188,7 +194,7 @@ pub fn strings(value: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec<String>> {
             item.cast::<PyString>()
                 .map_err(|_| {
                     PyTypeError::new_err(format!(
-                        "{name}[{i}]: expected a str, got {}",
+                        "{name}[{i}]: expected {expected}, got {}",
                         type_name(&item)
                     ))
                 })?
@@ -233,21 +239,7 @@ pub fn overrides(set: Option<&Bound<'_, PyAny>>) -> PyResult<Vec<String>> {
             type_name(set)
         )));
     }
-    set.try_iter()?
-        .enumerate()
-        .map(|(i, item)| {
-            let item = item?;
-            item.cast::<PyString>()
-                .map_err(|_| {
-                    PyTypeError::new_err(format!(
-                        "set[{i}]: expected a \"key=value\" string, got {}",
-                        type_name(&item)
-                    ))
-                })?
-                .to_cow()
-                .map(|c| c.into_owned())
-        })
-        .collect()
+    str_items(set, "set", "a \"key=value\" string")
 }
 
 /// The overrides of the mapping `m` under the dotted key `prefix`, nested mappings merged.
