@@ -52,7 +52,7 @@ fn simulated(relative: &str, base: &[String], sensors: &[String], joint: usize, 
 /// [`simulated`] for every joint.
 fn simulated_joints(relative: &str, base: &[String], sensors: &[String], from: f64) -> Vec<f64> {
     let clean = torques(relative, base);
-    let all: Vec<String> = base.iter().chain(sensors).cloned().collect();
+    let all = combined(base, sensors);
     let noisy = torques(relative, &all);
     let start = (from * clean.len() as f64) as usize;
     (0..clean[0].len())
@@ -81,7 +81,7 @@ fn predicted_joints(relative: &str, overrides: &[String]) -> Vec<f64> {
 
 /// Predicted against simulated torque noise of every joint, within `tolerance` (relative).
 fn assert_every_joint(relative: &str, base: &[String], sensors: &[String], tolerance: f64) {
-    let all: Vec<String> = base.iter().chain(sensors).cloned().collect();
+    let all = combined(base, sensors);
     let expected = predicted_joints(relative, &all);
     let got = simulated_joints(relative, base, sensors, 0.1);
     let table: Vec<String> = (0..got.len())
@@ -129,7 +129,7 @@ fn plant2_torque_noise_from_an_encoder_is_as_predicted() {
         ]);
         for counts in [4096.0, 16384.0, 65536.0] {
             let sensors = strings(&[&format!("sensors.encoder_resolution={counts}")]);
-            let all: Vec<String> = base.iter().chain(&sensors).cloned().collect();
+            let all = combined(&base, &sensors);
             let expected = predicted(plant2, &all, "y");
             let got = simulated(plant2, &base, &sensors, 0, 0.2);
             let ratio = got / expected;
@@ -157,7 +157,7 @@ fn a_panda_joint_torque_noise_from_an_encoder_is_as_predicted() {
         let sensors = strings(&[&format!(
             "sensors.encoder_resolution={{panda_joint1={counts}, panda_joint2=1e12, panda_joint3=1e12, panda_joint4=1e12, panda_joint5=1e12, panda_joint6=1e12, panda_joint7=1e12}}"
         )]);
-        let all: Vec<String> = base.iter().chain(&sensors).cloned().collect();
+        let all = combined(&base, &sensors);
         let expected = predicted(panda, &all, "panda_joint1");
         let got = simulated(panda, &base, &sensors, 0, 0.1);
         assert!(
@@ -171,10 +171,24 @@ fn a_panda_joint_torque_noise_from_an_encoder_is_as_predicted() {
 /// paired with.
 const PANDA: &str = "scenes/arms/panda-encoder.toml";
 
+/// The scene's overrides, `extra` replacing a default of the same key (a scene takes each key
+/// once).
 fn panda(extra: &[&str]) -> Vec<String> {
-    let mut base = strings(&["payload=[]", "sensors.encoder_resolution={}"]);
-    base.extend(strings(extra));
-    base
+    combined(
+        &strings(&["payload=[]", "sensors.encoder_resolution={}"]),
+        &strings(extra),
+    )
+}
+
+/// `base` then `extra`, an entry of `extra` replacing the entry of `base` with its key (a
+/// scene takes each key once).
+fn combined(base: &[String], extra: &[String]) -> Vec<String> {
+    let key = |o: &str| o.split_once('=').map_or(o, |(k, _)| k).to_string();
+    base.iter()
+        .filter(|b| extra.iter().all(|e| key(e) != key(b)))
+        .chain(extra)
+        .cloned()
+        .collect()
 }
 
 /// Each of joints 2–7 sweeping ±0.2 rad about q0, at frequencies apart from joint 1's.

@@ -40,12 +40,20 @@ fn rows(relative: &str, overrides: &[String]) -> Vec<Row> {
     out
 }
 
+/// The planar arm's overrides, `extra` replacing a default of the same key (a scene takes
+/// each key once).
 fn planar(extra: &[&str]) -> Vec<String> {
-    let mut v = strings(&[
+    let defaults = [
         "duration=2.0",
         "controller.switch_on_time=0.0",
         "reference.elbow={type=\"sine\", offset=-0.5, amplitude=0.2, frequency=1.0}",
-    ]);
+    ];
+    let key = |o: &str| o.split_once('=').map_or(o, |(k, _)| k).to_string();
+    let mut v: Vec<String> = defaults
+        .iter()
+        .filter(|d| extra.iter().all(|e| key(e) != key(d)))
+        .map(|d| d.to_string())
+        .collect();
     v.extend(strings(extra));
     v
 }

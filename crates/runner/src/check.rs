@@ -8,7 +8,7 @@ use std::time::Instant;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::error::{Argument, Error};
+use crate::error::{Argument, Error, Text};
 use crate::metrics::Metrics;
 use crate::recording::Viewer;
 use crate::{run_scene_metrics, scene, RunOptions};
@@ -424,6 +424,16 @@ impl Checked {
 pub fn check(options: &CheckOptions, junit: Option<&Path>) -> Result<Checked, Error> {
     if let Some(path) = junit {
         junit_writable(path)?;
+        if within(path, &options.out) {
+            return Err(Error::refused(
+                path,
+                Text::from(format!(
+                    "is inside the output folder `{}` that this check replaces: choose another ",
+                    options.out.display()
+                ))
+                .and(Argument::Junit),
+            ));
+        }
     }
     crate::output::check_path(&options.out, Argument::Out)?;
     if std::fs::symlink_metadata(&options.out).is_err() {
@@ -491,6 +501,26 @@ fn xml_escape(s: &str) -> String {
 /// (its folder's marker lists it with its bytes); never another file.
 pub fn write_junit(path: &Path, outcomes: &[Outcome]) -> Result<(), Error> {
     crate::output::write_owned(path, junit(outcomes).as_bytes(), JUNIT, Argument::Junit)
+}
+
+/// True when `path` is `folder` or lies inside it, comparing absolute paths with `.` and `..`
+/// resolved lexically (neither needs to exist yet).
+fn within(path: &Path, folder: &Path) -> bool {
+    fn lexical(p: &Path) -> PathBuf {
+        let absolute = std::path::absolute(p).unwrap_or_else(|_| p.to_path_buf());
+        let mut out = PathBuf::new();
+        for c in absolute.components() {
+            match c {
+                std::path::Component::CurDir => {}
+                std::path::Component::ParentDir => {
+                    out.pop();
+                }
+                other => out.push(other),
+            }
+        }
+        out
+    }
+    lexical(path).starts_with(lexical(folder))
 }
 
 /// What `--junit` writes, in messages.

@@ -138,7 +138,11 @@ impl InspectOptions {
                 .ok()
                 .filter(|v: &f64| v.is_finite())
                 .ok_or_else(|| bad(format!("`{value}` is not a finite number")))?;
-            locked.insert(name.to_string(), value);
+            if locked.insert(name.to_string(), value).is_some() {
+                return Err(bad(format!(
+                    "`{name}` is locked twice: which value was meant cannot be known; give it once"
+                )));
+            }
         }
         Ok(LoadOptions {
             package_paths: self.package_paths.clone(),

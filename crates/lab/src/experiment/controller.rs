@@ -232,6 +232,21 @@ pub fn controller_from_parameters(p: &LawParameters) -> Result<Controller, LawPa
     if p.variant == Variant::TdHighGain && p.q_filter != QFilter::Identity {
         return Err(LawParameterError::HighGainNeedsIdentity);
     }
+    let range = MIN_NOMINAL_INERTIA..=MAX_NOMINAL_INERTIA;
+    if let Some((joint, m)) = p
+        .nominal_inertia
+        .iter()
+        .enumerate()
+        .find(|(_, m)| !range.contains(*m))
+    {
+        let message = format!(
+            "{m:e} kg·m² (kg) is outside [{MIN_NOMINAL_INERTIA:e}, {MAX_NOMINAL_INERTIA:e}]: past it 1/m̂ or m̂·q̈ leaves the arithmetic's range"
+        );
+        return Err(LawParameterError::Joint {
+            joint,
+            error: ParamError::new("nominal_inertia", message),
+        });
+    }
     let joints = (0..n)
         .map(|i| {
             let gains = PdGains {

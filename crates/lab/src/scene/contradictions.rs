@@ -51,11 +51,14 @@ pub(super) fn whole_periods(scene: &LoadedScene) -> Result<(), Error> {
     Ok(())
 }
 
-/// Every time at which something in the plant switches (a step's start and end, a sine's
-/// start, a wrench's, a payload's attach and detach) is a control sample.
+/// Every time at which something switches (a step's start and end, a sine's start, a
+/// wrench's, a payload's attach and detach, the compensation's switch-on) is a control sample.
 pub(super) fn events_on_samples(scene: &LoadedScene) -> Result<(), Error> {
     let s = &scene.scene;
-    let mut events: Vec<(String, f64)> = Vec::new();
+    let mut events: Vec<(String, f64)> = vec![(
+        "controller.switch_on_time".to_string(),
+        s.controller.switch_on_time,
+    )];
     for (i, d) in s.disturbance.iter().enumerate() {
         match d {
             DisturbanceSpec::Step { start, end, .. } => {

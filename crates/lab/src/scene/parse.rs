@@ -25,19 +25,26 @@ pub fn parse(path: &Path, text: &str, overrides: &[String]) -> Result<LoadedScen
         Error::scene(path, "(syntax)", Kind::Syntax, syntax_message(&e, text))
     })?;
     for (index, assignment) in overrides.iter().enumerate() {
-        apply_override(&mut table, assignment).map_err(|message| {
-            let field = assignment
-                .split_once('=')
-                .map_or(assignment.as_str(), |(k, _)| k);
-            let mut e = Error::scene(path, field.trim(), Kind::Override, message.to_string());
-            if let Error::Scene { location, .. } = &mut e {
-                location.origin = Origin::Override {
-                    index,
-                    assignment: assignment.clone(),
-                };
-            }
-            e
-        })?;
+        apply_override(&mut table, assignment)
+            .and_then(
+                |()| match earlier_of_same_key(&overrides[..index], assignment) {
+                    Some(earlier) => Err(OverrideError::GivenTwice(earlier.to_string())),
+                    None => Ok(()),
+                },
+            )
+            .map_err(|message| {
+                let field = assignment
+                    .split_once('=')
+                    .map_or(assignment.as_str(), |(k, _)| k);
+                let mut e = Error::scene(path, field.trim(), Kind::Override, message.to_string());
+                if let Error::Scene { location, .. } = &mut e {
+                    location.origin = Origin::Override {
+                        index,
+                        assignment: assignment.clone(),
+                    };
+                }
+                e
+            })?;
     }
     // Before the typed read, so a NaN is named by the field the user wrote (an untagged enum
     // would otherwise report the last variant it tried).
@@ -194,6 +201,31 @@ enum OverrideError {
     NotATable(String),
     #[error("`{0}` does not name a table entry")]
     NoEntry(String),
+    #[error("is also set by the earlier `{0}`: with two values for one key, which one was meant cannot be known; give it once")]
+    GivenTwice(String),
+}
+
+/// The dotted key of an override (`controller.kp` of `controller.kp=50`).
+fn override_key(assignment: &str) -> &str {
+    assignment
+        .split_once('=')
+        .map_or(assignment, |(k, _)| k)
+        .trim()
+}
+
+/// An earlier override of the same key, or of a table holding it or held by it (the later
+/// one would replace part or all of the earlier one unseen).
+fn earlier_of_same_key<'a>(earlier: &'a [String], assignment: &str) -> Option<&'a str> {
+    let key = override_key(assignment);
+    let nested = |outer: &str, inner: &str| {
+        inner.len() > outer.len()
+            && inner.starts_with(outer)
+            && inner[outer.len()..].starts_with('.')
+    };
+    earlier.iter().map(String::as_str).find(|e| {
+        let e = override_key(e);
+        e == key || nested(e, key) || nested(key, e)
+    })
 }
 
 /// The list index `part` names: `None` when it is no number; an error when it is one written

@@ -59,6 +59,10 @@ const LEGACY_FILES: [&str; 15] = [
     "figure.png",
 ];
 
+/// The figures `plot` wrote on their own into such a folder: the only files of it a new figure
+/// may replace.
+const LEGACY_FIGURES: [&str; 4] = ["plot.svg", "plot.png", "figure.svg", "figure.png"];
+
 /// Marks a folder written by tddob and lists what tddob wrote in it.
 pub const MARKER: &str = ".tddob-output";
 

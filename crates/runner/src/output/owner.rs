@@ -13,7 +13,7 @@ use serde::{Deserialize, Serialize};
 
 use tddob_model::ReadError;
 
-use super::{LEGACY_FILES, MARKER};
+use super::{LEGACY_FIGURES, LEGACY_FILES, MARKER};
 use crate::error::{Argument, Problem, Text};
 
 /// The marker's content.
@@ -91,8 +91,11 @@ fn holds(path: &Path, expected: &str) -> bool {
     tddob_model::files::read_bytes(path, MAX_DIGESTED).is_ok_and(|b| digest(&b) == expected)
 }
 
-/// True when the file at `path` (a regular file) is one tddob wrote: its folder's marker lists
-/// it and, when it was written on its own, it still holds the bytes tddob wrote.
+/// True when the file at `path` (a regular file) is one tddob wrote on its own (a figure, a
+/// report) and may replace by another such file: its folder's marker lists it with the digest
+/// of what tddob wrote, and it still holds those bytes. A file of an output folder (a run's
+/// `trajectory.csv`, a sweep's `summary.json`, listed without a digest) is part of that output:
+/// a figure or a report never takes its place.
 pub fn owns_file(path: &Path) -> bool {
     let (Some(dir), Some(name)) = (path.parent(), path.file_name()) else {
         return false;
@@ -108,9 +111,9 @@ pub fn owns_file(path: &Path) -> bool {
         && match manifest(dir) {
             Ok(Some(Some(m))) => {
                 m.files.contains(name.as_ref())
-                    && m.digests.get(name.as_ref()).is_none_or(|d| holds(path, d))
+                    && m.digests.get(name.as_ref()).is_some_and(|d| holds(path, d))
             }
-            Ok(Some(None)) => LEGACY_FILES.contains(&name.as_ref()),
+            Ok(Some(None)) => LEGACY_FIGURES.contains(&name.as_ref()),
             _ => false,
         }
 }

@@ -4,8 +4,8 @@
 //! `RERUN_FLUSH_*` and `RERUN_CHUNK_*` re-chunk the file, `RERUN_STRICT` turns its warnings into
 //! panics. A recording depends on its run alone: the streams are built enabled whatever `RERUN`
 //! says and their timelines are set explicitly, the binary removes these variables before any
-//! thread starts ([`clear`]), and a library caller whose environment redirects every recording
-//! is refused ([`redirected`]). Variables the SDK does not read (`RERUN_TELEMETRY`, a viewer's
+//! thread starts ([`clear`]), and a library caller whose environment redirects or turns off
+//! every recording is refused ([`redirected`], [`disabled`]). Variables the SDK does not read (`RERUN_TELEMETRY`, a viewer's
 //! own settings) are left for a `--spawn` viewer.
 
 /// The variable with which Rerun's SDK replaces every recording's sinks by one file.
@@ -44,6 +44,16 @@ pub fn clear() {
 /// The file every recording would be written to instead of its own, when [`FORCE_SAVE`] is set.
 pub fn redirected() -> Option<std::ffi::OsString> {
     std::env::var_os(FORCE_SAVE)
+}
+
+/// The value of `RERUN` when it turns Rerun's SDK off (`off`, `0`, `false`, `no`): the layout's
+/// own stream would then be disabled and the recording would have no blueprint.
+pub fn disabled() -> Option<String> {
+    let value = std::env::var("RERUN").ok()?;
+    ["off", "0", "false", "no"]
+        .iter()
+        .any(|off| value.trim().eq_ignore_ascii_case(off))
+        .then_some(value)
 }
 
 #[cfg(test)]

@@ -326,6 +326,14 @@ pub fn open(path: &Path, name: &str, viewer: &Viewer) -> Result<Stream, Error> {
             ),
         ));
     }
+    if let Some(value) = super::environment::disabled() {
+        return Err(recording_error(
+            path,
+            format!(
+                "RERUN={value} is set: Rerun's SDK would record no layout; unset it, or record nothing"
+            ),
+        ));
+    }
     // Enabled whatever the `RERUN` variable says.
     let builder = RecordingStreamBuilder::new(blueprint::APPLICATION)
         .recording_name(name)

@@ -150,3 +150,29 @@ fn a_symbolic_link_at_an_output_is_written_through_never_replaced() {
     refused(&o, &["nothing.svg", "symbolic link"]);
     assert!(!dir.join("absent.svg").exists());
 }
+
+/// A run's, a sweep's or an analysis's own files are parts of those outputs: a JUnit report or
+/// a figure never takes their place, though their folder's marker lists them.
+#[test]
+fn a_report_or_figure_never_takes_the_place_of_a_file_of_an_output() {
+    let dir = scratch("r4_report_over_output");
+    let run = dir.join("run");
+    short_run(&run);
+    for file in ["trajectory.csv", "metrics.json"] {
+        let target = run.join(file);
+        let before = std::fs::read(&target).unwrap();
+        let o = check_with_junit(&dir, &target);
+        refused(&o, &[file, "is not a JUnit report tddob wrote"]);
+        let o = tddob(&[
+            "plot",
+            run.to_str().unwrap(),
+            "--out",
+            target.to_str().unwrap(),
+        ]);
+        refused(&o, &[file, "is not a figure tddob wrote"]);
+        assert_eq!(std::fs::read(&target).unwrap(), before, "{file} unchanged");
+    }
+    // The run is still whole: it plots.
+    let o = tddob(&["plot", run.to_str().unwrap()]);
+    assert!(o.status.success(), "{:?}", text(&o));
+}
