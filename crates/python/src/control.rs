@@ -19,7 +19,7 @@ use tddob_lab::experiment::{
 use tddob_lab::scene::{self, QFilterSpec, ReferenceSpec, Variant};
 use tddob_lab::{Error, Measurement};
 
-use crate::convert::{array, count, limits, named, overrides, path, py_to_json, vector};
+use crate::convert::{array, count, flags, limits, named, overrides, path, py_to_json, vector};
 use crate::{detached, error, guarded};
 
 /// Joints a controller may have (as a URDF may have links).
@@ -28,22 +28,44 @@ const MAX_JOINTS: usize = tddob_model::MAX_LINKS;
 type Array<'py> = Bound<'py, PyArray1<f64>>;
 
 /// Where a copy comes from: the scene (its absolute path, so that a pickle loads in another
-/// working folder) and its overrides, as given to `from_scene`.
+/// working folder) and its overrides, as given to `from_scene`, and the SHA-256 of the
+/// file's bytes then (None if it could not be read: the build fails in the lab's words).
 #[derive(Clone, Debug, PartialEq)]
 pub(crate) struct SceneRecipe {
     pub scene: PathBuf,
     pub overrides: Vec<String>,
+    pub hash: Option<String>,
+}
+
+/// The SHA-256 (hex) of the file `path`'s bytes, or None if it cannot be read.
+fn file_hash(path: &std::path::Path) -> Option<String> {
+    std::fs::read(path).ok().map(|b| scene::hash_bytes(&b))
 }
 
 impl SceneRecipe {
     /// The recipe of `scene` with `set=`.
     pub fn of(scene: &Bound<'_, PyAny>, set: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
         let scene = path(scene, "scene")?;
+        // A path that cannot be made absolute fails at loading, in the lab's words.
+        let scene = std::path::absolute(&scene).unwrap_or(scene);
         Ok(SceneRecipe {
-            // A path that cannot be made absolute fails at loading, in the lab's words.
-            scene: std::path::absolute(&scene).unwrap_or(scene),
+            hash: file_hash(&scene),
+            scene,
             overrides: overrides(set)?,
         })
+    }
+
+    /// A `ValueError` naming the file if its content is no longer what it was when the object
+    /// was made: built again from it, a copy would not step on like the original.
+    pub fn unchanged(&self) -> PyResult<()> {
+        if file_hash(&self.scene) == self.hash {
+            Ok(())
+        } else {
+            Err(PyValueError::new_err(format!(
+                "{}: changed since the object was made; a copy would not step on like the original",
+                self.scene.display()
+            )))
+        }
     }
 
     /// `{"scene": str, "set": [str]}`, the arguments of `from_scene`.
@@ -52,6 +74,8 @@ impl SceneRecipe {
         // A str (an OsStr: a file name that is no UTF-8 stays surrogate-escaped).
         d.set_item("scene", self.scene.as_os_str())?;
         d.set_item("set", &self.overrides)?;
+        // What `pickle` checks the file against before it builds from it again.
+        d.set_item("hash", &self.hash)?;
         Ok(d)
     }
 }
@@ -305,18 +329,9 @@ impl Controller {
             None => vec![f64::INFINITY; n],
         };
         let wraps: Vec<bool> = match wraps_position.filter(|v| !v.is_none()) {
-            Some(v) => match v.extract::<bool>() {
-                Ok(b) => vec![b; n],
-                Err(_) => v.extract()?,
-            },
+            Some(v) => flags(v, n, "wraps_position")?,
             None => vec![false; n],
         };
-        if wraps.len() != n {
-            return Err(PyValueError::new_err(format!(
-                "wraps_position: expected {n} values, got {}",
-                wraps.len()
-            )));
-        }
         let q_filter = q_filter_json(q_filter)?;
         let parameters = LawParameters {
             variant,

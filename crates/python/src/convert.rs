@@ -111,6 +111,55 @@ pub fn type_name(value: &Bound<'_, PyAny>) -> String {
         .map_or_else(|_| "?".into(), |n| n.to_string())
 }
 
+/// A bool argument `name`: `True`/`False` (or a numpy bool); anything else is a `TypeError`
+/// naming the argument (a str such as "no" would read as true).
+pub fn flag(value: &Bound<'_, PyAny>, name: &str) -> PyResult<bool> {
+    if let Ok(b) = value.cast::<PyBool>() {
+        return Ok(b.is_true());
+    }
+    let numpy_bool = value.py().import("numpy")?.getattr("bool_")?;
+    if value.is_instance(&numpy_bool)? {
+        return value.is_truthy();
+    }
+    Err(PyTypeError::new_err(format!(
+        "{name}: expected a bool, got {}",
+        type_name(value)
+    )))
+}
+
+/// A bool for each of `n` joints: one bool (for every joint) or a sequence of `n`.
+pub fn flags(value: &Bound<'_, PyAny>, n: usize, name: &str) -> PyResult<Vec<bool>> {
+    if let Ok(b) = flag(value, name) {
+        return Ok(vec![b; n]);
+    }
+    let bad = || {
+        PyTypeError::new_err(format!(
+            "{name}: expected a bool or a sequence of {n} bools, got {}",
+            type_name(value)
+        ))
+    };
+    if value.is_instance_of::<PyString>() || value.is_instance_of::<PyBytes>() {
+        return Err(bad());
+    }
+    let items = value.try_iter().map_err(|_| bad())?;
+    let mut out = Vec::new();
+    for (i, item) in items.enumerate() {
+        out.push(flag(&item?, &format!("{name}[{i}]"))?);
+        if out.len() > n {
+            break;
+        }
+    }
+    if out.len() != n {
+        return Err(PyValueError::new_err(format!(
+            "{name}: expected {n} values, got {}",
+            value
+                .len()
+                .map_or_else(|_| out.len().to_string(), |l| l.to_string())
+        )));
+    }
+    Ok(out)
+}
+
 /// A path argument `name`: a `str` or an `os.PathLike` of one (`pathlib.Path`). Anything
 /// else, bytes included, is a `TypeError` naming the argument.
 pub fn path(value: &Bound<'_, PyAny>, name: &str) -> PyResult<PathBuf> {

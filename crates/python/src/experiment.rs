@@ -175,6 +175,7 @@ impl Experiment {
     /// with the GIL released. It costs as many steps as this one has taken.
     fn __copy__(&self, py: Python<'_>) -> PyResult<Self> {
         let k = self.lock()?.state.k;
+        self.recipe.unchanged()?;
         let recipe = self.recipe.clone();
         let inner = detached(py, move |stop| Inner::replay(&recipe, k, stop))?.map_err(error)?;
         Ok(Experiment {
@@ -189,9 +190,10 @@ impl Experiment {
         self.__copy__(py)
     }
 
-    /// `{"kind", "recipe": {"scene", "set"}, "k"}`: the scene (absolute path), the overrides
-    /// and the samples stepped. `pickle` stores this, and loading it builds the scene and
-    /// steps it again to `k`, bit for bit (the scene file must be unchanged).
+    /// `{"kind", "recipe": {"scene", "set", "hash"}, "k"}`: the scene (absolute path), the
+    /// overrides, the SHA-256 of the file and the samples stepped. `pickle` stores this, and
+    /// loading it builds the scene and steps it again to `k`, bit for bit (a `ValueError` if
+    /// the file changed since, as for a copy).
     #[pyo3(name = "get_state")]
     fn snapshot<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let d = PyDict::new(py);
@@ -227,6 +229,9 @@ impl Experiment {
             )));
         }
         let mut inner = self.lock()?;
+        if k < inner.state.k {
+            self.recipe.unchanged()?;
+        }
         let inner: &mut Inner = &mut inner;
         let recipe = self.recipe.clone();
         detached(py, move |stop| -> Result<(), Error> {

@@ -9,6 +9,7 @@ use numpy::{PyArray1, PyArray2};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
+use tddob::inspect::MAX_STATE;
 use tddob_model::RobotModel;
 
 use crate::convert::{array, path, paths, vector};
@@ -39,6 +40,31 @@ impl Model {
 
     fn gravity_vector() -> Vector3<f64> {
         Vector3::from(GRAVITY)
+    }
+
+    /// `name` (q, qd or qdd) as `n` finite values within `inspect`'s limit
+    /// ([`MAX_STATE`], rad, rad/s, rad/s²; m for a prismatic DOF): past it the terms
+    /// overflow to NaN, and a run would have counted as diverged.
+    fn state(&self, value: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec<f64>> {
+        let values = vector(value, self.n(), name)?;
+        match values.iter().position(|v| v.abs() > MAX_STATE) {
+            Some(i) => Err(PyValueError::new_err(format!(
+                "{name}[{i}]: {:e} is beyond the limit of {MAX_STATE:e} (where a run counts as diverged)",
+                values[i]
+            ))),
+            None => Ok(values),
+        }
+    }
+
+    /// `values` (the result of `what`), refused if one is not finite: no silent NaN.
+    fn finite<'a>(what: &str, values: impl IntoIterator<Item = &'a f64>) -> PyResult<()> {
+        if values.into_iter().all(|v| v.is_finite()) {
+            Ok(())
+        } else {
+            Err(PyValueError::new_err(format!(
+                "{what}: the result is not finite (the model overflows at this state)"
+            )))
+        }
     }
 }
 
@@ -83,10 +109,11 @@ impl Model {
         py: Python<'py>,
         q: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let q = vector(q, self.n(), "q")?;
+        let q = self.state(q, "q")?;
         let m = self
             .robot
             .mass_matrix_with(&q, |l| self.robot.links[l].inertial);
+        Self::finite("mass_matrix", m.iter())?;
         Self::matrix(py, &m)
     }
 
@@ -97,14 +124,13 @@ impl Model {
         py: Python<'py>,
         q: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let n = self.n();
-        let q = vector(q, n, "q")?;
-        let zero = vec![0.0; n];
-        Ok(array(
-            py,
-            self.robot
-                .inverse_dynamics(&q, &zero, &zero, &Self::gravity_vector()),
-        ))
+        let q = self.state(q, "q")?;
+        let zero = vec![0.0; self.n()];
+        let g = self
+            .robot
+            .inverse_dynamics(&q, &zero, &zero, &Self::gravity_vector());
+        Self::finite("gravity", g.iter())?;
+        Ok(array(py, g))
     }
 
     /// C(q, q̇), n×n, of the Christoffel symbols: C(q, q̇)q̇ = RNEA(q, q̇, 0) − g(q), and
@@ -115,10 +141,11 @@ impl Model {
         q: &Bound<'py, PyAny>,
         qd: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let n = self.n();
-        let q = vector(q, n, "q")?;
-        let qd = vector(qd, n, "qd")?;
-        Self::matrix(py, &self.robot.coriolis_matrix(&q, &qd))
+        let q = self.state(q, "q")?;
+        let qd = self.state(qd, "qd")?;
+        let c = self.robot.coriolis_matrix(&q, &qd);
+        Self::finite("coriolis", c.iter())?;
+        Self::matrix(py, &c)
     }
 
     /// τ = M(q)q̈ + C(q, q̇)q̇ + g(q), N·m (N): the recursive Newton–Euler algorithm.
@@ -129,17 +156,16 @@ impl Model {
         qd: &Bound<'py, PyAny>,
         qdd: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let n = self.n();
         let (q, qd, qdd) = (
-            vector(q, n, "q")?,
-            vector(qd, n, "qd")?,
-            vector(qdd, n, "qdd")?,
+            self.state(q, "q")?,
+            self.state(qd, "qd")?,
+            self.state(qdd, "qdd")?,
         );
-        Ok(array(
-            py,
-            self.robot
-                .inverse_dynamics(&q, &qd, &qdd, &Self::gravity_vector()),
-        ))
+        let tau = self
+            .robot
+            .inverse_dynamics(&q, &qd, &qdd, &Self::gravity_vector());
+        Self::finite("rnea", tau.iter())?;
+        Ok(array(py, tau))
     }
 
     /// The DOF names, the order of every vector and matrix.

@@ -15,7 +15,7 @@ use tddob_lab::metrics::{Metrics, MetricsSink};
 use tddob_lab::{analysis, scene, StopToken};
 
 use crate::convert::{
-    array, count, grid_values, key, optional_path, overrides, path, paths, strings, to_py,
+    array, count, flag, grid_values, key, optional_path, overrides, path, paths, strings, to_py,
     type_name, Trajectory,
 };
 use crate::model::Model;
@@ -150,14 +150,15 @@ pub(crate) fn diverged(
 
 /// Runs a scene: `{"trajectory", "metrics", "warnings", "out"}` (the Python `run` wraps it).
 #[pyfunction]
-#[pyo3(name = "_run", signature = (scene, set=None, out=None, recording=false))]
+#[pyo3(name = "_run", signature = (scene, set=None, out=None, recording=None), text_signature = "(scene, set=None, out=None, recording=False)")]
 pub fn run_scene<'py>(
     py: Python<'py>,
     scene: &Bound<'py, PyAny>,
     set: Option<&Bound<'py, PyAny>>,
     out: Option<&Bound<'py, PyAny>>,
-    recording: bool,
+    recording: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
+    let recording = recording.map_or(Ok(false), |r| flag(r, "recording"))?;
     let scene = path(scene, "scene")?;
     let out = optional_path(out, "out")?;
     let overrides = overrides(set)?;
@@ -205,15 +206,16 @@ pub fn run_scene<'py>(
 /// diverged}`, in the order given. Without `out` the runs go to a temporary folder that is
 /// removed afterwards.
 #[pyfunction]
-#[pyo3(signature = (scene, controllers, set=None, out=None, recording=false))]
+#[pyo3(signature = (scene, controllers, set=None, out=None, recording=None), text_signature = "(scene, controllers, set=None, out=None, recording=False)")]
 pub fn compare<'py>(
     py: Python<'py>,
     scene: &Bound<'py, PyAny>,
     controllers: &Bound<'py, PyAny>,
     set: Option<&Bound<'py, PyAny>>,
     out: Option<&Bound<'py, PyAny>>,
-    recording: bool,
+    recording: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
+    let recording = recording.map_or(Ok(false), |r| flag(r, "recording"))?;
     let scene = path(scene, "scene")?;
     let out = optional_path(out, "out")?;
     let overrides = overrides(set)?;
@@ -396,7 +398,7 @@ pub fn analyze<'py>(
     let scene = path(scene, "scene")?;
     let overrides = overrides(set)?;
     let samples = match samples.filter(|s| !s.is_none()) {
-        Some(s) => count(s, "samples", (0, usize::MAX), usage)?,
+        Some(s) => count(s, "samples", (0, tddob::analyze::MAX_SAMPLES), usage)?,
         None => 20,
     };
     // The analysis runs on a thread of its own, so that Ctrl-C raises at once, as it ends the

@@ -46,6 +46,17 @@ CASES = [
     ("a str lock value", lambda: tddob.inspect(URDF, lock={"shoulder": "x"}), TypeError, 'lock "shoulder": expected a number'),
     ("a bool lock value", lambda: tddob.inspect(URDF, lock={"shoulder": True}), TypeError, 'lock "shoulder": expected a number'),
     ("an int key in q_filter", lambda: tddob.Controller("td-delayed", 1, 1, 1, q_filter={1: 2}), TypeError, "q_filter: a dict: keys must be str"),
+    ("recording='yes' (run)", lambda: tddob.run(PAPER, recording="yes"), TypeError, "recording: expected a bool, got str"),
+    ("recording=1 (compare)", lambda: tddob.compare(PAPER, ["pd"], recording=1), TypeError, "recording: expected a bool, got int"),
+    ("wraps_position='yes'", lambda: tddob.Controller("pd", 1, 1, 1, wraps_position="yes"), TypeError, "wraps_position: expected a bool or a sequence of 1 bools, got str"),
+    ("an int in wraps_position", lambda: tddob.Controller("pd", [1, 1], [1, 1], [1, 1], wraps_position=[True, 1]), TypeError, "wraps_position[1]: expected a bool, got int"),
+    ("three wraps_position for two joints", lambda: tddob.Controller("pd", [1, 1], [1, 1], [1, 1], wraps_position=[True] * 3), ValueError, "wraps_position: expected 2 values, got 3"),
+    ("a bytes scene name", lambda: tddob.scene(b"paper/plant2-damped.toml"), TypeError, "scene: expected a str"),
+    ("an int scene name", lambda: tddob.scene(3), TypeError, "scene: expected a str"),
+    ("samples=10**30", lambda: tddob.analyze(PAPER, samples=10**30), ValueError, "samples: must be <= 1000, got 1000000000000000000000000000000"),
+    ("samples=1001", lambda: tddob.analyze(PAPER, samples=1001), ValueError, "samples: must be <= 1000, got 1001"),
+    ("signal(None)", lambda: tddob.run(PAPER, set={"duration": 0.05}).signal(None), TypeError, "signal: expected a str, got NoneType"),
+    ("signal(5)", lambda: tddob.run(PAPER, set={"duration": 0.05}).signal(5), TypeError, "signal: expected a str, got int"),
     ("a bytes Model urdf", lambda: tddob.Model(os.fsencode(URDF)), TypeError, "urdf: expected a path"),
 ]
 

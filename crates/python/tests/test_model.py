@@ -3,6 +3,8 @@ of a Model without parsing the URDF again."""
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
@@ -70,3 +72,21 @@ def test_a_model_has_its_names_and_refuses_loading_keywords_again(model):
         tddob.inspect(model, lock=LOCK)
     with pytest.raises(ValueError, match=r"^q: expected 7 values \(one per joint\), got 2"):
         model.gravity([0.0, 0.0])
+
+
+def test_a_state_past_inspects_limit_is_refused_by_name():
+    planar = tddob.Model(ROOT / "robots" / "planar_2link" / "planar_2link.urdf")
+    limit = "beyond the limit of 1e4 (where a run counts as diverged)"
+    cases = [
+        (lambda: planar.rnea([0, 1], [1e200, 1e200], [0, 0]), "qd[0]"),
+        (lambda: planar.rnea([0, 1], [0, 0], [0, -2e4]), "qdd[1]"),
+        (lambda: planar.mass_matrix([1e300, 0]), "q[0]"),
+        (lambda: planar.gravity([0, -1e5]), "q[1]"),
+        (lambda: planar.coriolis([0, 0], [0, 10001.0]), "qd[1]"),
+    ]
+    for call, name in cases:
+        with pytest.raises(ValueError, match=rf"^{re.escape(name)}: .* {re.escape(limit)}$"):
+            call()
+    # At the limit itself the terms are finite (inspect evaluates there too).
+    assert np.all(np.isfinite(planar.rnea([1e4, -1e4], [1e4, 1e4], [1e4, 1e4])))
+    assert np.all(np.isfinite(planar.coriolis([0, 0], [1e4, -1e4])))

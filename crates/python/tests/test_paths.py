@@ -4,6 +4,7 @@ the repository's scenes), and other relative paths stay the working folder's."""
 from __future__ import annotations
 
 import json
+import re
 import shlex
 import subprocess
 import sys
@@ -40,6 +41,16 @@ def test_scene_is_the_repositorys_absolute_path():
 def test_an_unknown_scene_names_the_folder_searched():
     with pytest.raises(ValueError, match=r"^scene: 'paper/none\.toml': no such scene in .*scenes$"):
         tddob.scene("paper/none.toml")
+
+
+@pytest.mark.parametrize("name", ["../README.md", "/etc/passwd", "paper/../../README.md", "..", str(PAPER)])
+def test_a_scene_name_that_leaves_the_scenes_folder_is_refused(name):
+    with pytest.raises(ValueError, match=rf"^scene: {re.escape(repr(name))}: names a file outside .*scenes; "):
+        tddob.scene(name)
+
+
+def test_a_scene_name_may_step_up_inside_the_folder():
+    assert tddob.scene("arms/../paper/plant2-damped.toml") == PAPER.resolve()
 
 
 def test_a_relative_scene_path_is_the_working_folders(tmp_path, monkeypatch):

@@ -34,6 +34,29 @@ def test_signal_is_the_joints_columns_stacked(panda):
     assert np.array_equal(back, e) and back.joints == joints
 
 
+def test_the_joint_names_follow_an_index_of_the_columns(panda):
+    e = panda.signal("e")
+    joints = list(e.joints)
+    # A column slice, list, mask or int keeps the names of the columns it picks, in its order.
+    assert e[:, ::-1].joints == joints[::-1]
+    assert e[:, [3, 1]].joints == [joints[3], joints[1]]
+    assert e[:, 1:3].joints == joints[1:3]
+    assert e[:, np.arange(7) % 2 == 0].joints == joints[::2]
+    assert e[:, 2].joints == [joints[2]] and np.array_equal(e[:, 2], panda.trajectory[f"e.{joints[2]}"])
+    assert e[:, 2][10:20].joints == [joints[2]]
+    # An index of the rows only keeps them all (a sample: one entry per joint).
+    assert e[10:20].joints == e[[0, 5]].joints == e[5].joints == joints
+    assert e[5, [6, 0]].joints == [joints[6], joints[0]]
+    # An elementwise result keeps them; the names of the picked columns survive a pickle.
+    assert (e * 2.0).joints == np.abs(e).joints == joints
+    assert pickle.loads(pickle.dumps(e[:, [3, 1]])).joints == [joints[3], joints[1]]
+    # Where the columns are no longer the joints, there are no names.
+    square = e[:7]  # 7 × 7: the shape alone cannot tell a transpose
+    for x in (e.T, np.transpose(e), square.T, e.swapaxes(0, 1), e.mean(axis=1), square.mean(axis=1),
+              e.reshape(-1), e[..., 1], e[:, None]):
+        assert isinstance(x, tddob.Signal) and x.joints is None, x.shape
+
+
 def test_an_unknown_signal_names_the_known_ones(panda):
     with pytest.raises(ValueError, match=r"^signal: unknown 'x'; expected one of q, qd, "):
         panda.signal("x")

@@ -4,8 +4,10 @@ Estimator and Experiment; a copy steps on bit for bit as the original."""
 from __future__ import annotations
 
 import copy
+import hashlib
 import os
 import pickle
+import re
 
 import numpy as np
 import pytest
@@ -70,7 +72,12 @@ def test_an_experiments_state_is_plain_data_and_refused_for_another_scene():
     e = tddob.Experiment(PAPER)
     e.run(5)
     state = e.get_state()
-    assert state == {"kind": "Experiment", "recipe": {"scene": os.path.abspath(PAPER), "set": []}, "k": 5}
+    digest = hashlib.sha256(PAPER.read_bytes()).hexdigest()
+    assert state == {
+        "kind": "Experiment",
+        "recipe": {"scene": os.path.abspath(PAPER), "set": [], "hash": digest},
+        "k": 5,
+    }
     other = tddob.Experiment(PAPER, set={"controller.kp": 50})
     with pytest.raises(ValueError, match="^state: of the scene .* not this experiment's"):
         other.set_state(state)
@@ -84,6 +91,57 @@ def test_a_pickled_experiment_loads_from_another_folder(tmp_path, monkeypatch):
     c = pickle.loads(blob)
     assert c.k == 7
     same_trajectory(c.run(20), e.run(20))
+
+
+@pytest.fixture
+def edited(tmp_path):
+    """A copy of the paper's scene in a folder of its own, and how to change its kp."""
+    scene = tmp_path / "plant2.toml"
+    scene.write_bytes(PAPER.read_bytes())
+
+    def edit():
+        text = scene.read_text()
+        assert "kp = 100.0" in text
+        scene.write_text(text.replace("kp = 100.0", "kp = 50.0"))
+
+    return scene, edit
+
+
+def test_a_copy_or_pickle_of_an_experiment_refuses_an_edited_scene(edited):
+    scene, edit = edited
+    e = tddob.Experiment(scene)
+    e.run(10)
+    # Unchanged, a pickle steps on bit for bit.
+    same_trajectory(pickle.loads(pickle.dumps(e)).run(20), copy.deepcopy(e).run(20))
+    blob = pickle.dumps(e)
+    edit()
+    message = rf"^{re.escape(str(scene))}: changed since the object was made; a copy would not step on like the original$"
+    with pytest.raises(ValueError, match=message):
+        pickle.loads(blob)
+    with pytest.raises(ValueError, match=message):
+        copy.deepcopy(e)
+    with pytest.raises(ValueError, match=message):
+        copy.copy(e)
+    # Back to an earlier sample is a build from the file too.
+    with pytest.raises(ValueError, match=message):
+        e.set_state({**e.get_state(), "k": 5})
+    # The original steps on (forward needs no file).
+    assert len(e.run(5)["t"]) == 5 and e.k == 15
+
+
+def test_a_pickled_scene_controller_refuses_an_edited_scene(edited):
+    scene, edit = edited
+    c = tddob.Controller.from_scene(scene)
+    for _ in range(10):
+        c.step([0.0], [0.0], [0.0])
+    # Unchanged, the loaded one steps on bit for bit.
+    loaded = pickle.loads(pickle.dumps(c))
+    for k in range(10):
+        assert same(loaded.step([0.01 * k], [0.0], [0.0]), c.step([0.01 * k], [0.0], [0.0])), k
+    blob = pickle.dumps(c)
+    edit()
+    with pytest.raises(ValueError, match=rf"^{re.escape(str(scene))}: changed since the object was made"):
+        pickle.loads(blob)
 
 
 def closed_loop(controller, steps, plant):

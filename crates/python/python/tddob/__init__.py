@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import contextlib
 import copyreg
+import hashlib
 import os
 import pathlib
 import signal as _signal
@@ -123,10 +124,23 @@ def scene(name: PathLike) -> pathlib.Path:
     from (``REPOSITORY``): a wheel moved to a machine without it has no scenes to find.
 
     Raises:
-        ValueError: no such scene there (the message names the folder searched).
+        TypeError: ``name`` is no str (or os.PathLike of one).
+        ValueError: no such scene there (the message names the folder searched), or ``name``
+            leaves it (an absolute path, a ``..`` past the folder).
     """
     folder = REPOSITORY / "scenes"
-    path = folder / os.fspath(name)
+    text = os.fspath(name) if isinstance(name, (str, os.PathLike)) else None
+    if not isinstance(text, str):
+        raise TypeError(
+            f"scene: expected a str (a path in {folder}), got {type(name).__name__}"
+        )
+    relative = os.path.normpath(text)
+    if os.path.isabs(text) or relative == ".." or relative.startswith(".." + os.sep):
+        raise ValueError(
+            f"scene: {name!r}: names a file outside {folder}; give a scene's path relative "
+            "to it (or pass the file's own path to run() and the others)"
+        )
+    path = folder / relative
     if not path.is_file():
         if not folder.is_dir():
             raise ValueError(
@@ -142,6 +156,17 @@ def _rebuild(state: Dict[str, Any]) -> Any:
     from ``state["recipe"]``, then ``set_state(state)`` (an Experiment steps again to its
     sample ``k``, bit for bit)."""
     kind, recipe = state["kind"], state["recipe"]
+    if "scene" in recipe and recipe.get("hash") is not None:
+        # Built again from an edited file, the object would not step on like the original.
+        try:
+            now: Optional[str] = hashlib.sha256(pathlib.Path(recipe["scene"]).read_bytes()).hexdigest()
+        except OSError:
+            now = None
+        if now != recipe["hash"]:
+            raise ValueError(
+                f"{recipe['scene']}: changed since the object was made; a copy would not step "
+                "on like the original"
+            )
     obj: Any
     if kind == "Experiment":
         obj = Experiment(recipe["scene"], set=recipe["set"])
@@ -202,29 +227,110 @@ def _number(text: str) -> Any:
         return text
 
 
+def _joint_index(key: Any) -> Any:
+    """``key`` (one index of an axis) if it picks joints as a list would: an int, a slice, or a
+    1-D sequence of ints or bools; else None (a new axis, an ellipsis, a 2-D index)."""
+    if isinstance(key, (int, np.integer, slice)) and not isinstance(key, bool):
+        return key
+    if isinstance(key, (list, np.ndarray)):
+        picks = np.asarray(key)
+        if picks.ndim == 1 and (picks.dtype == bool or np.issubdtype(picks.dtype, np.integer)):
+            return picks
+    return None
+
+
 class Signal(np.ndarray):  # type: ignore[type-arg]
     """One per-joint signal of a run as an (N, n) float64 array, a column per joint.
 
-    ``joints`` names the columns (and ``name`` the signal) of the array as returned by
-    :meth:`Run.signal`; an array sliced from it keeps them as they were, so name columns
-    from the original."""
+    ``joints`` names the columns (and ``name`` the signal). An index follows the columns:
+    ``s[:, 1:3]``, ``s[:, [3, 1]]``, ``s[:, ::-1]`` keep the names of the columns picked,
+    ``s[:, 2]`` (one joint's series) the one name, ``s[10:20]`` and ``s[5]`` (a sample, an
+    entry per joint) all of them; ``joints`` is None where the names no longer correspond to
+    the columns (``s.T``, ``s.mean(axis=1)``, a reshape, any other shape)."""
 
-    joints: List[str]
+    joints: Optional[List[str]]
     name: str
 
-    def __new__(cls, values: Any, joints: Sequence[str], name: str) -> "Signal":
+    def __new__(cls, values: Any, joints: Optional[Sequence[str]], name: str) -> "Signal":
         array = np.asarray(values, dtype=np.float64).view(cls)
-        array.joints = list(joints)
+        array.joints = None if joints is None else list(joints)
         array.name = name
+        # The axis `joints` names (None: the array is the series of the one joint named).
+        array._axis = array.ndim - 1 if array.ndim else None
         return array
 
     def __array_finalize__(self, obj: Any) -> None:
-        self.joints = list(getattr(obj, "joints", []))
+        # A view or a result of the same shape (s + 1, s.copy()) keeps the names; any other
+        # shape (a reduction, a reshape) does not, unless __getitem__ says which columns.
+        same = isinstance(obj, Signal) and obj.shape == self.shape
+        joints = getattr(obj, "joints", None) if same else None
+        self.joints = None if joints is None else list(joints)
+        self._axis = getattr(obj, "_axis", None) if same else None
         self.name = getattr(obj, "name", "")
+
+    def __array_wrap__(self, array: Any, context: Any = None, return_scalar: bool = False) -> Any:
+        out = super().__array_wrap__(array, context, return_scalar)
+        if isinstance(out, Signal) and out.shape != self.shape:
+            out.joints, out._axis = None, None
+        return out
+
+    def __getitem__(self, key: Any) -> Any:
+        out = super().__getitem__(key)
+        if not isinstance(out, Signal):
+            return out
+        out.joints, out._axis = self._picked(key, out)
+        return out
+
+    def _picked(self, key: Any, out: "Signal") -> Tuple[Optional[List[str]], Optional[int]]:
+        """The names of ``out = self[key]``'s columns and the axis they name, or (None, None)."""
+        if self.joints is None:
+            return None, None
+        keys = key if isinstance(key, tuple) else (key,)
+        picks = [_joint_index(k) for k in keys]
+        if any(p is None for p in picks) or len(keys) > self.ndim:
+            return None, None
+        picks += [slice(None)] * (self.ndim - len(picks))
+        if sum(isinstance(p, np.ndarray) for p in picks) > 1:
+            return None, None  # several index arrays broadcast together
+        if self._axis is None:
+            # One joint's series: any index of its samples keeps the name.
+            return (list(self.joints), None) if out.ndim == 1 else (None, None)
+        pick = picks[self._axis]
+        names = np.array(self.joints, dtype=object)[pick]
+        if isinstance(pick, (int, np.integer)):
+            return ([str(names)], None) if out.ndim == 1 else (None, None)
+        axis = self._axis - sum(isinstance(p, (int, np.integer)) for p in picks[: self._axis])
+        names = [str(n) for n in names]
+        if out.ndim <= axis or out.shape[axis] != len(names):
+            return None, None
+        return names, axis
+
+    def transpose(self, *axes: Any) -> Any:
+        out = super().transpose(*axes)
+        if isinstance(out, Signal) and out.ndim > 1:
+            out.joints, out._axis = None, None
+        return out
+
+    @property
+    def T(self) -> Any:  # noqa: N802 - numpy's name
+        return self.transpose()
+
+    def swapaxes(self, axis1: Any, axis2: Any) -> Any:
+        out = super().swapaxes(axis1, axis2)
+        if isinstance(out, Signal) and out.ndim > 1:
+            out.joints, out._axis = None, None
+        return out
 
     def __reduce__(self) -> Any:
         # A pickled Signal is the plain array with its names.
-        return (Signal, (np.asarray(self), self.joints, self.name))
+        return (_unpickled_signal, (np.asarray(self), self.joints, self.name, self._axis))
+
+
+def _unpickled_signal(values: Any, joints: Optional[List[str]], name: str, axis: Optional[int]) -> Signal:
+    """What ``pickle`` loads a :class:`Signal` with."""
+    out = Signal(values, joints, name)
+    out._axis = axis
+    return out
 
 
 class Run:
@@ -266,6 +372,8 @@ class Run:
     def signal(self, name: str) -> Signal:
         """The per-joint signal ``name`` (``q``, ``e``, ``tau``, ... as in :func:`signals`)
         as an (N, n) :class:`Signal`, a column per joint, named by ``.joints``."""
+        if not isinstance(name, str):
+            raise TypeError(f"signal: expected a str, got {type(name).__name__}")
         joints = self.joints
         first = f".{joints[0]}" if joints else ""
         known = [c[: -len(first)] for c in self.trajectory if first and c.endswith(first)]
