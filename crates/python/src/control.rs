@@ -576,7 +576,7 @@ impl Controller {
     }
 
     /// The controller as plain Python values (what `pickle` stores): `recipe` (the
-    /// arguments it was built with: `{"scene", "set"}` of `from_scene`, or `{"parameters":
+    /// arguments it was built with: `{"scene", "set", "hash"}` of `from_scene`, or `{"parameters":
     /// {...}}` of `Controller(...)`), and its changing part: `k`, `torque` (the last, N·m),
     /// `last` (per joint ū, d̂, τ commanded, τ, saturated), `law` (per joint the law's state,
     /// None before the first sample) and `estimator` (the compensation's, or None).

@@ -115,8 +115,8 @@ impl Estimator {
         self.clone()
     }
 
-    /// The estimator as plain Python values (what `pickle` stores): `recipe` (`{"scene",
-    /// "set"}` of `from_scene`), `state` (the observer's changing part as floats) and
+    /// The estimator as plain Python values (what `pickle` stores): `recipe` (`{"scene", "set",
+    /// "hash"}` of `from_scene`), `state` (the observer's changing part as floats) and
     /// `detected`.
     #[pyo3(name = "get_state")]
     fn snapshot<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
