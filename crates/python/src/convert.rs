@@ -602,3 +602,31 @@ fn json_at(value: &Bound<'_, PyAny>, depth: usize) -> PyResult<serde_json::Value
     })?;
     Ok(serde_json::Number::from_f64(v).map_or(Value::Null, Value::Number))
 }
+
+/// `--lock` entries from a dict `{joint: value}` or `"JOINT=VALUE"` strings.
+pub(crate) fn locks(lock: Option<&Bound<'_, PyAny>>) -> PyResult<Vec<String>> {
+    let Some(lock) = lock.filter(|l| !l.is_none()) else {
+        return Ok(Vec::new());
+    };
+    if let Ok(m) = lock.cast::<PyMapping>() {
+        let mut out = Vec::new();
+        for item in m.items()?.iter() {
+            let (k, v): (Bound<'_, PyAny>, Bound<'_, PyAny>) = item.extract()?;
+            let k = key(&k, "lock", "joint names")?;
+            let v: f64 = if v.is_instance_of::<PyBool>() {
+                None
+            } else {
+                v.extract().ok()
+            }
+            .ok_or_else(|| {
+                PyTypeError::new_err(format!(
+                    "lock {k:?}: expected a number (the position to hold, rad or m), got {}",
+                    type_name(&v)
+                ))
+            })?;
+            out.push(format!("{k}={v:?}"));
+        }
+        return Ok(out);
+    }
+    strings(lock, "lock")
+}

@@ -12,8 +12,8 @@ use pyo3::prelude::*;
 use tddob::inspect::MAX_STATE;
 use tddob_model::RobotModel;
 
+use crate::convert::locks;
 use crate::convert::{array, path, paths, vector};
-use crate::studies::locks;
 use crate::{detached, error, warn};
 
 /// Gravity in the root link's frame, m/s²: the simulator's (`ArmOptions::default`, the base

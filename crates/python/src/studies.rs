@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use numpy::PyArray2;
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::{PyBool, PyDict, PyList, PyMapping};
+use pyo3::types::{PyDict, PyList, PyMapping};
 
 use tddob::recording::Viewer;
 use tddob::RunOptions;
@@ -15,8 +15,8 @@ use tddob_lab::metrics::{Metrics, MetricsSink};
 use tddob_lab::{analysis, scene, StopToken};
 
 use crate::convert::{
-    array, count, flag, grid_values, key, optional_path, overrides, path, paths, strings, to_py,
-    type_name, Trajectory,
+    array, count, flag, grid_values, key, locks, optional_path, overrides, path, paths, strings,
+    to_py, type_name, Trajectory,
 };
 use crate::model::Model;
 use crate::{detached, error, usage, DivergedError, Error, Keywords};
@@ -421,34 +421,6 @@ pub fn analyze<'py>(
     result.set_item("report", to_py(py, &report)?)?;
     result.set_item("warnings", warnings)?;
     Ok(result)
-}
-
-/// `--lock` entries from a dict `{joint: value}` or `"JOINT=VALUE"` strings.
-pub(crate) fn locks(lock: Option<&Bound<'_, PyAny>>) -> PyResult<Vec<String>> {
-    let Some(lock) = lock.filter(|l| !l.is_none()) else {
-        return Ok(Vec::new());
-    };
-    if let Ok(m) = lock.cast::<PyMapping>() {
-        let mut out = Vec::new();
-        for item in m.items()?.iter() {
-            let (k, v): (Bound<'_, PyAny>, Bound<'_, PyAny>) = item.extract()?;
-            let k = key(&k, "lock", "joint names")?;
-            let v: f64 = if v.is_instance_of::<PyBool>() {
-                None
-            } else {
-                v.extract().ok()
-            }
-            .ok_or_else(|| {
-                PyTypeError::new_err(format!(
-                    "lock {k:?}: expected a number (the position to hold, rad or m), got {}",
-                    type_name(&v)
-                ))
-            })?;
-            out.push(format!("{k}={v:?}"));
-        }
-        return Ok(out);
-    }
-    strings(lock, "lock")
 }
 
 /// The URDF model as the simulator sees it (`tddob inspect --json`), with the dynamic terms
