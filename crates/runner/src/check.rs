@@ -424,7 +424,7 @@ impl Checked {
 pub fn check(options: &CheckOptions, junit: Option<&Path>) -> Result<Checked, Error> {
     if let Some(path) = junit {
         junit_writable(path)?;
-        if within(path, &options.out) {
+        if crate::output::real(path).starts_with(crate::output::real(&options.out)) {
             return Err(Error::refused(
                 path,
                 Text::from(format!(
@@ -501,26 +501,6 @@ fn xml_escape(s: &str) -> String {
 /// (its folder's marker lists it with its bytes); never another file.
 pub fn write_junit(path: &Path, outcomes: &[Outcome]) -> Result<(), Error> {
     crate::output::write_owned(path, junit(outcomes).as_bytes(), JUNIT, Argument::Junit)
-}
-
-/// True when `path` is `folder` or lies inside it, comparing absolute paths with `.` and `..`
-/// resolved lexically (neither needs to exist yet).
-fn within(path: &Path, folder: &Path) -> bool {
-    fn lexical(p: &Path) -> PathBuf {
-        let absolute = std::path::absolute(p).unwrap_or_else(|_| p.to_path_buf());
-        let mut out = PathBuf::new();
-        for c in absolute.components() {
-            match c {
-                std::path::Component::CurDir => {}
-                std::path::Component::ParentDir => {
-                    out.pop();
-                }
-                other => out.push(other),
-            }
-        }
-        out
-    }
-    lexical(path).starts_with(lexical(folder))
 }
 
 /// What `--junit` writes, in messages.

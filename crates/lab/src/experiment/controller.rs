@@ -74,9 +74,7 @@ pub(super) fn nominal_inertia(
             .error(
                 field,
                 Kind::OutOfRange,
-                format!(
-                    "{what} kg·m² (kg) for `{joint}` is outside [{MIN_NOMINAL_INERTIA:e}, {MAX_NOMINAL_INERTIA:e}]: past it 1/m̂ or m̂·q̈ leaves the arithmetic's range"
-                ),
+                outside_nominal_range(&format!("{what} kg·m² (kg) for `{joint}`")),
             )
             .about(Subject::Joint(joint.clone())));
     }
@@ -88,6 +86,14 @@ pub(super) fn nominal_inertia(
 pub const MIN_NOMINAL_INERTIA: f64 = 1e-9;
 /// Largest m̂ (times `nominal_scale`), kg·m² (kg): a thousand tonnes, far beyond any arm.
 pub const MAX_NOMINAL_INERTIA: f64 = 1e9;
+
+/// Why `subject` (an m̂ and where it is) is refused: it is out of
+/// [`MIN_NOMINAL_INERTIA`, `MAX_NOMINAL_INERTIA`].
+fn outside_nominal_range(subject: &str) -> String {
+    format!(
+        "{subject} is outside [{MIN_NOMINAL_INERTIA:e}, {MAX_NOMINAL_INERTIA:e}]: past it 1/m̂ or m̂·q̈ leaves the arithmetic's range"
+    )
+}
 
 /// |τ| limits: the scene's, else the URDF effort limits, else none.
 pub(super) fn torque_limits(
@@ -239,12 +245,12 @@ pub fn controller_from_parameters(p: &LawParameters) -> Result<Controller, LawPa
         .enumerate()
         .find(|(_, m)| !range.contains(*m))
     {
-        let message = format!(
-            "{m:e} kg·m² (kg) is outside [{MIN_NOMINAL_INERTIA:e}, {MAX_NOMINAL_INERTIA:e}]: past it 1/m̂ or m̂·q̈ leaves the arithmetic's range"
-        );
         return Err(LawParameterError::Joint {
             joint,
-            error: ParamError::new("nominal_inertia", message),
+            error: ParamError::new(
+                "nominal_inertia",
+                outside_nominal_range(&format!("{m:e} kg·m² (kg)")),
+            ),
         });
     }
     let joints = (0..n)

@@ -29,7 +29,7 @@ pub use controller::{
     QFilterSpec, Variant,
 };
 pub use estimator::{EstimatorKind, EstimatorSpec, DEFAULT_ESTIMATOR_BANDWIDTH};
-pub use parse::{hash, hash_bytes, load, parse, MAX_SCENE_BYTES};
+pub use parse::{hash, hash_bytes, key_within, load, parse, MAX_SCENE_BYTES};
 pub use plant::{
     DisturbanceSpec, LinearJointSpec, LinearPlantSpec, ObstacleSpec, PayloadSpec, PlantSpec,
     UrdfSpec, WrenchSpec,

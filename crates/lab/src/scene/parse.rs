@@ -205,6 +205,13 @@ enum OverrideError {
     GivenTwice(String),
 }
 
+/// True when the dotted key `inner` is `outer` or lies inside it (`a.b.c` inside `a.b`).
+pub fn key_within(inner: &str, outer: &str) -> bool {
+    inner
+        .strip_prefix(outer)
+        .is_some_and(|rest| rest.is_empty() || rest.starts_with('.'))
+}
+
 /// The dotted key of an override (`controller.kp` of `controller.kp=50`).
 fn override_key(assignment: &str) -> &str {
     assignment
@@ -217,14 +224,9 @@ fn override_key(assignment: &str) -> &str {
 /// one would replace part or all of the earlier one unseen).
 fn earlier_of_same_key<'a>(earlier: &'a [String], assignment: &str) -> Option<&'a str> {
     let key = override_key(assignment);
-    let nested = |outer: &str, inner: &str| {
-        inner.len() > outer.len()
-            && inner.starts_with(outer)
-            && inner[outer.len()..].starts_with('.')
-    };
     earlier.iter().map(String::as_str).find(|e| {
         let e = override_key(e);
-        e == key || nested(e, key) || nested(key, e)
+        key_within(key, e) || key_within(e, key)
     })
 }
 

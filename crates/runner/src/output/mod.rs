@@ -19,7 +19,7 @@ mod owner;
 mod place;
 
 pub use owner::owns_file;
-pub use place::{can_create, check_path, file_target, write_file, write_owned};
+pub use place::{can_create, check_path, file_target, real, write_file, write_owned};
 
 /// A run's rows, one per control sample.
 pub const TRAJECTORY: &str = "trajectory.csv";

@@ -170,6 +170,17 @@ pub fn write_file(path: &Path, bytes: &[u8]) -> Result<(), Error> {
     replace_whole(&real, bytes).map_err(|e| Error::output_io(path, None, e))
 }
 
+/// `path` made absolute and free of symbolic links as far as it exists.
+pub fn real(path: &Path) -> PathBuf {
+    if let Ok(p) = path.canonicalize() {
+        return p;
+    }
+    match (path.parent(), path.file_name()) {
+        (Some(parent), Some(name)) if !parent.as_os_str().is_empty() => real(parent).join(name),
+        _ => std::env::current_dir().map_or_else(|_| path.to_path_buf(), |d| d.join(path)),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

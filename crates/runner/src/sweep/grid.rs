@@ -2,6 +2,7 @@
 //! before anything runs, `--shard i/n`, and the decoding of a run index into its grid values.
 
 use crate::error::{Argument, Error, Text};
+use tddob_lab::scene::key_within as within;
 
 /// Most runs in one sweep grid (the product of its axes' lengths), checked before anything
 /// is allocated or run: every run writes a folder.
@@ -160,13 +161,6 @@ pub fn check_grid(grid: &[Axis]) -> Result<usize, Error> {
         .map(|a| (a.key.clone(), a.values.clone()))
         .collect();
     runs_of(&pairs).map_err(|m| Error::argument(Argument::Grid, None, m.to_string()))
-}
-
-/// True when the dotted key `inner` is `outer` or lies inside it (`a.b.c` inside `a.b`).
-pub fn within(inner: &str, outer: &str) -> bool {
-    inner
-        .strip_prefix(outer)
-        .is_some_and(|rest| rest.is_empty() || rest.starts_with('.'))
 }
 
 /// The first pair of different keys `(inner, outer)` of which one lies inside the other.

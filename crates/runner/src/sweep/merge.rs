@@ -7,17 +7,7 @@ use std::path::{Path, PathBuf};
 use super::grid::{point, runs_of, MAX_RUNS};
 use super::summary::{publish, read_summary, Summary, SweepHeader, SweepRow};
 use crate::error::{Argument, Error, Text};
-
-/// `path` made absolute and free of symbolic links as far as it exists.
-fn real(path: &Path) -> PathBuf {
-    if let Ok(p) = path.canonicalize() {
-        return p;
-    }
-    match (path.parent(), path.file_name()) {
-        (Some(parent), Some(name)) if !parent.as_os_str().is_empty() => real(parent).join(name),
-        _ => std::env::current_dir().map_or_else(|_| path.to_path_buf(), |d| d.join(path)),
-    }
-}
+use crate::output::real;
 
 /// Why the header `h` is not of the same sweep as `first` (the first shard's), if it is not.
 fn other_sweep(h: &SweepHeader, first: &SweepHeader) -> Option<Text> {

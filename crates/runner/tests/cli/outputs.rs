@@ -339,15 +339,7 @@ fn a_250_byte_folder_name_is_not_refused_for_its_staging_sibling() {
     let dir = scratch("r3_long_name");
     let out = dir.join("n".repeat(250));
     for _ in 0..2 {
-        let o = tddob(&[
-            "run",
-            PLANT2,
-            "--set",
-            "duration=1",
-            "--out",
-            out.to_str().unwrap(),
-        ]);
-        assert!(o.status.success(), "{:?}", text(&o));
+        short_run(&out);
     }
     assert!(out.join("trajectory.csv").is_file());
     assert!(
